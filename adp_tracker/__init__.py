@@ -1,0 +1,1 @@
+"""adp_tracker: online-learning critic (ADP, H-infinity) path tracking for Ackermann robots."""

@@ -1,0 +1,29 @@
+"""ament_python packaging for adp_tracker (layout as in ros2/demos and ros2/examples)."""
+
+from glob import glob
+
+from setuptools import setup
+
+PACKAGE = 'adp_tracker'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=[PACKAGE, 'sim_node'],
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='adp_tracker developers',
+    maintainer_email='dev@adp-tracker.invalid',
+    description='Online-learning critic (ADP, H-infinity) path tracking for Ackermann robots.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'sim = sim_node.sim:main',
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""Kinematic Ackermann simulator with wheel slip (ROS-free model + the `sim` node)."""
