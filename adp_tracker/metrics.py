@@ -1,0 +1,225 @@
+"""Tracking-error metrics of a run: RMSE, IE, IAE, ITAE, ISE, ITSE, max |e| (ROS-free).
+
+Definitions (the paper's Table 1 metrics, as implemented here), for an error series e(t)
+sampled at t_0 ≤ … ≤ t_n inside a window [a, b], with τ = t − t_run the time since the run
+start (``RunData.start_s``, not the window start):
+
+    RMSE    = sqrt(mean_i e_i²)           (samples in the window, unweighted)
+    IE      = ∫_a^b e dt
+    IAE     = ∫_a^b |e| dt
+    ITAE    = ∫_a^b τ·|e| dt
+    ISE     = ∫_a^b e² dt
+    ITSE    = ∫_a^b τ·e² dt
+    max_abs = max_i |e_i|
+
+Integrals use the trapezoidal rule on the samples in [a, b] plus e linearly interpolated at
+a and b (so window integrals add up to the whole-run integral). Non-finite samples are dropped
+before anything is computed; ``n`` counts the finite samples used, ``n_nonfinite`` the
+dropped ones (the trapezoid then spans the gap). Without a finite sample in the window every
+metric is NaN; with a single sample the integrals are 0.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+import math
+from typing import Any
+
+import numpy as np
+
+from adp_tracker.interfaces import TRACKING_ERROR_LABELS
+from adp_tracker.rundata import RunData
+
+METRIC_NAMES = ('rmse', 'ie', 'iae', 'itae', 'ise', 'itse', 'max_abs')
+EFFORT_NAMES = ('int_v2', 'int_steer_rate2', 'rms_v', 'rms_steer_rate', 'max_abs_steer_rate')
+
+
+def _trapz(y: np.ndarray, t: np.ndarray) -> float:
+    if y.size < 2:
+        return 0.0
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def _clip_window(t_s: np.ndarray, e: np.ndarray, t0_s: float, t1_s: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Samples of (t, e) in [t0, t1] with e interpolated at the bounds; also the raw mask."""
+    inside = (t_s >= t0_s) & (t_s <= t1_s)
+    t_w, e_w = t_s[inside], e[inside]
+    if t_s.size >= 2:
+        lo, hi = max(t0_s, t_s[0]), min(t1_s, t_s[-1])
+        if lo <= hi:
+            if t_w.size == 0 or t_w[0] > lo:
+                t_w = np.concatenate(([lo], t_w))
+                e_w = np.concatenate(([np.interp(lo, t_s, e)], e_w))
+            if t_w[-1] < hi:
+                t_w = np.concatenate((t_w, [hi]))
+                e_w = np.concatenate((e_w, [np.interp(hi, t_s, e)]))
+    return t_w, e_w, inside
+
+
+def error_metrics(t_s: np.ndarray, e: np.ndarray, t_run_s: float | None = None,
+                  t0_s: float = -math.inf, t1_s: float = math.inf) -> dict[str, float]:
+    """RMSE, IE, IAE, ITAE, ISE, ITSE, max_abs of ``e(t_s)`` over [t0_s, t1_s] (module doc).
+
+    ``t_run_s`` is the run start τ is measured from (default: the first sample) [s].
+    Returns the metrics plus ``n`` and ``n_nonfinite`` (as floats).
+    """
+    t_s = np.asarray(t_s, dtype=float).reshape(-1)
+    e = np.asarray(e, dtype=float).reshape(-1)
+    if t_s.shape != e.shape:
+        raise ValueError(f'e: {e.size} samples but t_s has {t_s.size}')
+    if t_s.size > 1 and np.any(np.diff(t_s) < 0.0):
+        raise ValueError('t_s: times must be non-decreasing')
+    if t0_s > t1_s:
+        raise ValueError(f'window: t0_s {t0_s} is after t1_s {t1_s}')
+    finite = np.isfinite(e) & np.isfinite(t_s)
+    in_window = (t_s >= t0_s) & (t_s <= t1_s)
+    n_nonfinite = int(np.count_nonzero(in_window & ~finite))
+    t_f, e_f = t_s[finite], e[finite]
+    if t_run_s is None:
+        t_run_s = float(t_f[0]) if t_f.size else 0.0
+    t_w, e_w, inside = _clip_window(t_f, e_f, t0_s, t1_s)
+    out = {name: math.nan for name in METRIC_NAMES}
+    out['n'] = float(np.count_nonzero(inside))
+    out['n_nonfinite'] = float(n_nonfinite)
+    if not np.any(inside):
+        return out
+    samples = e_f[inside]
+    tau = t_w - t_run_s
+    abs_e, sq_e = np.abs(e_w), e_w * e_w
+    out.update(
+        rmse=float(np.sqrt(np.mean(samples * samples))),
+        ie=_trapz(e_w, t_w),
+        iae=_trapz(abs_e, t_w),
+        itae=_trapz(tau * abs_e, t_w),
+        ise=_trapz(sq_e, t_w),
+        itse=_trapz(tau * sq_e, t_w),
+        max_abs=float(np.max(np.abs(samples))),
+    )
+    return out
+
+
+def run_errors(run: RunData) -> dict[str, np.ndarray]:
+    """Tracking errors of ``run`` against its path, one (N,) array per name.
+
+    Names follow ``interfaces.TRACKING_ERROR_LABELS`` (e_x, e_y, e_theta, e_delta,
+    cross_track, along_track, heading), computed per state sample as
+    ``path.tracking_errors(q, path.sample(t), path.project(x, y, θ, s_hint))`` with the
+    previous projection's arc length as the hint (progress-aware: no jumping rows). Samples
+    with a non-finite position give NaN errors. Empty dict without a path or samples.
+    """
+    if run.path is None or run.t_s.size == 0:
+        return {}
+    from adp_tracker.path import tracking_errors
+
+    path = run.path
+    n = run.t_s.size
+    out = np.full((n, len(TRACKING_ERROR_LABELS)), np.nan)
+    s_hint: float | None = None
+    for i in range(n):
+        x, y, theta, _ = run.q[i]
+        if not (math.isfinite(x) and math.isfinite(y)):
+            continue
+        theta_arg = float(theta) if math.isfinite(theta) else None
+        ref = path.sample(float(run.t_s[i]))
+        proj = path.project(float(x), float(y), theta_arg, s_hint_m=s_hint)
+        s_hint = proj.s_m
+        out[i] = tracking_errors(run.q[i], ref, proj)
+    return {name: out[:, j] for j, name in enumerate(TRACKING_ERROR_LABELS)}
+
+
+def effort_metrics(t_s: np.ndarray, cmd: np.ndarray, t_end_s: float | None = None,
+                   t0_s: float = -math.inf, t1_s: float = math.inf) -> dict[str, float]:
+    """Control effort of commands held from each stamp to the next (zero-order hold).
+
+    ``int_v2`` = ∫v² dt [m²/s], ``int_steer_rate2`` = ∫δ̇² dt [rad²/s], ``rms_v``,
+    ``rms_steer_rate`` (time-weighted), ``max_abs_steer_rate``, over [t0_s, t1_s]; the last
+    command is held until ``t_end_s`` (default: its own stamp, i.e. not counted).
+    """
+    t_s = np.asarray(t_s, dtype=float).reshape(-1)
+    cmd = np.asarray(cmd, dtype=float).reshape(-1, 2)
+    out = {name: math.nan for name in EFFORT_NAMES}
+    keep = np.all(np.isfinite(cmd), axis=1)
+    t_s, cmd = t_s[keep], cmd[keep]
+    if t_s.size == 0:
+        return out
+    end = t_s[-1] if t_end_s is None else max(float(t_end_s), t_s[-1])
+    starts = np.clip(t_s, t0_s, t1_s)
+    ends = np.clip(np.append(t_s[1:], end), t0_s, t1_s)
+    dt = np.maximum(ends - starts, 0.0)
+    inside = (t_s >= t0_s) & (t_s <= t1_s)
+    total = float(np.sum(dt))
+    v2 = float(np.sum(cmd[:, 0] ** 2 * dt))
+    r2 = float(np.sum(cmd[:, 1] ** 2 * dt))
+    out.update(int_v2=v2, int_steer_rate2=r2)
+    if total > 0.0:
+        out.update(rms_v=math.sqrt(v2 / total), rms_steer_rate=math.sqrt(r2 / total))
+    if np.any(inside):
+        out['max_abs_steer_rate'] = float(np.max(np.abs(cmd[inside, 1])))
+    return out
+
+
+def default_windows(run: RunData) -> dict[str, tuple[float, float]]:
+    """The automatic windows [t0, t1] of ``run`` [s].
+
+    ``whole`` = [start, end]; with slip: ``before_slip`` = [start, first onset] (when the
+    onset is after the start) and ``during_slip`` = [first onset, end of the last slip
+    interval], clipped to the run.
+    """
+    if run.t_s.size == 0:
+        return {}
+    start, end = run.start_s, run.end_s
+    windows = {'whole': (start, end)}
+    intervals = run.slip_intervals()
+    if intervals:
+        on = min(max(intervals[0][0], start), end)
+        off = min(max(intervals[-1][1], on), end)
+        if on > start:
+            windows['before_slip'] = (start, on)
+        windows['during_slip'] = (on, off)
+    return windows
+
+
+def compute_metrics(run: RunData, windows: Mapping[str, tuple[float, float]] | None = None,
+                    errors: Mapping[str, np.ndarray] | None = None) -> dict[str, Any]:
+    """The metrics.json structure of ``run`` (schema in docs/analysis.md).
+
+    ``windows`` adds named [t0, t1] windows [s] to the defaults (:func:`default_windows`);
+    ``errors`` are precomputed :func:`run_errors` (computed here when None). Values are
+    floats, NaN where undefined.
+
+    Returns ``{'source', 'missing', 't0_s', 't1_s', 'n_samples', 'slip_intervals_s',
+    'errors': {name: {metric: value}} (the whole run), 'effort': {...} (only with commands),
+    'windows': {window: {'t0_s', 't1_s', 'errors': {...}, 'effort': {...}}}}``.
+    """
+    if errors is None:
+        errors = run_errors(run)
+    all_windows = default_windows(run)
+    for name, (t0, t1) in (windows or {}).items():
+        if not (math.isfinite(t0) and math.isfinite(t1)) or t0 > t1:
+            raise ValueError(f'window {name!r}: need finite t0 <= t1, got [{t0}, {t1}]')
+        all_windows[name] = (float(t0), float(t1))
+    t_run = run.start_s
+    has_cmd = run.cmd_t_s.size > 0
+    blocks: dict[str, Any] = {}
+    for wname, (t0, t1) in all_windows.items():
+        block: dict[str, Any] = {'t0_s': t0, 't1_s': t1, 'errors': {
+            ename: error_metrics(run.t_s, e, t_run, t0, t1) for ename, e in errors.items()}}
+        if has_cmd:
+            block['effort'] = effort_metrics(run.cmd_t_s, run.cmd, run.end_s, t0, t1)
+        blocks[wname] = block
+    whole = blocks.get('whole', {'errors': {}})
+    out: dict[str, Any] = {
+        'source': run.source,
+        'missing': list(run.missing),
+        't0_s': t_run,
+        't1_s': run.end_s,
+        'n_samples': int(run.t_s.size),
+        'slip_intervals_s': [list(iv) for iv in run.slip_intervals()],
+        'errors': whole['errors'],
+        'windows': blocks,
+    }
+    if has_cmd:
+        out['effort'] = whole.get(
+            'effort', effort_metrics(run.cmd_t_s, run.cmd, run.end_s))
+    return out
