@@ -1,0 +1,290 @@
+"""Critic of the ADP / H-infinity tracker: quadratic basis, value, policies, adaptive law.
+
+Paper Eq. 13–24 and Eq. 30, ROS-free.  The critic approximates the value of the discounted
+zero-sum game by V̂(e) = Ŵᵀφ(e) with φ(e) = all quadratic monomials e_i·e_j, i ≤ j, in the
+order of Eq. 30 (e1², e1e2, e1e3, e1e4, e2², e2e3, e2e4, e3², e3e4, e4² for n = 4).
+
+The adaptive law (Zhao, Na & Gao 2022, Eq. 16–24)
+
+    A = −γφ + ∇φ(e)·(f + g u)          B = γ_z²(e) + eᵀQe + uᵀRu
+    Ė = −ηE + AAᵀ                       Ȯ = −ηO + AB
+    N = EŴ + O                          Ŵ̇ = −ξN
+
+is stiff (η = 100 1/s, ξ·|E| large), so it is discretized over one control period Δt with A, B
+held constant: E and O by their exact exponential solution, Ŵ by one backward-Euler step
+(I + ξΔt·E⁺)Ŵ⁺ = Ŵ − ξΔt·O⁺, which is unconditionally stable (E⁺ is positive semidefinite).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+BOUND_MODES = ('zero', 'constant', 'quadratic')
+
+
+def basis_size(n_states: int) -> int:
+    """Number of quadratic monomials e_i·e_j, i ≤ j, of ``n_states`` errors."""
+    return n_states * (n_states + 1) // 2
+
+
+def basis_pairs(n_states: int) -> tuple[np.ndarray, np.ndarray]:
+    """Index arrays (i, j), i ≤ j, of the basis terms in Eq. 30 order (row-major triangle)."""
+    i_idx, j_idx = np.triu_indices(n_states)
+    return i_idx.astype(np.intp), j_idx.astype(np.intp)
+
+
+def weight_labels(n_states: int, prefix: str = 'e') -> tuple[str, ...]:
+    """Labels 'w_e1e1', 'w_e1e2', … of the weights (1-based error indices)."""
+    i_idx, j_idx = basis_pairs(n_states)
+    return tuple(f'w_{prefix}{i + 1}{prefix}{j + 1}' for i, j in zip(i_idx, j_idx, strict=True))
+
+
+def quadratic_basis(e: np.ndarray) -> np.ndarray:
+    """φ(e): (k,) quadratic monomials of the error vector ``e`` (n,), Eq. 30 order."""
+    e = np.asarray(e, dtype=float)
+    i_idx, j_idx = basis_pairs(e.shape[0])
+    return e[i_idx] * e[j_idx]
+
+
+def quadratic_basis_jacobian(e: np.ndarray) -> np.ndarray:
+    """∇φ(e): (k, n) Jacobian, row r = ∂(e_i e_j)/∂e."""
+    e = np.asarray(e, dtype=float)
+    n = e.shape[0]
+    i_idx, j_idx = basis_pairs(n)
+    rows = np.arange(i_idx.shape[0])
+    jac = np.zeros((i_idx.shape[0], n))
+    jac[rows, i_idx] += e[j_idx]
+    jac[rows, j_idx] += e[i_idx]
+    return jac
+
+
+def weights_from_quadratic_form(p: np.ndarray) -> np.ndarray:
+    """Weights W with Wᵀφ(e) = eᵀPe: W_ii = P_ii, W_ij = P_ij + P_ji (= 2P_ij if symmetric)."""
+    p = np.asarray(p, dtype=float)
+    i_idx, j_idx = basis_pairs(p.shape[0])
+    w = p[i_idx, j_idx] + p[j_idx, i_idx]
+    diag = i_idx == j_idx
+    w[diag] *= 0.5
+    return w
+
+
+def quadratic_form_from_weights(w: np.ndarray, n_states: int) -> np.ndarray:
+    """Symmetric P with eᵀPe = Wᵀφ(e)."""
+    i_idx, j_idx = basis_pairs(n_states)
+    p = np.zeros((n_states, n_states))
+    p[i_idx, j_idx] = 0.5 * np.asarray(w, dtype=float)
+    p = p + p.T
+    return p
+
+
+@dataclass(frozen=True)
+class CriticConfig:
+    """Parameters of the critic and its adaptive law (defaults = paper Eq. 29).
+
+    ``gamma`` is the discount rate of Eq. 6 [1/s] (−γV in Eq. 8, −γφ in Eq. 16).
+    ``attenuation`` is the H∞ level in ẑ = 1/(2·att²)·hᵀ∇φᵀŴ (Eq. 11/15); the paper uses the
+    same symbol γ for both, so ``None`` means "= gamma" (the literal reading).
+    ``bound_mode`` / ``bound_coeff`` select the uncertainty-bound term γ_z²(e) of Eq. 17:
+    'zero' (0), 'constant' (coeff) or 'quadratic' (coeff·‖e‖²).
+    ``weight_norm_max``: above this norm (or if non-finite) the weights are reset.
+    """
+
+    n_states: int = 4
+    gamma: float = 0.5
+    attenuation: float | None = None
+    eta: float = 100.0
+    xi: float = 50.0
+    q_diag: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0)
+    r_diag: tuple[float, ...] = (0.01, 0.01)
+    bound_mode: str = 'zero'
+    bound_coeff: float = 0.0
+    weight_norm_max: float = 1.0e6
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.n_states, int) or self.n_states < 1:
+            raise ValueError(f'n_states: must be an int >= 1, got {self.n_states!r}')
+        for name in ('gamma', 'eta', 'xi', 'bound_coeff'):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0.0:
+                raise ValueError(f'{name}: must be finite and >= 0, got {value}')
+        if self.attenuation is not None and not (math.isfinite(self.attenuation)
+                                                 and self.attenuation > 0.0):
+            raise ValueError(f'attenuation: must be finite and > 0 (or None), '
+                             f'got {self.attenuation}')
+        if len(self.q_diag) != self.n_states:
+            raise ValueError(f'q_diag: needs {self.n_states} entries, got {len(self.q_diag)}')
+        if any(not math.isfinite(v) or v < 0.0 for v in self.q_diag):
+            raise ValueError(f'q_diag: entries must be finite and >= 0, got {self.q_diag}')
+        if len(self.r_diag) < 1 or any(not math.isfinite(v) or v <= 0.0 for v in self.r_diag):
+            raise ValueError(f'r_diag: entries must be finite and > 0, got {self.r_diag}')
+        if self.bound_mode not in BOUND_MODES:
+            raise ValueError(f'bound_mode: must be one of {BOUND_MODES}, got {self.bound_mode!r}')
+        if not (self.weight_norm_max > 0.0):
+            raise ValueError(f'weight_norm_max: must be > 0, got {self.weight_norm_max}')
+
+    @property
+    def n_weights(self) -> int:
+        """Number of basis terms / weights."""
+        return basis_size(self.n_states)
+
+    @property
+    def attenuation_level(self) -> float:
+        """The H∞ attenuation level used by ẑ (``attenuation`` or ``gamma``)."""
+        return self.gamma if self.attenuation is None else self.attenuation
+
+
+class Critic:
+    """Quadratic critic V̂ = Ŵᵀφ(e) with the discretized adaptive law of Eq. 16–24.
+
+    ``w0`` (k,) is the warm start, ``e0`` (k, k) and ``o0`` (k,) the initial filter states
+    (default zero, as the paper's text says; Eq. 29 uses E(0) = I, O(0) = 1).
+    Attributes the caller may log: ``weights`` (k,), ``n_resets`` (weight resets so far),
+    ``last_reset_reason`` ('' or why).
+    """
+
+    def __init__(self, config: CriticConfig, w0: np.ndarray, e0: np.ndarray | None = None,
+                 o0: np.ndarray | None = None) -> None:
+        self.config = config
+        n, k = config.n_states, config.n_weights
+        self._w0 = self._checked(w0, (k,), 'w0')
+        self._e0 = np.zeros((k, k)) if e0 is None else self._checked(e0, (k, k), 'e0')
+        self._o0 = np.zeros(k) if o0 is None else self._checked(o0, (k,), 'o0')
+        if np.linalg.norm(self._w0) > config.weight_norm_max:
+            raise ValueError('w0: norm is above weight_norm_max')
+        self._i_idx, self._j_idx = basis_pairs(n)
+        self._flat_ij = self._i_idx * n + self._j_idx
+        self._flat_ji = self._j_idx * n + self._i_idx
+        self._q = np.asarray(config.q_diag, dtype=float)
+        self._r = np.asarray(config.r_diag, dtype=float)
+        self._r_inv_half = 0.5 / self._r
+        self._eye = np.eye(k)
+        self.labels = weight_labels(n)
+        self.n_resets = 0
+        self.last_reset_reason = ''
+        self.reset()
+
+    @staticmethod
+    def _checked(value: np.ndarray, shape: tuple[int, ...], name: str) -> np.ndarray:
+        arr = np.array(value, dtype=float)
+        if arr.shape != shape:
+            raise ValueError(f'{name}: expected shape {shape}, got {arr.shape}')
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f'{name}: must be finite')
+        return arr
+
+    # ----------------------------------------------------------------- state
+    def reset(self) -> None:
+        """Weights to the warm start, E and O to their initial values (no reset counted)."""
+        self.weights = self._w0.copy()
+        self.e_filter = self._e0.copy()
+        self.o_filter = self._o0.copy()
+        self._grad_matrix = np.zeros((self.config.n_states, self.config.n_states))
+        self._refresh_grad_matrix()
+
+    def set_weights(self, w: np.ndarray) -> None:
+        """Overwrite the current weights (k,) (e.g. for a hand-checked test)."""
+        self.weights = self._checked(w, (self.config.n_weights,), 'weights')
+        self._refresh_grad_matrix()
+
+    @property
+    def warm_start(self) -> np.ndarray:
+        """Copy of the warm-start weights."""
+        return self._w0.copy()
+
+    def _refresh_grad_matrix(self) -> None:
+        # ∇φ(e)ᵀŴ = M e with M_ii = 2W_ii, M_ij = M_ji = W_ij (= ∇V̂).
+        m = self._grad_matrix
+        m.fill(0.0)
+        flat = m.reshape(-1)
+        flat[self._flat_ij] = self.weights
+        flat[self._flat_ji] += self.weights
+
+    # ----------------------------------------------------------------- evaluation
+    def phi(self, e: np.ndarray) -> np.ndarray:
+        """φ(e) (k,)."""
+        return e[self._i_idx] * e[self._j_idx]
+
+    def jacobian(self, e: np.ndarray) -> np.ndarray:
+        """∇φ(e) (k, n)."""
+        return quadratic_basis_jacobian(e)
+
+    def value(self, e: np.ndarray) -> float:
+        """V̂(e) = Ŵᵀφ(e) (Eq. 13)."""
+        return float(self.weights @ self.phi(e))
+
+    def value_gradient(self, e: np.ndarray) -> np.ndarray:
+        """∇φ(e)ᵀŴ (n,) = dV̂/de."""
+        return self._grad_matrix @ e
+
+    def control(self, e: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """Û = −½R⁻¹g(e)ᵀ∇φ(e)ᵀŴ (Eq. 14/28); ``g`` is (n, m)."""
+        return -self._r_inv_half * (g.T @ (self._grad_matrix @ e))
+
+    def disturbance(self, e: np.ndarray, h: np.ndarray) -> np.ndarray:
+        """Worst-case ẑ = 1/(2·att²)·h(e)ᵀ∇φ(e)ᵀŴ (Eq. 15); ``h`` is (n, p)."""
+        att = self.config.attenuation_level
+        return (0.5 / (att * att)) * (h.T @ (self._grad_matrix @ e))
+
+    def regressor(self, e: np.ndarray, e_dot: np.ndarray) -> np.ndarray:
+        """A = −γφ(e) + ∇φ(e)·ė (Eq. 16) with ė = f + g u the model error rate (n,)."""
+        i, j = self._i_idx, self._j_idx
+        return -self.config.gamma * (e[i] * e[j]) + e[i] * e_dot[j] + e[j] * e_dot[i]
+
+    def target(self, e: np.ndarray, u: np.ndarray) -> float:
+        """B = γ_z²(e) + eᵀQe + uᵀRu (Eq. 17)."""
+        cost = float(np.dot(self._q * e, e) + np.dot(self._r * u, u))
+        mode = self.config.bound_mode
+        if mode == 'constant':
+            cost += self.config.bound_coeff
+        elif mode == 'quadratic':
+            cost += self.config.bound_coeff * float(np.dot(e, e))
+        return cost
+
+    # ----------------------------------------------------------------- learning
+    def update_ab(self, a: np.ndarray, b: float, dt_s: float) -> bool:
+        """One step of the law with regressor ``a`` (k,) and target ``b`` held over ``dt_s``.
+
+        Returns True if the weights were reset (non-finite or norm above the bound).
+        """
+        cfg = self.config
+        if not dt_s > 0.0:
+            return False
+        eta = cfg.eta
+        decay = math.exp(-eta * dt_s)
+        gain = (1.0 - decay) / eta if eta > 0.0 else dt_s
+        e_f = self.e_filter
+        e_f *= decay
+        e_f += np.multiply.outer(gain * a, a)
+        o_f = self.o_filter
+        o_f *= decay
+        o_f += (gain * b) * a
+        step = cfg.xi * dt_s
+        if step > 0.0:
+            w_new = np.linalg.solve(self._eye + step * e_f, self.weights - step * o_f)
+        else:
+            w_new = self.weights
+        if not np.all(np.isfinite(w_new)):
+            return self._reset_weights('non-finite weights')
+        if float(np.dot(w_new, w_new)) > cfg.weight_norm_max ** 2:
+            return self._reset_weights('weight norm above weight_norm_max')
+        if not (np.all(np.isfinite(e_f)) and np.all(np.isfinite(o_f))):
+            return self._reset_weights('non-finite filter state')
+        self.weights = w_new
+        self._refresh_grad_matrix()
+        return False
+
+    def update(self, e: np.ndarray, e_dot: np.ndarray, u: np.ndarray, dt_s: float) -> bool:
+        """One step of the adaptive law from error ``e``, model rate ``e_dot``, control ``u``.
+
+        Returns True if the weights were reset.
+        """
+        return self.update_ab(self.regressor(e, e_dot), self.target(e, u), dt_s)
+
+    def _reset_weights(self, reason: str) -> bool:
+        self.n_resets += 1
+        self.last_reset_reason = reason
+        self.reset()
+        return True
