@@ -39,7 +39,7 @@ lint: $(STAMP)
 	$(VENV_ABS)/bin/ruff check .
 
 demo: build
-	$(PY) -m sim_node.bench_cli --duration-s 20
+	PYTHONPATH=$(CURDIR) $(PY) bench/bench_sim.py --sim-s 20
 
 clean:
 	rm -rf build install log

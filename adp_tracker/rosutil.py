@@ -7,13 +7,13 @@ from dataclasses import dataclass
 import math
 from typing import Any
 
-import rclpy
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
     ParameterDescriptor,
     SetParametersResult,
 )
+import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -130,7 +130,8 @@ def on_set_validator(
 def labelled_array(labels: Sequence[str], values: Sequence[float]) -> Float64MultiArray:
     """A Float64MultiArray whose single dimension's label lists the entries' names."""
     msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=','.join(labels), size=len(values), stride=len(values))]
+    n = len(values)
+    msg.layout.dim = [MultiArrayDimension(label=','.join(labels), size=n, stride=n)]
     msg.data = [float(v) for v in values]
     return msg
 

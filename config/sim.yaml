@@ -1,0 +1,29 @@
+# `ros2 run adp_tracker sim --ros-args --params-file config/sim.yaml`
+# Defaults are the vineyard.yaml scenario (a field robot with limits, noise and lateral slip).
+sim:
+  ros__parameters:
+    wheelbase_m: 0.8
+    physics_dt_s: 0.001
+    odom_rate_hz: 50.0
+    real_time_factor: 1.0
+    lockstep: false
+    lockstep_timeout_s: 1.0
+    cmd_timeout_s: 0.5
+    initial_x_m: -0.8
+    initial_y_m: -1.2
+    initial_heading_rad: 1.3962634015954636  # 4*pi/9
+    initial_steer_rad: 0.0
+    steer_max_rad: 0.6
+    steer_rate_max_rad_s: 1.0
+    speed_min_m_s: 0.0
+    speed_max_m_s: 1.0
+    slip_model: lateral        # none | paper | lateral | sideslip
+    slip_amplitude: 0.2        # lateral: m/s to the right of the heading
+    slip_start_s: 20.0
+    slip_stop_s: 140.0
+    slip_ratio: 0.0
+    paper_steer_rate_rad_s: 1.0
+    noise_position_m: 0.01
+    noise_heading_rad: 0.003490658503988659  # 0.2 deg
+    noise_seed: 0
+    publish_clock: true
