@@ -44,6 +44,7 @@ class RunData:
         cmd_t_s, cmd: (J,) times [s] and (J, 2) commands [v m/s, δ̇ rad/s].
         source: where the run came from (free text, e.g. the bag path and state topic).
         missing: names of the topics (or series) that were absent.
+        warnings: problems met while producing the run (e.g. a truncated bag), for the report.
         t0_s: the run's start for time-weighted metrics (ITAE, ITSE) [s]; NaN = ``t_s[0]``.
 
     Arrays are copied to float (bool for ``slip_active``) and checked in ``__post_init__``;
@@ -62,6 +63,7 @@ class RunData:
     cmd: np.ndarray = field(default_factory=lambda: _empty(2))
     source: str = ''
     missing: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
     t0_s: float = math.nan
 
     def __post_init__(self) -> None:
@@ -96,6 +98,7 @@ class RunData:
             labels = tuple(f'w{i + 1}' for i in range(self.weights.shape[1]))
         setf('weight_labels', labels)
         setf('missing', tuple(str(m) for m in self.missing))
+        setf('warnings', tuple(str(w) for w in self.warnings))
         setf('t0_s', float(self.t0_s))
         if not math.isnan(self.t0_s) and not math.isfinite(self.t0_s):
             raise ValueError(f't0_s: must be finite or NaN, got {self.t0_s}')
