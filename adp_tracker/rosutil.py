@@ -92,10 +92,24 @@ def declare_params(node: Node, params: Sequence[Param]) -> dict[str, Any]:
     """
     values: dict[str, Any] = {}
     for param in params:
-        value = node.declare_parameter(param.name, param.default, param.descriptor()).value
+        default = param.default
+        if isinstance(default, list | tuple) and not default:
+            # an empty list has no type of its own: declare a (statically typed) double array
+            default = Parameter.Type.DOUBLE_ARRAY
+        value = node.declare_parameter(param.name, default, param.descriptor()).value
+        value = _plain(value)
         param.check(value)
         values[param.name] = value
     return values
+
+
+def _plain(value: Any) -> Any:
+    """Parameter value as plain Python: arrays become tuples, unset arrays become ()."""
+    if value is None:
+        return ()
+    if isinstance(value, list | tuple) or hasattr(value, 'tolist'):
+        return tuple(value)
+    return value
 
 
 def on_set_validator(
@@ -111,12 +125,13 @@ def on_set_validator(
     by_name = {param.name: param for param in params}
 
     def callback(changes: list[Parameter]) -> SetParametersResult:
-        merged = {name: node.get_parameter(name).value for name in by_name}
+        merged = {name: _plain(node.get_parameter(name).value) for name in by_name}
         try:
             for change in changes:
                 if change.name in by_name:
-                    by_name[change.name].check(change.value)
-                    merged[change.name] = change.value
+                    value = _plain(change.value)
+                    by_name[change.name].check(value)
+                    merged[change.name] = value
             if validate is not None:
                 validate(merged)
         except (ValueError, TypeError) as exc:

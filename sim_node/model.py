@@ -137,6 +137,51 @@ def state_derivative(q: np.ndarray | tuple, speed_m_s: float, steer_rate_rad_s: 
             steer_rate_rad_s + sd)
 
 
+#: the simulator's parameters (the `sim` node's and a scenario's ``sim:`` section) with the
+#: default scenario's values (vineyard.yaml: a field robot with limits, noise and slip)
+SIM_PARAMETER_DEFAULTS: dict[str, float | int | str] = {
+    'wheelbase_m': 0.8,
+    'physics_dt_s': 0.001,
+    'initial_x_m': PAPER_INITIAL_STATE[0],
+    'initial_y_m': PAPER_INITIAL_STATE[1],
+    'initial_heading_rad': PAPER_INITIAL_STATE[2],
+    'initial_steer_rad': PAPER_INITIAL_STATE[3],
+    'steer_max_rad': 0.6,
+    'steer_rate_max_rad_s': 1.0,
+    'speed_min_m_s': 0.0,
+    'speed_max_m_s': 1.0,
+    'slip_model': 'lateral',
+    'slip_amplitude': 0.2,
+    'slip_start_s': 20.0,
+    'slip_stop_s': 140.0,
+    'slip_ratio': 0.0,
+    'paper_steer_rate_rad_s': 1.0,
+    'noise_position_m': 0.01,
+    'noise_heading_rad': math.radians(0.2),
+    'noise_seed': 0,
+}
+
+
+def sim_config_from_params(values: dict) -> SimConfig:
+    """SimConfig from flat parameter values named as SIM_PARAMETER_DEFAULTS (ValueError if bad)."""
+    limits = ActuatorLimits(
+        steer_max_rad=values['steer_max_rad'],
+        steer_rate_max_rad_s=values['steer_rate_max_rad_s'],
+        speed_min_m_s=values['speed_min_m_s'], speed_max_m_s=values['speed_max_m_s'])
+    slip = SlipConfig(
+        model=values['slip_model'], amplitude=values['slip_amplitude'],
+        start_s=values['slip_start_s'], stop_s=values['slip_stop_s'],
+        paper_steer_rate_rad_s=values['paper_steer_rate_rad_s'],
+        slip_ratio=values['slip_ratio'])
+    return SimConfig(
+        wheelbase_m=values['wheelbase_m'], physics_dt_s=values['physics_dt_s'],
+        limits=limits, slip=slip,
+        initial_state=(values['initial_x_m'], values['initial_y_m'],
+                       values['initial_heading_rad'], values['initial_steer_rad']),
+        noise_position_m=values['noise_position_m'],
+        noise_heading_rad=values['noise_heading_rad'], noise_seed=int(values['noise_seed']))
+
+
 class Simulator:
     """The simulated robot: RK4 state, sim time, actuator limits, seeded odometry noise.
 

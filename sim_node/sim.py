@@ -27,7 +27,6 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from adp_tracker import interfaces as itf
-from adp_tracker.control_api import ActuatorLimits
 from adp_tracker.msgconv import s_to_sec_nanosec, yaw_to_quaternion
 from adp_tracker.rosutil import (
     RELIABLE_QOS,
@@ -37,12 +36,14 @@ from adp_tracker.rosutil import (
     on_set_validator,
     spin_node,
 )
-from sim_node.model import PAPER_INITIAL_STATE, SLIP_MODELS, SimConfig, Simulator, SlipConfig
+from sim_node.model import SIM_PARAMETER_DEFAULTS, SLIP_MODELS, Simulator, sim_config_from_params
 
 INF = math.inf
+D = SIM_PARAMETER_DEFAULTS
 PARAMS = (
-    Param('wheelbase_m', 0.8, 'distance between the axles L', 0.05, 20.0, unit='m'),
-    Param('physics_dt_s', 0.001, 'RK4 integration step', 1e-5, 0.1, unit='s'),
+    Param('wheelbase_m', D['wheelbase_m'], 'distance between the axles L', 0.05, 20.0,
+          unit='m'),
+    Param('physics_dt_s', D['physics_dt_s'], 'RK4 integration step', 1e-5, 0.1, unit='s'),
     Param('odom_rate_hz', 50.0, 'rate of odometry, /clock and the control period in lockstep',
           1.0, 1000.0, unit='Hz'),
     Param('real_time_factor', 1.0, 'sim seconds per wall second; 0 = as fast as possible',
@@ -52,52 +53,42 @@ PARAMS = (
           0.01, 60.0, unit='s'),
     Param('cmd_timeout_s', 0.5, 'sim time without commands after which the robot stops',
           0.0, 60.0, unit='s'),
-    Param('initial_x_m', PAPER_INITIAL_STATE[0], 'initial x', unit='m'),
-    Param('initial_y_m', PAPER_INITIAL_STATE[1], 'initial y', unit='m'),
-    Param('initial_heading_rad', PAPER_INITIAL_STATE[2], 'initial heading', unit='rad'),
-    Param('initial_steer_rad', PAPER_INITIAL_STATE[3], 'initial steering angle', unit='rad'),
-    Param('steer_max_rad', 0.6, 'steering angle limit |δ| (.inf = none)', 0.0, INF, unit='rad'),
-    Param('steer_rate_max_rad_s', 1.0, 'steering rate limit |δ̇| (.inf = none)', 0.0, INF,
-          unit='rad/s'),
-    Param('speed_min_m_s', 0.0, 'lowest speed (-.inf = none)', -INF, INF, unit='m/s'),
-    Param('speed_max_m_s', 1.0, 'highest speed (.inf = none)', -INF, INF, unit='m/s'),
-    Param('slip_model', 'lateral', 'wheel slip model', choices=SLIP_MODELS),
-    Param('slip_amplitude', 0.2, 'paper: D amplitude [m/s]; lateral: slip velocity to the '
-          'right [m/s]; sideslip: slip angle [rad]'),
-    Param('slip_start_s', 20.0, 'slip switches on at this sim time (T1)', 0.0, INF, unit='s'),
-    Param('slip_stop_s', 140.0, 'slip switches off at this sim time (T2, .inf = never)',
+    Param('duration_s', 0.0, 'sim time at which the simulation holds (0 = run forever)',
           0.0, INF, unit='s'),
-    Param('slip_ratio', 0.0, 'sideslip: longitudinal slip ratio s, v_eff = (1-s)v', 0.0, 0.99),
-    Param('paper_steer_rate_rad_s', 1.0, "paper: the D term on δ̇ (0 = off)", unit='rad/s'),
-    Param('noise_position_m', 0.01, 'odometry position noise σ', 0.0, 10.0, unit='m'),
-    Param('noise_heading_rad', math.radians(0.2), 'odometry heading noise σ', 0.0, 1.0,
+    Param('initial_x_m', D['initial_x_m'], 'initial x', unit='m'),
+    Param('initial_y_m', D['initial_y_m'], 'initial y', unit='m'),
+    Param('initial_heading_rad', D['initial_heading_rad'], 'initial heading', unit='rad'),
+    Param('initial_steer_rad', D['initial_steer_rad'], 'initial steering angle', unit='rad'),
+    Param('steer_max_rad', D['steer_max_rad'], 'steering angle limit |δ| (.inf = none)',
+          0.0, INF, unit='rad'),
+    Param('steer_rate_max_rad_s', D['steer_rate_max_rad_s'],
+          'steering rate limit |δ̇| (.inf = none)', 0.0, INF, unit='rad/s'),
+    Param('speed_min_m_s', D['speed_min_m_s'], 'lowest speed (-.inf = none)', -INF, INF,
+          unit='m/s'),
+    Param('speed_max_m_s', D['speed_max_m_s'], 'highest speed (.inf = none)', -INF, INF,
+          unit='m/s'),
+    Param('slip_model', D['slip_model'], 'wheel slip model', choices=SLIP_MODELS),
+    Param('slip_amplitude', D['slip_amplitude'], 'paper: D amplitude [m/s]; lateral: slip '
+          'velocity to the right [m/s]; sideslip: slip angle [rad]'),
+    Param('slip_start_s', D['slip_start_s'], 'slip switches on at this sim time (T1)',
+          0.0, INF, unit='s'),
+    Param('slip_stop_s', D['slip_stop_s'], 'slip switches off at this sim time (T2, .inf = '
+          'never)', 0.0, INF, unit='s'),
+    Param('slip_ratio', D['slip_ratio'], 'sideslip: longitudinal slip ratio s, '
+          'v_eff = (1-s)v', 0.0, 0.99),
+    Param('paper_steer_rate_rad_s', D['paper_steer_rate_rad_s'],
+          'paper: the D term on δ̇ (0 = off)', unit='rad/s'),
+    Param('noise_position_m', D['noise_position_m'], 'odometry position noise σ', 0.0, 10.0,
+          unit='m'),
+    Param('noise_heading_rad', D['noise_heading_rad'], 'odometry heading noise σ', 0.0, 1.0,
           unit='rad'),
-    Param('noise_seed', 0, 'seed of the odometry noise', 0, 2**31 - 1),
+    Param('noise_seed', D['noise_seed'], 'seed of the odometry noise', 0, 2**31 - 1),
     Param('publish_clock', True, 'publish /clock (the simulator owns sim time)'),
     Param('odom_frame', itf.ODOM_FRAME, 'odometry frame id', read_only=True),
     Param('base_frame', itf.BASE_FRAME, 'robot base frame id', read_only=True),
 )
 _RESTART_PARAMS = ('physics_dt_s', 'odom_rate_hz', 'real_time_factor', 'lockstep')
 
-
-def sim_config_from(values: dict[str, Any]) -> SimConfig:
-    """Build the pure SimConfig from the node's parameter values (raises ValueError)."""
-    limits = ActuatorLimits(
-        steer_max_rad=values['steer_max_rad'],
-        steer_rate_max_rad_s=values['steer_rate_max_rad_s'],
-        speed_min_m_s=values['speed_min_m_s'], speed_max_m_s=values['speed_max_m_s'])
-    slip = SlipConfig(
-        model=values['slip_model'], amplitude=values['slip_amplitude'],
-        start_s=values['slip_start_s'], stop_s=values['slip_stop_s'],
-        paper_steer_rate_rad_s=values['paper_steer_rate_rad_s'],
-        slip_ratio=values['slip_ratio'])
-    return SimConfig(
-        wheelbase_m=values['wheelbase_m'], physics_dt_s=values['physics_dt_s'],
-        limits=limits, slip=slip,
-        initial_state=(values['initial_x_m'], values['initial_y_m'],
-                       values['initial_heading_rad'], values['initial_steer_rad']),
-        noise_position_m=values['noise_position_m'],
-        noise_heading_rad=values['noise_heading_rad'], noise_seed=values['noise_seed'])
 
 
 class SimNode(Node):
@@ -109,7 +100,7 @@ class SimNode(Node):
             raise ValueError('use_sim_time: the simulator owns /clock; run it with '
                              'use_sim_time:=false')
         self._values = declare_params(self, PARAMS)
-        self.sim = Simulator(sim_config_from(self._values))
+        self.sim = Simulator(sim_config_from_params(self._values))
         self.add_on_set_parameters_callback(
             on_set_validator(self, PARAMS, self._validate))
         self._period_s = 1.0 / self._values['odom_rate_hz']
@@ -117,6 +108,7 @@ class SimNode(Node):
         self._last_cmd_sim_s = 0.0
         self._waiting_for_command = False
         self._published_once = False
+        self.finished = False
         self._last_publish_wall = time.monotonic()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
 
@@ -152,13 +144,13 @@ class SimNode(Node):
         for name in _RESTART_PARAMS:
             if values[name] != self._values[name]:
                 raise ValueError(f'{name}: cannot change while running (restart the node)')
-        sim_config_from(values)
+        sim_config_from_params(values)
 
     def _after_set(self, changes: list) -> None:
         for change in changes:
             if change.name in self._values:
                 self._values[change.name] = change.value
-        self.sim.set_config(sim_config_from(self._values))
+        self.sim.set_config(sim_config_from_params(self._values))
 
     # -- callbacks --------------------------------------------------------------------------
     def _on_cmd(self, msg: Twist) -> None:
@@ -202,6 +194,12 @@ class SimNode(Node):
             self._publish()
 
     def _step_and_publish(self) -> None:
+        duration = self._values['duration_s']
+        if duration > 0.0 and self.sim.t_s >= duration - 0.5 * self._period_s:
+            if not self.finished:
+                self.finished = True
+                self.get_logger().info(f'duration_s {duration} reached: holding')
+            return
         v, rate = self._command
         timeout = self._values['cmd_timeout_s']
         if not self._lockstep and timeout > 0.0 and self.sim.t_s - self._last_cmd_sim_s > timeout:
