@@ -12,8 +12,9 @@ start (``RunData.start_s``, not the window start):
     ITSE    = ∫_a^b τ·e² dt
     max_abs = max_i |e_i|
 
-Integrals use the trapezoidal rule on the samples in [a, b] plus e linearly interpolated at
-a and b (so window integrals add up to the whole-run integral). Non-finite samples are dropped
+Integrals use the trapezoidal rule on the samples in [a, b], with the integrand (e, |e|,
+τ|e|, e², τe²) linearly interpolated at a and b, so the integrals over adjacent windows add
+up exactly to the integral over their union. Non-finite samples are dropped
 before anything is computed; ``n`` counts the finite samples used, ``n_nonfinite`` the
 dropped ones (the trapezoid then spans the gap). Without a finite sample in the window every
 metric is NaN; with a single sample the integrals are 0.
@@ -40,21 +41,17 @@ def _trapz(y: np.ndarray, t: np.ndarray) -> float:
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
 
 
-def _clip_window(t_s: np.ndarray, e: np.ndarray, t0_s: float, t1_s: float
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Samples of (t, e) in [t0, t1] with e interpolated at the bounds; also the raw mask."""
-    inside = (t_s >= t0_s) & (t_s <= t1_s)
-    t_w, e_w = t_s[inside], e[inside]
-    if t_s.size >= 2:
-        lo, hi = max(t0_s, t_s[0]), min(t1_s, t_s[-1])
-        if lo <= hi:
-            if t_w.size == 0 or t_w[0] > lo:
-                t_w = np.concatenate(([lo], t_w))
-                e_w = np.concatenate(([np.interp(lo, t_s, e)], e_w))
-            if t_w[-1] < hi:
-                t_w = np.concatenate((t_w, [hi]))
-                e_w = np.concatenate((e_w, [np.interp(hi, t_s, e)]))
-    return t_w, e_w, inside
+def _window_integral(t_s: np.ndarray, y: np.ndarray, t0_s: float, t1_s: float) -> float:
+    """Trapezoidal ∫y dt over [t0, t1] ∩ [t_0, t_n], y linearly interpolated at the bounds."""
+    if t_s.size < 2:
+        return 0.0
+    lo, hi = max(t0_s, t_s[0]), min(t1_s, t_s[-1])
+    if lo >= hi:
+        return 0.0
+    inside = (t_s > lo) & (t_s < hi)
+    t_w = np.concatenate(([lo], t_s[inside], [hi]))
+    y_w = np.concatenate(([np.interp(lo, t_s, y)], y[inside], [np.interp(hi, t_s, y)]))
+    return _trapz(y_w, t_w)
 
 
 def error_metrics(t_s: np.ndarray, e: np.ndarray, t_run_s: float | None = None,
@@ -78,22 +75,22 @@ def error_metrics(t_s: np.ndarray, e: np.ndarray, t_run_s: float | None = None,
     t_f, e_f = t_s[finite], e[finite]
     if t_run_s is None:
         t_run_s = float(t_f[0]) if t_f.size else 0.0
-    t_w, e_w, inside = _clip_window(t_f, e_f, t0_s, t1_s)
+    inside = (t_f >= t0_s) & (t_f <= t1_s)
     out = {name: math.nan for name in METRIC_NAMES}
     out['n'] = float(np.count_nonzero(inside))
     out['n_nonfinite'] = float(n_nonfinite)
     if not np.any(inside):
         return out
     samples = e_f[inside]
-    tau = t_w - t_run_s
-    abs_e, sq_e = np.abs(e_w), e_w * e_w
+    tau = t_f - t_run_s
+    abs_e, sq_e = np.abs(e_f), e_f * e_f
     out.update(
         rmse=float(np.sqrt(np.mean(samples * samples))),
-        ie=_trapz(e_w, t_w),
-        iae=_trapz(abs_e, t_w),
-        itae=_trapz(tau * abs_e, t_w),
-        ise=_trapz(sq_e, t_w),
-        itse=_trapz(tau * sq_e, t_w),
+        ie=_window_integral(t_f, e_f, t0_s, t1_s),
+        iae=_window_integral(t_f, abs_e, t0_s, t1_s),
+        itae=_window_integral(t_f, tau * abs_e, t0_s, t1_s),
+        ise=_window_integral(t_f, sq_e, t0_s, t1_s),
+        itse=_window_integral(t_f, tau * sq_e, t0_s, t1_s),
         max_abs=float(np.max(np.abs(samples))),
     )
     return out
