@@ -326,13 +326,6 @@ class _TimeProfile:
         a.append(0.0)
         return cls(t, list(s_knots), list(v_knots), a)
 
-    @classmethod
-    def from_stamps(cls, t: np.ndarray, s: np.ndarray) -> _TimeProfile:
-        """Piecewise constant speed between stamped poses."""
-        dt = np.diff(t)
-        v = np.diff(s) / dt
-        return cls(t.tolist(), s.tolist(), v.tolist() + [0.0], [0.0] * len(t))
-
     def at(self, t: float) -> tuple[float, float]:
         """(s, v) at time t inside [t_start, t_end)."""
         k = bisect.bisect_right(self.t, t) - 1
@@ -356,6 +349,66 @@ class _TimeProfile:
         return self.t[k] + tau, v + a * tau
 
 
+class _StampProfile:
+    """s(t) through stamped poses: monotone cubic Hermite (Fritsch–Carlson knot speeds).
+
+    Exact for constant speed, within ~1e-5 m of a constant-acceleration ramp sampled every
+    5 cm, speed continuous; waits (repeated positions) stay waits.
+    """
+
+    def __init__(self, t: np.ndarray, s: np.ndarray) -> None:
+        dt = np.diff(t)
+        m = np.diff(s) / dt
+        d = np.empty(len(t))
+        d[0], d[-1] = m[0], m[-1]
+        if len(m) > 1:
+            h0, h1, m0, m1 = dt[:-1], dt[1:], m[:-1], m[1:]
+            w1, w2 = 2.0 * h1 + h0, h1 + 2.0 * h0
+            with np.errstate(divide='ignore', invalid='ignore'):
+                hm = (w1 + w2) / (w1 / m0 + w2 / m1)
+            d[1:-1] = np.where((m0 > 0.0) & (m1 > 0.0), hm, 0.0)
+        self.t, self.s, self.v = t.tolist(), s.tolist(), d.tolist()
+        self.t_start, self.t_end = self.t[0], self.t[-1]
+
+    def _eval(self, k: int, tau: float) -> tuple[float, float]:
+        h = self.t[k + 1] - self.t[k]
+        u = tau / h
+        u2, u3 = u * u, u * u * u
+        s0, s1, v0, v1 = self.s[k], self.s[k + 1], self.v[k], self.v[k + 1]
+        s = ((2 * u3 - 3 * u2 + 1) * s0 + (u3 - 2 * u2 + u) * h * v0
+             + (-2 * u3 + 3 * u2) * s1 + (u3 - u2) * h * v1)
+        v = ((6 * u2 - 6 * u) * (s0 - s1) / h + (3 * u2 - 4 * u + 1) * v0
+             + (3 * u2 - 2 * u) * v1)
+        return s, v
+
+    def at(self, t: float) -> tuple[float, float]:
+        k = bisect.bisect_right(self.t, t) - 1
+        k = len(self.t) - 2 if k > len(self.t) - 2 else k
+        return self._eval(k, t - self.t[k])
+
+    def time_of(self, s: float) -> tuple[float, float]:
+        if s <= self.s[0]:
+            return self.t[0], self.v[0]
+        k = bisect.bisect_left(self.s, s) - 1
+        if k >= len(self.s) - 1:
+            return self.t[-1], 0.0
+        h = self.t[k + 1] - self.t[k]
+        lo, hi = 0.0, h
+        tau = h * (s - self.s[k]) / (self.s[k + 1] - self.s[k])
+        for _ in range(60):  # safeguarded Newton on the monotone cubic
+            val, v = self._eval(k, tau)
+            f = val - s
+            if abs(f) < 1e-12:
+                break
+            if f > 0.0:
+                hi = tau
+            else:
+                lo = tau
+            nxt = tau - f / v if v > 0.0 else -1.0
+            tau = nxt if lo < nxt < hi else 0.5 * (lo + hi)
+        return self.t[k] + tau, self._eval(k, tau)[1]
+
+
 # ----------------------------------------------------------------------------- the path
 
 
@@ -368,7 +421,8 @@ class ReferencePath:
     ``window_back_m`` / ``window_ahead_m`` (projection window around the progress hint).
     """
 
-    def __init__(self, geometry: _SegmentGeometry | _SampledGeometry, profile: _TimeProfile,
+    def __init__(self, geometry: _SegmentGeometry | _SampledGeometry,
+                 profile: _TimeProfile | _StampProfile,
                  wheelbase_m: float, *, stamped: bool, warnings: tuple[str, ...] = (),
                  window_back_m: float = WINDOW_BACK_M,
                  window_ahead_m: float = WINDOW_AHEAD_M) -> None:
@@ -618,7 +672,7 @@ def path_from_arrays(arrays: dict, wheelbase_m: float = 0.8, speed_m_s: float = 
             if ti > t_kn[-1]:
                 t_kn.append(float(ti))
                 s_kn.append(float(si))
-        prof = _TimeProfile.from_stamps(np.array(t_kn), np.array(s_kn))
+        prof = _StampProfile(np.array(t_kn), np.array(s_kn))
     else:
         prof = _TimeProfile.from_speeds(t_start_s, [0.0, geo.length], [speed_m_s, speed_m_s])
     return ReferencePath(geo, prof, wheelbase_m, stamped=bool(stamped), warnings=tuple(warnings))
@@ -659,7 +713,9 @@ def _spline_resample(u: np.ndarray, x: np.ndarray, y: np.ndarray, th: np.ndarray
     pts = np.column_stack((x, y))
     if th is not None:
         spl = CubicHermiteSpline(u, pts, np.column_stack((np.cos(th), np.sin(th))))
-    elif len(u) >= 3:
+    elif len(u) >= 4:
+        spl = CubicSpline(u, pts, bc_type='not-a-knot')
+    elif len(u) == 3:
         spl = CubicSpline(u, pts, bc_type='natural')
     else:
         spl = CubicSpline(u, pts, bc_type='clamped')
