@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 BOUND_MODES = ('zero', 'constant', 'quadratic')
+NORMALIZATIONS = ('none', 'error_norm')
 
 
 def basis_size(n_states: int) -> int:
@@ -90,6 +91,10 @@ class CriticConfig:
     ``bound_mode`` / ``bound_coeff`` select the uncertainty-bound term γ_z²(e) of Eq. 17:
     'zero' (0), 'constant' (coeff) or 'quadratic' (coeff·‖e‖²).
     ``weight_norm_max``: above this norm (or if non-finite) the weights are reset.
+    ``normalization``: 'none' (the paper) or 'error_norm': A and B are both divided by
+    (‖e‖² + ``normalization_floor_m``²) before entering the filters. Both are quadratic in e,
+    so this is a weighted least squares with the same solution W; it makes the learning speed
+    independent of the error size (otherwise E ∝ ‖e‖⁴ and the law is idle near e = 0).
     """
 
     n_states: int = 4
@@ -102,6 +107,8 @@ class CriticConfig:
     bound_mode: str = 'zero'
     bound_coeff: float = 0.0
     weight_norm_max: float = 1.0e6
+    normalization: str = 'none'
+    normalization_floor_m: float = 0.01
 
     def __post_init__(self) -> None:
         if not isinstance(self.n_states, int) or self.n_states < 1:
@@ -122,6 +129,12 @@ class CriticConfig:
             raise ValueError(f'r_diag: entries must be finite and > 0, got {self.r_diag}')
         if self.bound_mode not in BOUND_MODES:
             raise ValueError(f'bound_mode: must be one of {BOUND_MODES}, got {self.bound_mode!r}')
+        if self.normalization not in NORMALIZATIONS:
+            raise ValueError(f'normalization: must be one of {NORMALIZATIONS}, '
+                             f'got {self.normalization!r}')
+        if not (math.isfinite(self.normalization_floor_m) and self.normalization_floor_m > 0.0):
+            raise ValueError(f'normalization_floor_m: must be > 0, '
+                             f'got {self.normalization_floor_m}')
         if not (self.weight_norm_max > 0.0):
             raise ValueError(f'weight_norm_max: must be > 0, got {self.weight_norm_max}')
 
@@ -281,7 +294,13 @@ class Critic:
 
         Returns True if the weights were reset.
         """
-        return self.update_ab(self.regressor(e, e_dot), self.target(e, u), dt_s)
+        a = self.regressor(e, e_dot)
+        b = self.target(e, u)
+        if self.config.normalization == 'error_norm':
+            scale = 1.0 / (float(np.dot(e, e)) + self.config.normalization_floor_m ** 2)
+            a *= scale
+            b *= scale
+        return self.update_ab(a, b, dt_s)
 
     def _reset_weights(self, reason: str) -> bool:
         self.n_resets += 1
