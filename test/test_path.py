@@ -281,13 +281,16 @@ def test_zero_orientations_fall_back_to_tangents():
 # ----------------------------------------------------------------------------- projection
 
 
-def brute_force(path, x, y, s_lo, s_hi, step=2e-4):
-    ss = np.arange(s_lo, s_hi + step, step)
-    ss[-1] = min(ss[-1], s_hi)
-    pts = np.array([path.sample_s(s).q[:2] for s in ss])
-    d = np.hypot(pts[:, 0] - x, pts[:, 1] - y)
-    i = int(np.argmin(d))
-    return ss[i], d[i]
+def brute_force(path, x, y, s_lo, s_hi):
+    """Closest point by dense sampling: every 2 mm, then every 10 µm around the best."""
+    def best(ss):
+        pts = np.array([path.sample_s(s).q[:2] for s in ss])
+        d = np.hypot(pts[:, 0] - x, pts[:, 1] - y)
+        i = int(np.argmin(d))
+        return ss[i], d[i]
+
+    s0, _ = best(np.append(np.arange(s_lo, s_hi, 2e-3), s_hi))
+    return best(np.clip(np.arange(s0 - 3e-3, s0 + 3e-3, 1e-5), s_lo, s_hi))
 
 
 @pytest.mark.parametrize('which', ['analytic', 'rebuilt'])
