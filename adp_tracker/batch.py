@@ -1,0 +1,306 @@
+"""Batch runner: scenarios and sweeps without ROS, through the same pure modules.
+
+One control step here is what the ROS nodes do in lockstep: the simulator's measurement goes
+through the message conversions the controller node sees (heading via a quaternion, stamps in
+nanoseconds, the reference rebuilt from its published poses), the controller steps once, the
+simulator integrates one control period. So a lockstep ROS run and a batch run of the same
+scenario give the same metrics (tested to 1e-6 relative).
+
+    python -m adp_tracker.batch --scenario config/vineyard.yaml --out runs/batch
+        --sweep sim.slip_amplitude=0.1,0.2,0.3 --sweep controller.controller=robust_adp,stanley
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable, Iterable, Mapping, Sequence
+import csv
+from dataclasses import dataclass
+import itertools
+import json
+import math
+from pathlib import Path
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+from adp_tracker.control import make_controller
+from adp_tracker.metrics import compute_metrics, run_errors
+from adp_tracker.msgconv import s_to_sec_nanosec
+from adp_tracker.path import ReferencePath, path_from_arrays, vineyard_path
+from adp_tracker.rundata import RunData
+from adp_tracker.scenario import Scenario, ScenarioError, load_scenario, parse_set
+from sim_node.model import Simulator
+
+#: a run counts as lost (the robot left the row) when |cross-track| exceeds this after slip
+#: starts [m]; rows are 5 m apart, so 1 m is well off the row but not yet in the next one
+LOST_CROSS_TRACK_M = 1.0
+
+
+def reference_arrays(scenario: Scenario) -> dict[str, np.ndarray]:
+    """The poses the reference node publishes for ``scenario`` (stamped, every spacing_m)."""
+    path = vineyard_path(scenario.vineyard_config(), scenario.controller['wheelbase_m'])
+    arrays = path.to_arrays(scenario.path['spacing_m'])
+    return {key: arrays[key] for key in ('t_s', 'x_m', 'y_m', 'yaw_rad')}
+
+
+def as_received(arrays: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Path arrays as a subscriber decodes them: stamps in whole ns, yaw via a quaternion."""
+    t = np.array([sum(x * f for x, f in zip(s_to_sec_nanosec(v), (1.0, 1e-9), strict=True))
+                  for v in arrays['t_s']])
+    yaw = np.array([_yaw_roundtrip(v) for v in arrays['yaw_rad']])
+    return {'t_s': t, 'x_m': np.asarray(arrays['x_m'], float),
+            'y_m': np.asarray(arrays['y_m'], float), 'yaw_rad': yaw}
+
+
+def _yaw_roundtrip(yaw: float) -> float:
+    half = 0.5 * yaw
+    qz, qw = math.sin(half), math.cos(half)
+    return math.atan2(2.0 * qw * qz, 1.0 - 2.0 * qz * qz)
+
+
+def _stamp_roundtrip(t: float) -> float:
+    sec, nanosec = s_to_sec_nanosec(t)
+    return sec + 1e-9 * nanosec
+
+
+def reference_path(scenario: Scenario) -> ReferencePath:
+    """The reference as the controller node builds it from the published Path."""
+    return path_from_arrays(as_received(reference_arrays(scenario)),
+                            wheelbase_m=scenario.controller['wheelbase_m'],
+                            speed_m_s=scenario.path['speed_m_s'])
+
+
+def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = None,
+                 stop_when_lost: bool = False) -> RunData:
+    """Simulate ``scenario`` closed loop; the run as :class:`RunData` (ground-truth states).
+
+    ``progress`` gets the fraction done now and then. With ``stop_when_lost`` the run ends
+    early once the robot is more than ``LOST_CROSS_TRACK_M`` off the path after slip starts
+    (for stability sweeps; the metrics then cover the run up to that point).
+    """
+    sim = Simulator(scenario.sim_config())
+    controller = make_controller(scenario.controller_config())
+    path = reference_path(scenario)
+    controller.set_path(path)
+    n, period = scenario.n_steps, scenario.period_s
+    t_s = np.empty(n + 1)
+    q = np.empty((n + 1, 4))
+    cmd = np.empty((n + 1, 2))
+    slip = np.empty(n + 1, dtype=bool)
+    weights: list[np.ndarray] = []
+    slip_start = scenario.sim['slip_start_s']
+    last = n
+    warnings: list[str] = []
+    for k in range(n + 1):
+        t = sim.t_s
+        t_s[k], q[k], slip[k] = _stamp_roundtrip(t), sim.state, sim.slip_now()[0]
+        meas = sim.measure()
+        meas[2] = _yaw_roundtrip(meas[2])
+        try:
+            out = controller.step(t_s[k], meas, period)
+            if not np.all(np.isfinite(q[k])):
+                raise ValueError('the state is no longer finite')
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            # the loop broke down (diverged): keep what was simulated up to here
+            warnings.append(f'run stopped at t = {t:.3f} s: {type(exc).__name__}: {exc}')
+            last = k - 1
+            break
+        cmd[k] = out.speed_m_s, out.steer_rate_rad_s
+        if out.weights is not None:
+            weights.append(np.asarray(out.weights, dtype=float))
+        if stop_when_lost and t >= slip_start and abs(out.errors[4]) > LOST_CROSS_TRACK_M:
+            last = k
+            break
+        if k < n:
+            try:
+                sim.advance(out.speed_m_s, out.steer_rate_rad_s, period)
+            except ValueError as exc:
+                warnings.append(f'run stopped at t = {t:.3f} s: {exc}')
+                last = k
+                break
+        if progress is not None and k % 500 == 0:
+            progress(k / n)
+    m = last + 1
+    w = np.array(weights[:m]) if weights else np.zeros((0, 0))
+    return RunData(
+        t_s=t_s[:m], q=q[:m], path=path, slip_t_s=t_s[:m], slip_active=slip[:m],
+        weights_t_s=t_s[:m] if weights else np.zeros(0), weights=w,
+        weight_labels=controller.weight_labels if weights else (),
+        cmd_t_s=t_s[:m], cmd=cmd[:m], source=f'batch:{scenario.name}', t0_s=0.0,
+        warnings=tuple(warnings))
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """One run's metrics and the summary row of a results table."""
+
+    label: dict[str, Any]
+    metrics: dict[str, Any]
+    lost: bool
+    wall_s: float
+
+    def row(self) -> dict[str, Any]:
+        """Flat row: the swept values, then the headline numbers."""
+        whole = self.metrics['errors']
+        slip = self.metrics['windows'].get('during_slip', {}).get('errors', whole)
+        effort = self.metrics.get('effort', {})
+        return {
+            **self.label,
+            'lost': self.lost,
+            't_end_s': round(self.metrics['t1_s'], 3),
+            'cross_track_rmse_slip_m': slip['cross_track']['rmse'],
+            'cross_track_max_slip_m': slip['cross_track']['max_abs'],
+            'cross_track_iae_m_s': whole['cross_track']['iae'],
+            'cross_track_itae_m_s2': whole['cross_track']['itae'],
+            'along_track_rmse_m': whole['along_track']['rmse'],
+            'e_x_rmse_m': whole['e_x']['rmse'],
+            'e_y_rmse_m': whole['e_y']['rmse'],
+            'int_v2': effort.get('int_v2', math.nan),
+            'int_steer_rate2': effort.get('int_steer_rate2', math.nan),
+            'wall_s': round(self.wall_s, 3),
+        }
+
+
+def evaluate(scenario: Scenario, label: Mapping[str, Any] | None = None,
+             stop_when_lost: bool = False) -> RunResult:
+    """Run ``scenario`` and compute its metrics (with the scenario's extra windows)."""
+    t0 = time.perf_counter()
+    run = run_scenario(scenario, stop_when_lost=stop_when_lost)
+    errors = run_errors(run)
+    metrics = compute_metrics(run, scenario.windows, errors)
+    cross = errors['cross_track']
+    after = run.t_s >= scenario.sim['slip_start_s']
+    lost = bool(run.t_s[-1] < scenario.duration_s - 1e-6 or (
+        np.any(after) and np.nanmax(np.abs(cross[after])) > LOST_CROSS_TRACK_M))
+    return RunResult(dict(label or {}), metrics, lost, time.perf_counter() - t0)
+
+
+def sweep(scenario: Scenario, axes: Mapping[str, Sequence[Any]],
+          progress: Callable[[str], None] | None = None) -> list[RunResult]:
+    """Every combination of ``axes`` (dotted key → values) applied to ``scenario``."""
+    keys = list(axes)
+    combos = list(itertools.product(*(axes[k] for k in keys))) if keys else [()]
+    results = []
+    for i, values in enumerate(combos, 1):
+        label = dict(zip(keys, values, strict=True))
+        result = evaluate(scenario.with_overrides(label), label)
+        results.append(result)
+        if progress is not None:
+            row = result.row()
+            progress(f'[{i}/{len(combos)}] {label or scenario.name}: cross-track RMSE '
+                     f'{100 * row["cross_track_rmse_slip_m"]:.2f} cm, max '
+                     f'{100 * row["cross_track_max_slip_m"]:.2f} cm'
+                     f'{" LOST" if result.lost else ""} ({result.wall_s:.1f} s)')
+    return results
+
+
+def stability_boundary(scenario: Scenario, key: str = 'sim.slip_amplitude', lo: float = 0.0,
+                       hi: float = 1.0, tol: float = 0.01,
+                       progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Largest value of ``key`` in [lo, hi] that is still tracked (bisection to ``tol``).
+
+    Tracked = not lost (see :data:`LOST_CROSS_TRACK_M`). Assumes tracked at ``lo``; if ``hi``
+    is tracked too, returns it with ``bounded`` False.
+    """
+    def tracked(value: float) -> bool:
+        result = evaluate(scenario.with_overrides({key: value}), stop_when_lost=True)
+        if progress is not None:
+            progress(f'  {key}={value:.4f}: {"lost" if result.lost else "tracked"}')
+        return not result.lost
+
+    if tracked(hi):
+        return {'key': key, 'boundary': hi, 'bounded': False, 'tol': tol}
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if tracked(mid):
+            lo = mid
+        else:
+            hi = mid
+    return {'key': key, 'boundary': lo, 'first_lost': hi, 'bounded': True, 'tol': tol}
+
+
+def write_table(results: Iterable[RunResult], out_dir: str | Path) -> Path:
+    """results.csv, results.json and results.md in ``out_dir``; returns the Markdown path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = [r.row() for r in results]
+    if not rows:
+        raise ValueError('no results to write')
+    with (out / 'results.csv').open('w', newline='') as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    (out / 'results.json').write_text(json.dumps(rows, indent=2, default=float) + '\n')
+    md = out / 'results.md'
+    md.write_text(markdown_table(rows) + '\n')
+    return md
+
+
+def markdown_table(rows: Sequence[Mapping[str, Any]]) -> str:
+    """A Markdown table of result rows; RMSE and max columns in m are shown in cm."""
+    def in_cm(key: str) -> bool:
+        return key.endswith('_m') and ('rmse' in key or 'max' in key)
+
+    def fmt(key: str, value: Any) -> str:
+        if isinstance(value, float):
+            return f'{100 * value:.2f}' if in_cm(key) else f'{value:.4g}'
+        return str(value)
+
+    headers = [k[:-2] + '_cm' if in_cm(k) else k for k in rows[0]]
+    lines = ['| ' + ' | '.join(headers) + ' |', '|' + '---|' * len(headers)]
+    lines += ['| ' + ' | '.join(fmt(k, v) for k, v in row.items()) + ' |' for row in rows]
+    return '\n'.join(lines)
+
+
+def _parse_axis(text: str) -> tuple[str, list[Any]]:
+    key, sep, values = text.partition('=')
+    if not sep or not values:
+        raise ScenarioError(f'--sweep {text!r}: expected SECTION.KEY=V1,V2,...')
+    return key, [parse_set([f'{key}={v}'])[key] for v in values.split(',')]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m adp_tracker.batch`: run a scenario or a sweep, write a results table."""
+    parser = argparse.ArgumentParser(prog='adp_tracker.batch', description=__doc__.split('\n')[0])
+    parser.add_argument('--scenario', action='append', default=[],
+                        help='scenario YAML (repeat: later files override earlier ones)')
+    parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
+                        help='override one scenario field')
+    parser.add_argument('--sweep', action='append', default=[], metavar='SECTION.KEY=V1,V2',
+                        help='sweep a field over values (repeat for a grid)')
+    parser.add_argument('--seeds', default='', help='comma-separated noise seeds to sweep')
+    parser.add_argument('--boundary', metavar='SECTION.KEY', default='',
+                        help='bisect the largest tracked value of this field instead')
+    parser.add_argument('--range', nargs=2, type=float, default=(0.0, 1.0), metavar=('LO', 'HI'))
+    parser.add_argument('--out', default='runs/batch', help='output directory')
+    args = parser.parse_args(argv)
+    try:
+        from adp_tracker.scenario import default_scenario_file
+        files = args.scenario or [default_scenario_file()]
+        scenario = load_scenario(files, parse_set(args.set))
+        axes = dict(_parse_axis(text) for text in args.sweep)
+        if args.seeds:
+            axes['sim.noise_seed'] = [int(s) for s in args.seeds.split(',')]
+    except ScenarioError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+
+    def say(text: str) -> None:
+        print(text, file=sys.stderr, flush=True)
+
+    if args.boundary:
+        result = stability_boundary(scenario, args.boundary, *args.range, progress=say)
+        print(json.dumps(result))
+        return 0
+    results = sweep(scenario, axes, progress=say)
+    md = write_table(results, args.out)
+    print(md.read_text())
+    print(f'results: {md.parent}/results.{{csv,json,md}}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,282 @@
+"""Scenario files: one YAML describes a whole run (path, simulator, controller, length).
+
+ROS-free. The same :class:`Scenario` drives the batch runner and the ROS demo, so both run the
+same experiment. File layout (every section optional; omitted keys take the defaults, which
+are the `vineyard.yaml` values)::
+
+    scenario:
+      name: vineyard
+      duration_s: 140.0
+      control_rate_hz: 50.0        # control and odometry rate
+      path:        {<VineyardConfig fields>, spacing_m: 0.05}
+      sim:         {<sim node parameters: slip_*, noise_*, limits, initial_*>}
+      controller:  {<ControllerConfig fields = controller node parameters>}
+      analysis:    {windows: {name: [t0_s, t1_s]}}
+
+Unknown keys, wrong types and bad values raise :class:`ScenarioError` naming the field
+(e.g. ``sim.slip_amplitude``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
+import math
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from adp_tracker.control import ControllerConfig
+from adp_tracker.path import VineyardConfig
+from sim_node.model import SIM_PARAMETER_DEFAULTS, SimConfig, sim_config_from_params
+
+TOP_DEFAULTS: dict[str, Any] = {'name': 'vineyard', 'duration_s': 140.0,
+                                'control_rate_hz': 50.0}
+PATH_EXTRA_DEFAULTS: dict[str, Any] = {'spacing_m': 0.05}
+
+
+class ScenarioError(ValueError):
+    """A scenario file or override that cannot be used; the message names the field."""
+
+
+def _defaults_of(cls: type) -> dict[str, Any]:
+    return {f.name: f.default for f in fields(cls)}
+
+
+def section_defaults() -> dict[str, dict[str, Any]]:
+    """Every section's keys with their defaults."""
+    return {
+        'path': {**_defaults_of(VineyardConfig), **PATH_EXTRA_DEFAULTS},
+        'sim': dict(SIM_PARAMETER_DEFAULTS),
+        'controller': _defaults_of(ControllerConfig),
+    }
+
+
+def _coerce(where: str, value: Any, default: Any) -> Any:
+    """``value`` as the type of ``default``; ScenarioError naming ``where`` otherwise."""
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ScenarioError(f'{where}: expected true/false, got {value!r}')
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ScenarioError(f'{where}: expected an integer, got {value!r}')
+        return value
+    if isinstance(default, float):
+        if isinstance(value, str) and value.strip().lower() in ('.inf', 'inf', '-.inf', '-inf'):
+            value = float(value.replace('.', ''))
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ScenarioError(f'{where}: expected a number, got {value!r}')
+        if math.isnan(value):
+            raise ScenarioError(f'{where}: NaN is not allowed')
+        return float(value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ScenarioError(f'{where}: expected a string, got {value!r}')
+        return value
+    if isinstance(default, tuple):
+        if not isinstance(value, Sequence) or isinstance(value, str) or not all(
+                isinstance(v, int | float) and not isinstance(v, bool) for v in value):
+            raise ScenarioError(f'{where}: expected a list of numbers, got {value!r}')
+        return tuple(float(v) for v in value)
+    return value
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: run length, rates and each module's configuration."""
+
+    name: str = 'vineyard'
+    duration_s: float = 140.0
+    control_rate_hz: float = 50.0
+    path: Mapping[str, Any] = field(default_factory=dict)
+    sim: Mapping[str, Any] = field(default_factory=dict)
+    controller: Mapping[str, Any] = field(default_factory=dict)
+    windows: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    source: str = '<defaults>'
+
+    @property
+    def period_s(self) -> float:
+        """Control (= odometry) period [s]."""
+        return 1.0 / self.control_rate_hz
+
+    @property
+    def n_steps(self) -> int:
+        """Number of control periods in the run."""
+        return int(round(self.duration_s * self.control_rate_hz))
+
+    def vineyard_config(self) -> VineyardConfig:
+        """The reference path's configuration."""
+        return VineyardConfig(**{k: v for k, v in self.path.items() if k != 'spacing_m'})
+
+    def sim_config(self) -> SimConfig:
+        """The simulator's configuration."""
+        return sim_config_from_params(self.sim)
+
+    def controller_config(self) -> ControllerConfig:
+        """The controller's configuration."""
+        return ControllerConfig.from_mapping(self.controller)
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
+        """A copy with dotted-key overrides applied (``sim.slip_amplitude`` → value)."""
+        return build_scenario(merge(self.as_dict(), dotted_to_nested(overrides)), self.source)
+
+    def as_dict(self) -> dict[str, Any]:
+        """The scenario as the nested mapping a file holds (all keys, defaults filled in)."""
+        return {
+            'name': self.name, 'duration_s': self.duration_s,
+            'control_rate_hz': self.control_rate_hz,
+            'path': dict(self.path), 'sim': dict(self.sim),
+            'controller': {k: list(v) if isinstance(v, tuple) else v
+                           for k, v in self.controller.items()},
+            'analysis': {'windows': {k: list(v) for k, v in self.windows.items()}},
+        }
+
+
+def merge(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
+    """Recursive dict merge: ``extra`` wins; nested mappings are merged, not replaced."""
+    out = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def dotted_to_nested(overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """{'sim.slip_amplitude': 0.3} → {'sim': {'slip_amplitude': 0.3}}."""
+    out: dict[str, Any] = {}
+    for key, value in overrides.items():
+        parts = key.split('.')
+        node = out
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ScenarioError(f'{key}: {part} is not a section')
+        node[parts[-1]] = value
+    return out
+
+
+def parse_set(items: Sequence[str]) -> dict[str, Any]:
+    """``--set sim.slip_amplitude=0.3`` strings → {dotted key: YAML-parsed value}."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition('=')
+        if not sep or not key.strip():
+            raise ScenarioError(f'--set {item!r}: expected SECTION.KEY=VALUE')
+        try:
+            out[key.strip()] = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise ScenarioError(f'--set {item!r}: value is not YAML: {exc}') from exc
+    return out
+
+
+def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
+    """Validate a nested mapping (a file's ``scenario:`` content) into a Scenario."""
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f'{source}: the scenario must be a mapping, got {type(data).__name__}')
+    known_top = set(TOP_DEFAULTS) | {'path', 'sim', 'controller', 'analysis'}
+    unknown = sorted(set(data) - known_top)
+    if unknown:
+        raise ScenarioError(f'{source}: unknown key(s) {", ".join(unknown)} '
+                            f'(known: {", ".join(sorted(known_top))})')
+    top = {k: _coerce(k, data.get(k, d), d) for k, d in TOP_DEFAULTS.items()}
+    if not top['duration_s'] > 0.0 or not math.isfinite(top['duration_s']):
+        raise ScenarioError(f'duration_s: must be > 0, got {top["duration_s"]}')
+    if not 0.0 < top['control_rate_hz'] <= 2000.0:
+        raise ScenarioError(f'control_rate_hz: must be in (0, 2000], got '
+                            f'{top["control_rate_hz"]}')
+    sections: dict[str, dict[str, Any]] = {}
+    for name, defaults in section_defaults().items():
+        given = data.get(name) or {}
+        if not isinstance(given, Mapping):
+            raise ScenarioError(f'{name}: must be a mapping, got {given!r}')
+        unknown = sorted(set(given) - set(defaults))
+        if unknown:
+            raise ScenarioError(f'{name}.{unknown[0]}: unknown key in section {name} '
+                                f'(known: {", ".join(sorted(defaults))})')
+        sections[name] = {k: _coerce(f'{name}.{k}', given.get(k, d), d)
+                          for k, d in defaults.items()}
+    windows = _windows(data.get('analysis') or {})
+    scenario = Scenario(name=top['name'], duration_s=top['duration_s'],
+                        control_rate_hz=top['control_rate_hz'], path=sections['path'],
+                        sim=sections['sim'], controller=sections['controller'],
+                        windows=windows, source=source)
+    for section, build in (('path', scenario.vineyard_config), ('sim', scenario.sim_config),
+                           ('controller', scenario.controller_config)):
+        try:
+            build()
+        except ValueError as exc:
+            raise ScenarioError(f'{section}.{exc}') from exc
+    period = scenario.period_s
+    physics = scenario.sim['physics_dt_s']
+    if abs(period / physics - round(period / physics)) > 1e-6:
+        raise ScenarioError(f'sim.physics_dt_s: {physics} s does not divide the control '
+                            f'period {period} s')
+    if scenario.path['spacing_m'] <= 0.0:
+        raise ScenarioError('path.spacing_m: must be > 0')
+    return scenario
+
+
+def _windows(analysis: Any) -> dict[str, tuple[float, float]]:
+    if not isinstance(analysis, Mapping):
+        raise ScenarioError(f'analysis: must be a mapping, got {analysis!r}')
+    unknown = sorted(set(analysis) - {'windows'})
+    if unknown:
+        raise ScenarioError(f'analysis.{unknown[0]}: unknown key (known: windows)')
+    out = {}
+    for name, value in (analysis.get('windows') or {}).items():
+        if (not isinstance(value, Sequence) or len(value) != 2
+                or not all(isinstance(v, int | float) for v in value) or value[1] <= value[0]):
+            raise ScenarioError(f'analysis.windows.{name}: expected [t0_s, t1_s] with '
+                                f't1_s > t0_s, got {value!r}')
+        out[str(name)] = (float(value[0]), float(value[1]))
+    return out
+
+
+def read_yaml(file_path: str | Path) -> dict[str, Any]:
+    """The ``scenario:`` mapping of a YAML file (ScenarioError if missing or malformed)."""
+    p = Path(file_path)
+    if not p.is_file():
+        raise ScenarioError(f'{p}: scenario file not found')
+    try:
+        doc = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f'{p}: not valid YAML: {exc}') from exc
+    if not isinstance(doc, Mapping) or 'scenario' not in doc:
+        raise ScenarioError(f'{p}: expected a top-level "scenario:" mapping')
+    unknown = sorted(set(doc) - {'scenario'})
+    if unknown:
+        raise ScenarioError(f'{p}: unknown top-level key(s) {", ".join(unknown)}')
+    return dict(doc['scenario'] or {})
+
+
+def load_scenario(files: Sequence[str | Path], overrides: Mapping[str, Any] | None = None
+                  ) -> Scenario:
+    """Load one or more scenario files (later ones override) and dotted-key overrides."""
+    data: dict[str, Any] = {}
+    for file_path in files:
+        data = merge(data, read_yaml(file_path))
+    if overrides:
+        data = merge(data, dotted_to_nested(overrides))
+    return build_scenario(data, ' + '.join(str(f) for f in files) or '<defaults>')
+
+
+def default_scenario_file(name: str = 'vineyard.yaml') -> Path:
+    """A scenario shipped in config/ (source tree or the installed share directory)."""
+    here = Path(__file__).resolve().parent
+    for candidate in (here.parent / 'config' / name,
+                      here.parents[3] / 'share' / 'adp_tracker' / 'config' / name
+                      if len(here.parents) > 3 else None):
+        if candidate is not None and candidate.is_file():
+            return candidate
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        candidate = Path(get_package_share_directory('adp_tracker')) / 'config' / name
+        if candidate.is_file():
+            return candidate
+    except (ImportError, LookupError):
+        pass
+    raise ScenarioError(f'{name}: not found in config/ or the installed share directory')

@@ -1,0 +1,44 @@
+# The default scenario: the paper's vineyard and start, with what a field robot has:
+# actuator limits, 50 Hz odometry/control, odometry noise, lateral slip 0.2 m/s from 20 s.
+# `make demo` runs it; the nodes' parameter defaults are these values.
+scenario:
+  name: vineyard
+  duration_s: 140.0
+  control_rate_hz: 50.0
+  path:
+    n_rows: 5
+    row_length_m: 10.0
+    row_spacing_m: 5.0
+    turn_diameter_m: 5.0
+    start_x_m: 0.0
+    start_y_m: 0.0
+    start_heading_rad: 1.5707963267948966   # pi/2: rows run along +y
+    first_turn: right
+    speed_m_s: 0.5
+    turn_speed_m_s: 0.5
+    spacing_m: 0.05
+  sim:
+    wheelbase_m: 0.8
+    physics_dt_s: 0.001
+    initial_x_m: -0.8
+    initial_y_m: -1.2
+    initial_heading_rad: 1.3962634015954636  # 4*pi/9
+    initial_steer_rad: 0.0
+    steer_max_rad: 0.6
+    steer_rate_max_rad_s: 1.0
+    speed_min_m_s: 0.0
+    speed_max_m_s: 1.0
+    slip_model: lateral
+    slip_amplitude: 0.2          # m/s to the right of the heading
+    slip_start_s: 20.0
+    slip_stop_s: 140.0
+    noise_position_m: 0.01
+    noise_heading_rad: 0.003490658503988659   # 0.2 deg
+    noise_seed: 0
+  controller:
+    controller: robust_adp
+    wheelbase_m: 0.8
+    steer_max_rad: 0.6
+    steer_rate_max_rad_s: 1.0
+    speed_min_m_s: 0.0
+    speed_max_m_s: 1.0
