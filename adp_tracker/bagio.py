@@ -244,8 +244,8 @@ class BagWriter:
             conn = self._writer.add_connection(
                 topic, msgtype, typestore=typestore(),
                 offered_qos_profiles=[qos if qos is not None else topic_qos(topic)])
-        except KeyError as exc:
-            raise BagError(f'topic {topic}: unknown message type {msgtype}') from exc
+        except Exception as exc:  # KeyError, rosbags' TypesysError and the like
+            raise BagError(f'topic {topic}: unknown message type {msgtype} ({exc})') from exc
         self._connections[topic] = conn
         self._types[topic] = msgtype
 
@@ -476,10 +476,13 @@ def _read_mcap_tolerant(file: Path, wanted: set[str] | None, out: RawBag) -> Non
     channels: dict[int, tuple[str, str]] = {}
     count = 0
     finished = False
+    good = 0  # byte offset after the last record read completely
     with file.open('rb') as fh:
         reader = StreamReader(fh, validate_crcs=True, record_size_limit=size)
+        stream = getattr(reader, '_stream', None)
         try:
             for record in reader.records:
+                good = getattr(stream, 'count', good)
                 if isinstance(record, Schema):
                     schemas[record.id] = record.name
                 elif isinstance(record, Channel):
@@ -496,16 +499,24 @@ def _read_mcap_tolerant(file: Path, wanted: set[str] | None, out: RawBag) -> Non
                     finished = True
         except (McapError, EOFError, ValueError, KeyError, OSError, MemoryError,
                 IndexError) as exc:
+            clean_end = type(exc).__name__ == 'EndOfFile' and good == size
+            if clean_end and (count or channels):
+                out.warnings.append(
+                    f'{file.name}: the file ends without an MCAP footer (recording not closed, '
+                    f'e.g. killed); {count} messages recovered up to the last complete chunk')
+                return
             if count == 0 and not channels:
                 raise BagError(f'{file}: not a readable MCAP file ({type(exc).__name__}: '
                                f'{exc})') from exc
             out.warnings.append(
-                f'{file.name}: truncated or corrupted after {count} messages '
-                f'({type(exc).__name__}: {exc}); the rest of the file ({size} bytes) is lost')
+                f'{file.name}: truncated or corrupted at byte {good} of {size} '
+                f'({type(exc).__name__}: {exc or "unexpected end of file"}); {count} messages '
+                f'recovered, the last {size - good} bytes are unreadable')
         except Exception as exc:  # zstd/lz4 errors and the like: same treatment
             if count == 0 and not channels:
                 raise BagError(f'{file}: not a readable MCAP file ({exc})') from exc
-            out.warnings.append(f'{file.name}: corrupted after {count} messages ({exc})')
+            out.warnings.append(f'{file.name}: corrupted at byte {good} of {size} ({exc}); '
+                                f'{count} messages recovered')
         else:
             if not finished:
                 out.warnings.append(
@@ -533,7 +544,7 @@ def read_raw(bag_path: str | Path, topics: Sequence[str] | None = None) -> RawBa
             out.warnings.append(f'{bag_path}: rosbags could not read the bag ({exc}); '
                                 'scanning the MCAP file record by record')
     elif bag_path.is_dir():
-        out.warnings.append(f'{bag_path}: no metadata.yaml (recording not closed); reading '
+        out.warnings.append(f'{bag_path}: no metadata.yaml (recording not closed?); reading '
                             f'{", ".join(f.name for f in files)} directly')
     for file in files:
         if file.suffix != '.mcap':
@@ -585,12 +596,12 @@ def _deserialize(raw: RawBag, name: str, expected: str) -> tuple[list[tuple[int,
 
 
 def _times(msgs: list[tuple[int, Any]], stamped: bool) -> np.ndarray:
-    """Header stamps [s] (log time for messages with a zero stamp or no header)."""
-    t = np.empty(len(msgs))
-    for i, (t_ns, msg) in enumerate(msgs):
-        stamp = msgconv.stamp_to_s(msg.header.stamp) if stamped else 0.0
-        t[i] = stamp if stamp != 0.0 else t_ns * 1e-9
-    return t
+    """Header stamps [s]; the log time instead when every stamp of the topic is zero."""
+    log = np.array([t_ns for t_ns, _ in msgs], dtype=float) * 1e-9
+    if not stamped:
+        return log
+    stamps = np.array([msgconv.stamp_to_s(msg.header.stamp) for _, msg in msgs])
+    return stamps if np.any(stamps != 0.0) else log
 
 
 def _sorted_unique(t: np.ndarray, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -660,12 +671,13 @@ def read_run(bag_path: str | Path, *, wheelbase_m: float = 0.8, speed_m_s: float
         t_s, q = np.zeros(0), np.zeros((0, 4))
 
     js, _ = _deserialize(raw, itf.TOPIC_JOINT_STATES, types[itf.TOPIC_JOINT_STATES])
+    js_t = _times(js, stamped=True) if js else np.zeros(0)
     delta_t, delta = [], []
     for i, (_, m) in enumerate(js):
         names = list(m.name)
         idx = names.index(itf.STEERING_JOINT) if itf.STEERING_JOINT in names else 0
         if len(m.position) > idx:
-            delta_t.append(_times(js[i:i + 1], stamped=True)[0])
+            delta_t.append(js_t[i])
             delta.append(float(m.position[idx]))
     if delta:
         dt_arr, d_arr = _sorted_unique(np.array(delta_t), np.array(delta))
