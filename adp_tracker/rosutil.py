@@ -92,11 +92,12 @@ def declare_params(node: Node, params: Sequence[Param]) -> dict[str, Any]:
     """
     values: dict[str, Any] = {}
     for param in params:
-        default = param.default
+        default, descriptor = param.default, param.descriptor()
         if isinstance(default, list | tuple) and not default:
-            # an empty list has no type of its own: declare a (statically typed) double array
-            default = Parameter.Type.DOUBLE_ARRAY
-        value = node.declare_parameter(param.name, default, param.descriptor()).value
+            # an empty list has no ROS type of its own: leave it unset (= "use the default")
+            # and dynamically typed, so a list of numbers can be set later
+            default, descriptor.dynamic_typing = None, True
+        value = node.declare_parameter(param.name, default, descriptor).value
         value = _plain(value)
         param.check(value)
         values[param.name] = value

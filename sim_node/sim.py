@@ -84,6 +84,7 @@ PARAMS = (
           unit='rad'),
     Param('noise_seed', D['noise_seed'], 'seed of the odometry noise', 0, 2**31 - 1),
     Param('publish_clock', True, 'publish /clock (the simulator owns sim time)'),
+    Param('autostart', True, 'start at once (false: hold at t = 0 until start() is called)'),
     Param('odom_frame', itf.ODOM_FRAME, 'odometry frame id', read_only=True),
     Param('base_frame', itf.BASE_FRAME, 'robot base frame id', read_only=True),
 )
@@ -108,6 +109,8 @@ class SimNode(Node):
         self._last_cmd_sim_s = 0.0
         self._waiting_for_command = False
         self._published_once = False
+        self._started = self._values['autostart']
+        self._measurement: tuple[float, object] | None = None  # (t, odometry sample)
         self.finished = False
         self._last_publish_wall = time.monotonic()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -167,7 +170,13 @@ class SimNode(Node):
             if self._values['real_time_factor'] == 0.0:
                 self._step_and_publish()
 
+    def start(self) -> None:
+        """Start a simulator created with autostart false (the demo does once all are up)."""
+        self._started = True
+
     def _on_tick(self) -> None:
+        if not self._started:
+            return
         if not self._published_once:
             self._publish()
             return
@@ -177,6 +186,8 @@ class SimNode(Node):
         self._step_and_publish()
 
     def _on_watchdog(self) -> None:
+        if not self._started:
+            return
         if not self._published_once:
             if self.odom_pub.get_subscription_count() and self.count_publishers(
                     itf.TOPIC_CMD_VEL):
@@ -215,6 +226,7 @@ class SimNode(Node):
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Any:
         self.sim.reset()
         self._command = (0.0, 0.0)
+        self._measurement = None
         response.success = True
         response.message = f'state reset to {list(self.sim.config.initial_state)}'
         self.get_logger().info(response.message)
@@ -257,7 +269,10 @@ class SimNode(Node):
         self.joint_pub.publish(joint)
         self.truth_pub.publish(self._odometry(stamp, q, rates, 0.0, 0.0))
         cfg = self.sim.config
-        self.odom_pub.publish(self._odometry(stamp, self.sim.measure(), rates,
+        if self._measurement is None or self._measurement[0] != self.sim.t_s:
+            # one noise draw per state: a lockstep republish sends the same measurement
+            self._measurement = (self.sim.t_s, self.sim.measure())
+        self.odom_pub.publish(self._odometry(stamp, self._measurement[1], rates,
                                              cfg.noise_position_m, cfg.noise_heading_rad))
         active, *slip = self.sim.slip_now()
         self.slip_pub.publish(labelled_array(itf.SLIP_STATE_LABELS, (float(active), *slip)))

@@ -1,0 +1,169 @@
+"""The `controller` node in-process with the simulator: closed loop, missing path, bad input."""
+
+import math
+
+from conftest import spin_until
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import Odometry, Path
+import numpy as np
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray, String
+from std_srvs.srv import SetBool
+
+from adp_tracker.controller_node import ControllerNode
+from adp_tracker.msgconv import s_to_sec_nanosec, yaw_to_quaternion
+from adp_tracker.path import VineyardConfig, vineyard_path
+from adp_tracker.rosutil import LATCHED_QOS, RELIABLE_QOS
+from sim_node.sim import SimNode
+
+
+def path_msg(arrays):
+    msg = Path()
+    msg.header.frame_id = 'odom'
+    for t, x, y, yaw in zip(arrays['t_s'], arrays['x_m'], arrays['y_m'], arrays['yaw_rad'],
+                            strict=True):
+        pose = PoseStamped()
+        pose.header.frame_id = 'odom'
+        pose.header.stamp.sec, pose.header.stamp.nanosec = s_to_sec_nanosec(float(t))
+        pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+        _, _, pose.pose.orientation.z, pose.pose.orientation.w = yaw_to_quaternion(float(yaw))
+        msg.poses.append(pose)
+    return msg
+
+
+class Probe:
+    """Publishes the reference; records the controller's outputs."""
+
+    def __init__(self, ros_context, executor, n_rows=None):
+        self.node = rclpy.create_node('probe', context=ros_context)
+        executor.add_node(self.node)
+        self.cmd, self.cross, self.status, self.weights = [], [], [], []
+        n = self.node
+        n.create_subscription(Twist, 'cmd_vel', self.cmd.append, RELIABLE_QOS)
+        n.create_subscription(Float64, 'cross_track_error', lambda m: self.cross.append(m.data),
+                              RELIABLE_QOS)
+        n.create_subscription(String, 'controller_status', lambda m: self.status.append(m.data),
+                              RELIABLE_QOS)
+        n.create_subscription(Float64MultiArray, 'critic_weights',
+                              lambda m: self.weights.append(list(m.data)), RELIABLE_QOS)
+        self.path_pub = n.create_publisher(Path, 'reference_path', LATCHED_QOS)
+        if n_rows is not None:
+            self.path = vineyard_path(VineyardConfig(n_rows=n_rows))
+            self.path_pub.publish(path_msg(self.path.to_arrays(0.05)))
+
+
+def make_loop(ros_context, executor, initial=(0.0, 0.0, math.pi / 2, 0.0), **sim_params):
+    sim_overrides = {
+        'real_time_factor': 0.0, 'lockstep': True, 'slip_model': 'none',
+        'noise_position_m': 0.0, 'noise_heading_rad': 0.0,
+        'initial_x_m': initial[0], 'initial_y_m': initial[1],
+        'initial_heading_rad': initial[2], 'initial_steer_rad': initial[3], **sim_params}
+    controller = ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('control_trigger', value='odometry')])
+    executor.add_node(controller)
+    sim = SimNode(context=ros_context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in sim_overrides.items()])
+    executor.add_node(sim)
+    return sim, controller
+
+
+def test_closed_loop_straight_row_converges(ros_context, executor):
+    probe = Probe(ros_context, executor, n_rows=1)
+    sim, controller = make_loop(ros_context, executor, initial=(0.3, 0.0, math.pi / 2, 0.0))
+    assert spin_until(executor, lambda: controller.path is not None, 10.0)
+    assert spin_until(executor, lambda: sim.sim.t_s >= 15.0, timeout_s=60.0)
+    # 0.3 m to the right of a row along +y: cross-track starts at -0.3 and converges
+    assert probe.cross[0] == pytest.approx(-0.3, abs=0.01)
+    assert abs(probe.cross[-1]) < 0.02
+    assert sim.sim.state[1] == pytest.approx(sim.sim.t_s * 0.5, abs=0.2)
+    assert probe.status[-1] == 'tracking'
+    assert probe.weights and all(np.all(np.isfinite(w)) for w in probe.weights)
+
+
+def test_closed_loop_u_turn(ros_context, executor):
+    probe = Probe(ros_context, executor, n_rows=2)
+    sim, controller = make_loop(ros_context, executor)
+    assert spin_until(executor, lambda: controller.path is not None, 10.0)
+    # row 1 ends at 20 s, the half circle (π·2.5 m) takes 15.7 s; stop 4 s into row 2
+    assert spin_until(executor, lambda: sim.sim.t_s >= 40.0, timeout_s=120.0)
+    turn = np.array(probe.cross[int(20 * 50):int(36 * 50)])
+    assert turn.size > 700
+    assert np.max(np.abs(turn)) < 0.10
+    x, y = sim.sim.state[:2]
+    # on row 2: x = 5 m, heading -y
+    assert x == pytest.approx(5.0, abs=0.05)
+    assert math.cos(sim.sim.state[2] + math.pi / 2) == pytest.approx(1.0, abs=0.01)
+    assert y < 10.0
+
+
+def test_no_path_commands_zero(ros_context, executor):
+    probe = Probe(ros_context, executor)
+    sim, controller = make_loop(ros_context, executor)
+    assert spin_until(executor, lambda: len(probe.cmd) >= 5 and probe.status, timeout_s=20.0)
+    assert all(c.linear.x == 0.0 and c.angular.z == 0.0 for c in probe.cmd)
+    assert set(probe.status) == {'no_path'}
+    assert sim.sim.state[1] == pytest.approx(0.0)
+
+
+def test_nan_odometry_is_ignored_and_no_nan_published(ros_context, executor):
+    probe = Probe(ros_context, executor, n_rows=1)
+    controller = ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter('control_trigger', value='odometry')])
+    executor.add_node(controller)
+    odom_pub = probe.node.create_publisher(Odometry, 'odom', RELIABLE_QOS)
+    joint_pub = probe.node.create_publisher(JointState, 'joint_states', RELIABLE_QOS)
+    assert spin_until(executor, lambda: controller.path is not None and
+                      odom_pub.get_subscription_count() > 0, 10.0)
+
+    def send(t, x, y, yaw):
+        joint = JointState(name=['steering_joint'], position=[0.0])
+        joint.header.stamp.sec, joint.header.stamp.nanosec = s_to_sec_nanosec(t)
+        joint_pub.publish(joint)
+        odom = Odometry()
+        odom.header.stamp = joint.header.stamp
+        odom.pose.pose.position.x, odom.pose.pose.position.y = x, y
+        _, _, odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = yaw_to_quaternion(yaw)
+        odom_pub.publish(odom)
+
+    send(0.02, 0.0, 0.0, math.pi / 2)
+    assert spin_until(executor, lambda: len(probe.cmd) >= 1, 10.0)
+    send(0.04, math.nan, 0.0, math.pi / 2)
+    send(0.06, 0.0, math.inf, math.pi / 2)
+    send(0.08, 0.0, 0.01, math.pi / 2)
+    assert spin_until(executor, lambda: len(probe.cmd) >= 2, 10.0)
+    executor.spin_once(timeout_sec=0.1)
+    # the two bad messages produced no step; the good ones did, with finite commands
+    assert len(probe.cmd) == 2
+    assert all(math.isfinite(c.linear.x) and math.isfinite(c.angular.z) for c in probe.cmd)
+    assert probe.cmd[-1].linear.x > 0.0
+
+
+def test_bad_gain_is_refused_and_good_one_applied(ros_context, executor):
+    controller = ControllerNode(context=ros_context)
+    executor.add_node(controller)
+    result = controller.set_parameters([Parameter('q_diag', value=[1.0, 2.0, 3.0])])[0]
+    assert not result.successful and 'q_diag' in result.reason
+    result = controller.set_parameters([Parameter('controller', value='mpc')])[0]
+    assert not result.successful
+    assert controller.set_parameters([Parameter('xi', value=10.0)])[0].successful
+    assert controller.config.xi == 10.0
+
+
+def test_freeze_service_stops_the_weights(ros_context, executor):
+    probe = Probe(ros_context, executor, n_rows=1)
+    sim, controller = make_loop(ros_context, executor, initial=(0.3, 0.0, math.pi / 2, 0.0))
+    client = probe.node.create_client(SetBool, 'controller/set_adaptation')
+    assert client.wait_for_service(timeout_sec=5.0)
+    future = client.call_async(SetBool.Request(data=False))
+    assert spin_until(executor, future.done, 10.0) and future.result().success
+    assert spin_until(executor, lambda: len(probe.weights) >= 100, timeout_s=30.0)
+    # frozen from the start: the critic keeps its warm start while the robot converges
+    np.testing.assert_array_equal(probe.weights[5], probe.weights[-1])
+    future = client.call_async(SetBool.Request(data=True))
+    assert spin_until(executor, future.done, 10.0)
+    n = len(probe.weights)
+    assert spin_until(executor, lambda: len(probe.weights) >= n + 100, timeout_s=30.0)
+    assert not np.array_equal(probe.weights[n], probe.weights[-1])
