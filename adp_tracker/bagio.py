@@ -464,64 +464,91 @@ def _read_with_rosbags(bag_dir: Path, wanted: set[str] | None, out: RawBag) -> N
 
 
 def _read_mcap_tolerant(file: Path, wanted: set[str] | None, out: RawBag) -> None:
-    """Scan an MCAP file record by record; stop (with a warning) at the first bad record."""
-    from mcap.exceptions import McapError
-    from mcap.records import Channel, Footer, Message, Schema
-    from mcap.stream_reader import StreamReader
-
+    """Scan an MCAP file record by record (see :func:`_scan_mcap`) into ``out``."""
     size = file.stat().st_size
     if size == 0:
         raise BagError(f'{file}: the file is empty (0 bytes)')
     schemas: dict[int, str] = {}
     channels: dict[int, tuple[str, str]] = {}
-    count = 0
+    messages: list[tuple[int, int, bytes]] = []
+    try:
+        _scan_mcap(file, size, schemas, channels, messages, out.warnings)
+    finally:
+        for topic_type in channels.values():
+            out.types.setdefault(*topic_type)
+        lost = 0
+        for cid, log_time, data in messages:
+            topic, msgtype = channels.get(cid, ('', ''))
+            if not topic:
+                lost += 1
+            elif wanted is None or topic in wanted:
+                out.topics[topic].append((log_time, msgtype, data))
+        if lost:
+            out.warnings.append(f'{file.name}: {lost} messages of unknown channels dropped '
+                                '(their channel records were in a damaged part)')
+
+
+def _scan_mcap(file: Path, size: int, schemas: dict[int, str],
+               channels: dict[int, tuple[str, str]], messages: list[tuple[int, int, bytes]],
+               warnings: list[str]) -> None:
+    """Collect schemas, channels and messages of one MCAP file.
+
+    Chunks failing their CRC are skipped; reading stops at the first unreadable record
+    (a warning); BagError if nothing at all is readable.
+    """
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Chunk, Footer, Message, Schema
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    def take(record: object) -> None:
+        if isinstance(record, Schema):
+            schemas[record.id] = record.name
+        elif isinstance(record, Channel):
+            channels[record.id] = (_norm(record.topic), schemas.get(record.schema_id, ''))
+        elif isinstance(record, Message):
+            messages.append((record.channel_id, record.log_time, record.data))
+
     finished = False
     good = 0  # byte offset after the last record read completely
     with file.open('rb') as fh:
-        reader = StreamReader(fh, validate_crcs=True, record_size_limit=size)
+        # Chunks are emitted whole and opened here, so a chunk whose content fails its CRC
+        # is skipped (and reported) while the chunks after it are still read.
+        reader = StreamReader(fh, emit_chunks=True, validate_crcs=False,
+                              record_size_limit=size)
         stream = getattr(reader, '_stream', None)
         try:
-            for record in reader.records:
-                good = getattr(stream, 'count', good)
-                if isinstance(record, Schema):
-                    schemas[record.id] = record.name
-                elif isinstance(record, Channel):
-                    channels[record.id] = (_norm(record.topic), schemas.get(record.schema_id, ''))
-                    out.types.setdefault(*channels[record.id])
-                elif isinstance(record, Message):
-                    topic, msgtype = channels.get(record.channel_id, ('', ''))
-                    if not topic:
+            for outer in reader.records:
+                start, good = good, getattr(stream, 'count', good)
+                if isinstance(outer, Chunk):
+                    try:
+                        inner = breakup_chunk(outer, validate_crc=True)
+                    except Exception as exc:  # noqa: BLE001 - CRC, decompression, framing
+                        warnings.append(f'{file.name}: corrupted chunk at bytes {start}-{good} '
+                                        f'skipped ({type(exc).__name__}: {exc})')
                         continue
-                    count += 1
-                    if wanted is None or topic in wanted:
-                        out.topics[topic].append((record.log_time, msgtype, record.data))
-                elif isinstance(record, Footer):
-                    finished = True
-        except (McapError, EOFError, ValueError, KeyError, OSError, MemoryError,
-                IndexError) as exc:
-            clean_end = type(exc).__name__ == 'EndOfFile' and good == size
-            if clean_end and (count or channels):
-                out.warnings.append(
-                    f'{file.name}: the file ends without an MCAP footer (recording not closed, '
-                    f'e.g. killed); {count} messages recovered up to the last complete chunk')
-                return
-            if count == 0 and not channels:
+                    for record in inner:
+                        take(record)
+                else:
+                    take(outer)
+                    finished = finished or isinstance(outer, Footer)
+        except Exception as exc:  # noqa: BLE001 - McapError, EOF, struct/zstd errors alike
+            n = len(messages)
+            if isinstance(exc, McapError) and type(exc).__name__ == 'EndOfFile' \
+                    and good == size and (n or channels):
+                finished = None  # clean end at a record boundary: an unclosed recording
+            elif n == 0 and not channels:
                 raise BagError(f'{file}: not a readable MCAP file ({type(exc).__name__}: '
                                f'{exc})') from exc
-            out.warnings.append(
-                f'{file.name}: truncated or corrupted at byte {good} of {size} '
-                f'({type(exc).__name__}: {exc or "unexpected end of file"}); {count} messages '
-                f'recovered, the last {size - good} bytes are unreadable')
-        except Exception as exc:  # zstd/lz4 errors and the like: same treatment
-            if count == 0 and not channels:
-                raise BagError(f'{file}: not a readable MCAP file ({exc})') from exc
-            out.warnings.append(f'{file.name}: corrupted at byte {good} of {size} ({exc}); '
-                                f'{count} messages recovered')
-        else:
-            if not finished:
-                out.warnings.append(
-                    f'{file.name}: the file ends without an MCAP footer (recording not closed, '
-                    f'e.g. killed); {count} messages recovered up to the last complete chunk')
+            else:
+                warnings.append(
+                    f'{file.name}: truncated or corrupted at byte {good} of {size} '
+                    f'({type(exc).__name__}: {exc or "unexpected end of file"}); {n} messages '
+                    f'recovered, the last {size - good} bytes are unreadable')
+                return
+    if not finished:
+        warnings.append(
+            f'{file.name}: the file ends without an MCAP footer (recording not closed, '
+            f'e.g. killed); {len(messages)} messages recovered up to the last complete chunk')
 
 
 def _norm(topic: str) -> str:

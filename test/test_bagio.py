@@ -235,11 +235,14 @@ def test_corrupted_chunk_is_detected(tmp_path: Path) -> None:
     data[mid:mid + 64] = bytes(b ^ 0xFF for b in data[mid:mid + 64])   # flip 64 bytes
     mcap.write_bytes(bytes(data))
     run = bagio.read_run(bag)
-    assert any('corrupted' in w or 'truncated' in w for w in run.warnings), run.warnings
+    assert any('corrupted chunk' in w for w in run.warnings), run.warnings
     assert 0 < run.t_s.size < 1500
-    # nothing past the damage is invented: the recovered samples are the run's first ones
-    np.testing.assert_allclose(run.t_s, np.arange(run.t_s.size) * 0.02, atol=1e-9)
-    with pytest.raises(bagio.BagError, match='corrupted|truncated'):
+    # the damaged chunk is skipped, the chunks after it are read, nothing is invented
+    assert run.t_s[-1] == pytest.approx(1499 * 0.02)
+    assert np.all(np.isin(np.round(run.t_s / 0.02), np.arange(1500)))
+    np.testing.assert_allclose(run.q[:, :2], synthetic_run().q[
+        np.round(run.t_s / 0.02).astype(int), :2], atol=1e-12)
+    with pytest.raises(bagio.BagError, match='corrupted'):
         bagio.read_run(bag, strict=True)
 
 
