@@ -103,6 +103,7 @@ class ControllerConfig:
     slip_observer_bandwidth_rad_s: float = 4.0
     steer_observer_bandwidth_rad_s: float = 5.0
     slip_max_m_s: float = 1.0
+    policy_input_matrix: str = 'exact'
     # end of path
     finish_tolerance_m: float = 0.1
     finish_timeout_s: float = 10.0
@@ -126,6 +127,7 @@ class ControllerConfig:
         choice('bound_mode', BOUND_MODES)
         choice('slip_compensation', SLIP_COMPENSATIONS)
         choice('normalization', ('none', 'error_norm'))
+        choice('policy_input_matrix', ('crab', 'exact'))
         positive = ('wheelbase_m', 'steer_max_rad', 'steer_rate_max_rad_s', 'weight_norm_max',
                     'design_speed_m_s', 'finish_tolerance_m', 'lookahead_m',
                     'normalization_floor_m')
@@ -501,9 +503,15 @@ class RobustAdpController(_AdpBase):
         cp, sp = math.cos(psi), math.sin(psi)
         tan_d = math.tan(delta)
         g = self._g
-        g[0, 0] = cp / denom
-        g[1, 0] = sp
-        g[2, 0] = tan_d / wheelbase - kappa * cp / denom
+        if cfg.policy_input_matrix == 'crab':
+            ce, se = math.cos(e[2]), math.sin(e[2])
+            g[0, 0] = ce / denom
+            g[1, 0] = se
+            g[2, 0] = tan_d / wheelbase - kappa * ce / denom
+        else:
+            g[0, 0] = cp / denom
+            g[1, 0] = sp
+            g[2, 0] = tan_d / wheelbase - kappa * cp / denom
         du = self.critic.control(e, g)
         v_cmd = v_ff + float(du[0])
         rate_cmd = rate_ff + float(du[1])
