@@ -38,8 +38,14 @@ test: build
 lint: $(STAMP)
 	$(VENV_ABS)/bin/ruff check .
 
+# the main job: the vineyard scenario end to end (ROS run, bag, analysis, figures), run from
+# the colcon install exactly as `ros2 run adp_tracker demo` would
+DEMO_ARGS ?= --scenario config/vineyard.yaml
 demo: build
-	PYTHONPATH=$(CURDIR) $(PY) bench/bench_sim.py --sim-s 20
+	. install/setup.sh && install/adp_tracker/lib/adp_tracker/demo $(DEMO_ARGS)
+
+paper: build
+	. install/setup.sh && install/adp_tracker/lib/adp_tracker/demo --scenario config/paper.yaml
 
 clean:
 	rm -rf build install log

@@ -13,7 +13,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
-        ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
+        ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml') + glob('config/*.csv'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -24,6 +24,12 @@ setup(
     entry_points={
         'console_scripts': [
             'sim = sim_node.sim:main',
+            'reference = adp_tracker.reference_node:main',
+            'controller = adp_tracker.controller_node:main',
+            'recorder = adp_tracker.recorder_node:main',
+            'analyze = adp_tracker.analysis:main',
+            'demo = adp_tracker.demo:main',
+            'batch = adp_tracker.batch:main',
         ],
     },
 )

@@ -7,7 +7,7 @@ import pytest
 
 ament_index_python = pytest.importorskip('ament_index_python')
 REPO = Path(__file__).resolve().parents[1]
-EXECUTABLES = ('sim',)
+EXECUTABLES = ('sim', 'reference', 'controller', 'recorder', 'analyze', 'demo', 'batch')
 
 
 @pytest.fixture
@@ -25,7 +25,8 @@ def test_ament_index_finds_the_package(prefix):
     assert Path(get_package_prefix('adp_tracker')) == prefix
     share = Path(get_package_share_directory('adp_tracker'))
     assert (share / 'package.xml').is_file()
-    assert (share / 'config' / 'sim.yaml').is_file()
+    for name in ('sim', 'reference', 'controller', 'recorder', 'vineyard', 'paper'):
+        assert (share / 'config' / f'{name}.yaml').is_file(), name
 
 
 @pytest.mark.parametrize('name', EXECUTABLES)

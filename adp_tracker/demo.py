@@ -1,0 +1,209 @@
+"""`ros2 run adp_tracker demo`: the vineyard scenario end to end in one process.
+
+sim + reference + controller + recorder on one executor and on sim time: the simulator runs
+in lockstep (deterministic) as fast as possible (``--real-time`` paces it by the wall clock),
+the recorder writes ``OUT/bag``; then the bag is analysed into ``OUT/metrics.json``,
+``metrics.csv``, ``metrics.md`` and ``OUT/figures/``, and the metrics table is printed.
+
+    demo [--scenario FILE ...] [--set SECTION.KEY=VALUE ...] [--controller NAME]
+         [--out DIR] [--real-time] [--no-plots]
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from datetime import datetime
+import os
+from pathlib import Path
+import sys
+import time
+from typing import Any
+
+from adp_tracker.scenario import (
+    Scenario,
+    ScenarioError,
+    default_scenario_file,
+    load_scenario,
+    parse_set,
+)
+
+
+def _overrides(section: dict[str, Any], **extra: Any) -> list[Any]:
+    from rclpy.parameter import Parameter
+    values = {**section, **extra}
+    return [Parameter(k, value=list(v) if isinstance(v, tuple) else v)
+            for k, v in values.items() if not (isinstance(v, tuple | list) and not v)]
+
+
+class DemoError(RuntimeError):
+    """The demo could not run (the message says why)."""
+
+
+def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
+            timeout_s: float | None = None, context: Any = None,
+            progress: bool = True) -> dict[str, int]:
+    """Run ``scenario`` through the four nodes on one executor; record to ``bag_path``.
+
+    Returns the recorder's message counts per topic. Raises DemoError on a stall.
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from adp_tracker.controller_node import ControllerNode
+    from adp_tracker.recorder_node import RecorderNode
+    from adp_tracker.reference_node import ReferenceNode
+    from sim_node.sim import SimNode
+
+    own_context = context is None
+    if own_context:
+        context = Context()
+        rclpy.init(context=context)
+    if os.environ.get('ADP_DEMO_EXECUTOR', 'events') == 'events':
+        from rclpy.experimental.events_executor import EventsExecutor
+        executor = EventsExecutor(context=context)
+    else:
+        executor = SingleThreadedExecutor(context=context)
+    nodes: list[Any] = []
+    recorder = None
+    sim_time = {'use_sim_time': True}
+    try:
+        reference = ReferenceNode(context=context, parameter_overrides=_overrides(
+            dict(scenario.path), wheelbase_m=scenario.controller['wheelbase_m'], **sim_time))
+        controller = ControllerNode(context=context, parameter_overrides=_overrides(
+            dict(scenario.controller), control_trigger='odometry',
+            control_rate_hz=scenario.control_rate_hz,
+            reference_speed_m_s=scenario.path['speed_m_s'], **sim_time))
+        recorder = RecorderNode(context=context, parameter_overrides=_overrides(
+            {}, bag_path=str(bag_path), **sim_time))
+        sim = SimNode(context=context, parameter_overrides=_overrides(
+            dict(scenario.sim), odom_rate_hz=scenario.control_rate_hz,
+            real_time_factor=1.0 if real_time else 0.0, lockstep=True,
+            duration_s=scenario.duration_s, autostart=False))
+        nodes = [reference, controller, recorder, sim]
+        for node in nodes:
+            executor.add_node(node)
+
+        def spin_until(predicate: Any, what: str, limit_s: float) -> None:
+            deadline = time.monotonic() + limit_s
+            while not predicate():
+                if time.monotonic() > deadline:
+                    raise DemoError(f'timed out after {limit_s:.0f} s waiting for {what}')
+                executor.spin_once(timeout_sec=0.05)
+
+        # everything connected before t = 0, so the bag and the controller see every step
+        spin_until(lambda: controller.path is not None, 'the reference path', 20.0)
+        spin_until(lambda: sim.odom_pub.get_subscription_count() >= 2
+                   and sim.truth_pub.get_subscription_count() >= 1
+                   and sim.count_publishers('cmd_vel') >= 1
+                   and controller.cmd_pub.get_subscription_count() >= 2,
+                   'the nodes to connect', 20.0)
+        sim.start()
+        n_steps = scenario.n_steps
+        gt_topic = '/' + 'ground_truth/odom'
+        cmd_topic = '/cmd_vel'
+        wall0 = time.monotonic()
+        limit = timeout_s if timeout_s is not None else (
+            scenario.duration_s * 1.5 + 60.0 if real_time else 30.0 + 0.05 * n_steps)
+        last_report = wall0
+
+        def done() -> bool:
+            nonlocal last_report
+            counts = recorder.message_counts
+            if progress and time.monotonic() - last_report > 2.0:
+                last_report = time.monotonic()
+                print(f'  t = {sim.sim.t_s:6.1f} / {scenario.duration_s:g} s sim '
+                      f'({last_report - wall0:.1f} s wall)', file=sys.stderr, flush=True)
+            return (sim.finished and counts.get(gt_topic, 0) >= n_steps + 1
+                    and counts.get(cmd_topic, 0) >= n_steps + 1)
+
+        spin_until(done, f'{scenario.duration_s:g} s of sim time', limit)
+        # let the last controller outputs of the final step reach the recorder
+        deadline = time.monotonic() + 0.2
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        counts = dict(recorder.message_counts)
+    finally:
+        if recorder is not None:
+            recorder.close()
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+        if own_context:
+            rclpy.try_shutdown(context=context)
+    return counts
+
+
+def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
+             plots: bool = True, context: Any = None, progress: bool = True) -> dict[str, Any]:
+    """Run, record, analyse. Returns the metrics dict (also written to ``out_dir``)."""
+    from adp_tracker.analysis import analyze_run
+    from adp_tracker.bagio import read_run
+
+    out = Path(out_dir)
+    bag = out / 'bag'
+    if bag.exists():
+        raise DemoError(f'{bag} exists: choose another --out (bags are never overwritten)')
+    out.mkdir(parents=True, exist_ok=True)
+    wall0 = time.perf_counter()
+    counts = run_ros(scenario, bag, real_time=real_time, context=context, progress=progress)
+    wall_run = time.perf_counter() - wall0
+    run = read_run(bag, wheelbase_m=scenario.controller['wheelbase_m'],
+                   speed_m_s=scenario.path['speed_m_s'])
+    metrics = analyze_run(run, out, windows=scenario.windows, plots=plots,
+                          quiet=not progress, label=scenario.name)
+    wall = time.perf_counter() - wall0
+    metrics['demo'] = {'scenario': scenario.source, 'wall_s_run': wall_run,
+                       'wall_s_total': wall, 'messages': counts}
+    if progress:
+        print(f'{scenario.name}: {scenario.duration_s:g} s of sim time in {wall_run:.1f} s '
+              f'wall (ROS run + recording), {wall:.1f} s with analysis and figures')
+        print(f'bag: {bag}\nmetrics: {out / "metrics.json"}\nfigures: {out / "figures"}')
+    return metrics
+
+
+def _external_shutdown() -> type[BaseException]:
+    from rclpy.executors import ExternalShutdownException
+    return ExternalShutdownException
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The `demo` command line."""
+    parser = argparse.ArgumentParser(prog='demo', description=__doc__.splitlines()[0])
+    parser.add_argument('--scenario', action='append', default=[], metavar='FILE',
+                        help='scenario YAML (default config/vineyard.yaml; repeat to layer)')
+    parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
+                        help='override a scenario field, e.g. sim.slip_amplitude=0.3')
+    parser.add_argument('--controller', help='controller name (= --set controller.controller=)')
+    parser.add_argument('--out', help='output directory (default runs/<scenario>_<time>)')
+    parser.add_argument('--real-time', action='store_true', help='pace by the wall clock')
+    parser.add_argument('--no-plots', action='store_true', help='skip the figures')
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of `ros2 run adp_tracker demo` and `make demo`."""
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    args = build_parser().parse_args(list(argv) if argv is not None else None)
+    try:
+        overrides = parse_set(args.set)
+        if args.controller:
+            overrides['controller.controller'] = args.controller
+        scenario = load_scenario(args.scenario or [default_scenario_file()], overrides)
+        out = Path(args.out) if args.out else Path('runs') / (
+            f'{scenario.name}_{datetime.now().strftime("%Y%m%d_%H%M%S")}')
+        run_demo(scenario, out, real_time=args.real_time, plots=not args.no_plots)
+    except (ScenarioError, DemoError) as exc:
+        print(f'demo: {exc}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, _external_shutdown()):
+        print('demo: interrupted; the bag written so far is closed and readable',
+              file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,21 @@
+# `ros2 run adp_tracker controller --ros-args --params-file config/controller.yaml`
+# Defaults are the vineyard.yaml scenario: the robust critic with a field robot's limits.
+controller:
+  ros__parameters:
+    use_sim_time: true
+    controller: robust_adp     # robust_adp | paper_adp | frozen_adp | pure_pursuit | stanley
+    control_rate_hz: 50.0
+    control_trigger: timer     # timer | odometry (deterministic with the sim in lockstep)
+    odom_timeout_s: 0.5
+    reference_speed_m_s: 0.5   # for an unstamped reference path
+    wheelbase_m: 0.8
+    steer_max_rad: 0.6
+    steer_rate_max_rad_s: 1.0
+    speed_min_m_s: 0.0
+    speed_max_m_s: 1.0
+    gamma: 0.5                 # discount rate (Eq. 6)
+    eta: 100.0                 # regressor forgetting rate (Eq. 19-20)
+    xi: 50.0                   # learning gain (Eq. 24)
+    adaptation_enabled: true
+    weight_norm_max: 10000.0
+    # q_diag, r_diag, w0: unset = the formulation's defaults (see docs/controller.md)
