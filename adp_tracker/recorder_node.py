@@ -9,6 +9,7 @@ bag with its summary and ``metadata.yaml``. ``main()`` closes the bag on SIGINT 
 
 from __future__ import annotations
 
+import copy
 from datetime import datetime
 import importlib
 from pathlib import Path
@@ -42,6 +43,9 @@ PARAMS = (
     Param('storage_chunk_size_bytes', 262144, 'MCAP chunk size: a chunk is written once it '
           'holds this many bytes', min_value=1024, max_value=64 * 2**20, read_only=True,
           unit='bytes'),
+    Param('queue_depth', 1000, 'subscription history depth (RELIABLE_QOS/LATCHED_QOS with a '
+          'deeper queue, so a busy executor does not drop messages)', min_value=1,
+          max_value=100000, read_only=True),
     Param('flush_period_s', 1.0, 'a chunk is written at the latest this long after its '
           'first message (wall time): the most a crash loses', min_value=0.01,
           max_value=60.0, read_only=True, unit='s'),
@@ -117,7 +121,9 @@ class RecorderNode(Node):
         try:
             for topic, msgtype in topics.items():
                 latched = topic.lstrip('/') == itf.TOPIC_REFERENCE_PATH
-                qos = LATCHED_QOS if latched else RELIABLE_QOS
+                qos = copy.copy(LATCHED_QOS if latched else RELIABLE_QOS)
+                if not latched:  # the latched path keeps depth 1: only the last one counts
+                    qos.depth = values['queue_depth']
                 sub = self.create_subscription(classes[topic], topic,
                                                self._callback_for(topic), qos, raw=True)
                 resolved = sub.topic_name  # fully qualified, as rosbag2 records it
