@@ -113,6 +113,7 @@ class ControllerConfig:
     stanley_gain: float = 1.0
     stanley_softening_m_s: float = 0.1
     heading_gain: float = 1.0
+    curvature_feedforward: bool = True
     steer_gain_1_s: float = 5.0
     speed_gain_1_s: float = 0.5
 
@@ -147,7 +148,8 @@ class ControllerConfig:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or math.isnan(value):
                 raise ValueError(f'{name}: must be a number, got {value!r}')
-        for name in ('paper_adp_limits', 'adaptation_enabled', 'adapt_when_saturated'):
+        for name in ('paper_adp_limits', 'adaptation_enabled', 'adapt_when_saturated',
+                     'curvature_feedforward'):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f'{name}: must be a bool, got {getattr(self, name)!r}')
         for name, size in (('q_diag', 4), ('r_diag', 2), ('w0', 10)):
@@ -283,7 +285,11 @@ class _AdpBase:
     @staticmethod
     def _check_q(q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
-        if q.shape != (4,) or not np.all(np.isfinite(q)):
+        if q.shape != (4,):
+            raise ValueError(f'q: need 4 finite values [x, y, theta, delta], got {q!r}')
+        x, y, th, de = q.tolist()
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th)
+                and math.isfinite(de)):
             raise ValueError(f'q: need 4 finite values [x, y, theta, delta], got {q!r}')
         return q
 
@@ -425,7 +431,7 @@ class RobustAdpController(_AdpBase):
         with the odometry innovation (2nd-order observer, bandwidth ω: gains 2ω, ω²).
         """
         cfg = self.config
-        x, y, theta, delta = q
+        x, y, theta, delta = q.tolist()
         if not self._obs_init or dt_s <= 0.0 or dt_s > 1.0:
             self._px, self._py, self._steer_hat = x, y, delta
             self._last_theta = theta
@@ -468,7 +474,7 @@ class RobustAdpController(_AdpBase):
         cfg = self.config
         path = self._path
         ref = path.sample(t_s)
-        x, y, theta, delta = q
+        x, y, theta, delta = q.tolist()
         proj = path.project(x, y, theta, self._s_hint)
         self._s_hint = proj.s_m
         errors = self._errors(q, ref, proj)
@@ -487,8 +493,8 @@ class RobustAdpController(_AdpBase):
         psi_ff = -math.atan2(d_left, vx_ff) if v_d > 0.0 else 0.0
         psi_ff = min(max(psi_ff, -_PSI_MAX), _PSI_MAX)
         v_ff = vx_ff - d_fwd if v_d > 0.0 else 0.0
-        delta_ff = math.atan(wheelbase * kappa * v_d / vx_ff) if v_d > 0.0 else ref.q[3]
-        rate_ff = float(ref.q_dot[3]) - self.slip_steer_rate_rad_s
+        delta_ff = math.atan(wheelbase * kappa * v_d / vx_ff) if v_d > 0.0 else ref.q.item(3)
+        rate_ff = ref.q_dot.item(3) - self.slip_steer_rate_rad_s
         # path-frame errors
         hp = proj.heading_rad
         ch, sh = math.cos(hp), math.sin(hp)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
+from scipy.linalg import lapack
 
 BOUND_MODES = ('zero', 'constant', 'quadratic')
 NORMALIZATIONS = ('none', 'error_norm')
@@ -173,7 +174,7 @@ class Critic:
         self._q = np.asarray(config.q_diag, dtype=float)
         self._r = np.asarray(config.r_diag, dtype=float)
         self._r_inv_half = 0.5 / self._r
-        self._eye = np.eye(k)
+        self._lhs = np.empty((k, k))
         self.labels = weight_labels(n)
         self.n_resets = 0
         self.last_reset_reason = ''
@@ -276,15 +277,20 @@ class Critic:
         o_f += (gain * b) * a
         step = cfg.xi * dt_s
         if step > 0.0:
-            w_new = np.linalg.solve(self._eye + step * e_f, self.weights - step * o_f)
+            # (I + ξΔt·E⁺) is symmetric positive definite: Cholesky solve (LAPACK dposv)
+            lhs = self._lhs
+            np.multiply(e_f, step, out=lhs)
+            lhs.flat[::lhs.shape[0] + 1] += 1.0
+            _, w_new, info = lapack.dposv(lhs, self.weights - step * o_f)
+            if info != 0:
+                return self._reset_weights('non-finite or indefinite filter state')
         else:
-            w_new = self.weights
-        if not np.all(np.isfinite(w_new)):
+            w_new = self.weights.copy()
+        norm_sq = float(np.dot(w_new, w_new))
+        if not math.isfinite(norm_sq):
             return self._reset_weights('non-finite weights')
-        if float(np.dot(w_new, w_new)) > cfg.weight_norm_max ** 2:
+        if norm_sq > cfg.weight_norm_max ** 2:
             return self._reset_weights('weight norm above weight_norm_max')
-        if not (np.all(np.isfinite(e_f)) and np.all(np.isfinite(o_f))):
-            return self._reset_weights('non-finite filter state')
         self.weights = w_new
         self._refresh_grad_matrix()
         return False
