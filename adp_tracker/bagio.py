@@ -624,7 +624,7 @@ def _deserialize(raw: RawBag, name: str, expected: str) -> tuple[list[tuple[int,
 
 def _times(msgs: list[tuple[int, Any]], stamped: bool) -> np.ndarray:
     """Header stamps [s]; the log time instead when every stamp of the topic is zero."""
-    log = np.array([t_ns for t_ns, _ in msgs], dtype=float) * 1e-9
+    log = np.array([msgconv.ns_to_s(t_ns) for t_ns, _ in msgs], dtype=float)
     if not stamped:
         return log
     stamps = np.array([msgconv.stamp_to_s(msg.header.stamp) for _, msg in msgs])
@@ -735,7 +735,7 @@ def read_run(bag_path: str | Path, *, wheelbase_m: float = 0.8, speed_m_s: float
     if slip:
         labels = msgconv.labels_of(slip[-1][1])
         k = labels.index('active') if 'active' in labels else 0
-        rows = [(t * 1e-9, float(m.data[k])) for t, m in slip if len(m.data) > k]
+        rows = [(msgconv.ns_to_s(t), float(m.data[k])) for t, m in slip if len(m.data) > k]
         if rows:
             arr = np.array(rows)
             slip_t, active = _sorted_unique(arr[:, 0], arr[:, 1])
@@ -756,7 +756,7 @@ def read_run(bag_path: str | Path, *, wheelbase_m: float = 0.8, speed_m_s: float
         if len(rows) < len(weights_msgs):
             raw.warnings.append(f'critic_weights: {len(weights_msgs) - len(rows)} messages '
                                 f'with another length than {width} skipped')
-        w_t, w = _sorted_unique(np.array([t * 1e-9 for t, _ in rows]),
+        w_t, w = _sorted_unique(np.array([msgconv.ns_to_s(t) for t, _ in rows]),
                                 np.array([np.asarray(d, dtype=float) for _, d in rows]
                                          ).reshape(len(rows), width))
     else:
@@ -765,7 +765,7 @@ def read_run(bag_path: str | Path, *, wheelbase_m: float = 0.8, speed_m_s: float
     cmds, _ = _deserialize(raw, itf.TOPIC_CMD_VEL, types[itf.TOPIC_CMD_VEL])
     c_t, c = np.zeros(0), np.zeros((0, 2))
     if cmds:
-        c_t, c = _sorted_unique(np.array([t * 1e-9 for t, _ in cmds]),
+        c_t, c = _sorted_unique(np.array([msgconv.ns_to_s(t) for t, _ in cmds]),
                                 np.array([[m.linear.x, m.angular.z] for _, m in cmds]))
     else:
         missing.append(itf.TOPIC_CMD_VEL)

@@ -28,7 +28,7 @@ import numpy as np
 
 from adp_tracker.control import make_controller
 from adp_tracker.metrics import compute_metrics, run_errors
-from adp_tracker.msgconv import s_to_sec_nanosec
+from adp_tracker.msgconv import ns_to_s, s_to_sec_nanosec
 from adp_tracker.path import ReferencePath, path_from_arrays, vineyard_path
 from adp_tracker.rundata import RunData
 from adp_tracker.scenario import Scenario, ScenarioError, load_scenario, parse_set
@@ -48,8 +48,7 @@ def reference_arrays(scenario: Scenario) -> dict[str, np.ndarray]:
 
 def as_received(arrays: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Path arrays as a subscriber decodes them: stamps in whole ns, yaw via a quaternion."""
-    t = np.array([sum(x * f for x, f in zip(s_to_sec_nanosec(v), (1.0, 1e-9), strict=True))
-                  for v in arrays['t_s']])
+    t = np.array([_stamp_roundtrip(v) for v in arrays['t_s']])
     yaw = np.array([_yaw_roundtrip(v) for v in arrays['yaw_rad']])
     return {'t_s': t, 'x_m': np.asarray(arrays['x_m'], float),
             'y_m': np.asarray(arrays['y_m'], float), 'yaw_rad': yaw}
@@ -63,7 +62,7 @@ def _yaw_roundtrip(yaw: float) -> float:
 
 def _stamp_roundtrip(t: float) -> float:
     sec, nanosec = s_to_sec_nanosec(t)
-    return sec + 1e-9 * nanosec
+    return ns_to_s(sec * 1_000_000_000 + nanosec)
 
 
 def reference_path(scenario: Scenario) -> ReferencePath:

@@ -281,7 +281,9 @@ class ControllerNode(Node):
 
     def _publish_status(self, status: str) -> None:
         if status != self._last_status:
-            self.get_logger().info(f'status: {status}')
+            # saturation comes and goes every few steps: log it at debug level only
+            quiet = {status, self._last_status} <= {'tracking', 'saturated'}
+            (self.get_logger().debug if quiet else self.get_logger().info)(f'status: {status}')
             self._last_status = status
         self.status_pub.publish(String(data=status))
 

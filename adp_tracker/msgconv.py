@@ -23,9 +23,18 @@ def quaternion_to_yaw(q: Any) -> float:
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
+def ns_to_s(t_ns: int) -> float:
+    """Integer nanoseconds to seconds, correctly rounded.
+
+    Every ns → s conversion (header stamps, bag log times) goes through here, so the same
+    instant always becomes the same float.
+    """
+    return int(t_ns) / 1e9
+
+
 def stamp_to_s(stamp: Any) -> float:
-    """`builtin_interfaces/Time` to seconds."""
-    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+    """`builtin_interfaces/Time` to seconds (see :func:`ns_to_s`)."""
+    return ns_to_s(int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec))
 
 
 def s_to_sec_nanosec(t_s: float) -> tuple[int, int]:

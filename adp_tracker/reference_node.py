@@ -20,7 +20,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from adp_tracker import interfaces
-from adp_tracker.msgconv import s_to_sec_nanosec, yaw_to_quaternion
+from adp_tracker.msgconv import ns_to_s, s_to_sec_nanosec, yaw_to_quaternion
 from adp_tracker.path import (
     PathError,
     ReferencePath,
@@ -183,7 +183,7 @@ class ReferenceNode(Node):
 
     def _publish_pose(self) -> None:
         now = self.get_clock().now()
-        ref = self.path.sample(now.nanoseconds * 1e-9)
+        ref = self.path.sample(ns_to_s(now.nanoseconds))
         msg = PoseStamped()
         msg.header.frame_id = interfaces.ODOM_FRAME
         msg.header.stamp = now.to_msg()

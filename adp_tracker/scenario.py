@@ -250,7 +250,10 @@ def read_yaml(file_path: str | Path) -> dict[str, Any]:
     unknown = sorted(set(doc) - {'scenario'})
     if unknown:
         raise ScenarioError(f'{p}: unknown top-level key(s) {", ".join(unknown)}')
-    return dict(doc['scenario'] or {})
+    body = doc['scenario'] or {}
+    if not isinstance(body, Mapping):
+        raise ScenarioError(f'{p}: the scenario must be a mapping, got {type(body).__name__}')
+    return dict(body)
 
 
 def load_scenario(files: Sequence[str | Path], overrides: Mapping[str, Any] | None = None

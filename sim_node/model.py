@@ -193,6 +193,8 @@ class Simulator:
         self._config = config
         self._rng = np.random.default_rng(config.noise_seed)
         self._t_s = 0.0
+        self._t_origin_s = 0.0  # time = origin + steps·dt: no drift from summing steps
+        self._steps = 0
         self._q = list(config.initial_state)
         self._last_command = (0.0, 0.0)
 
@@ -221,7 +223,8 @@ class Simulator:
         self._q = list(self._config.initial_state)
         self._last_command = (0.0, 0.0)
         if t_s is not None:
-            self._t_s = float(t_s)
+            self._t_s = self._t_origin_s = float(t_s)
+            self._steps = 0
 
     def set_slip(self, slip: SlipConfig) -> None:
         """Replace the slip model at runtime (takes effect from the next physics step)."""
@@ -229,6 +232,8 @@ class Simulator:
 
     def set_config(self, config: SimConfig) -> None:
         """Replace the whole configuration; state, time and the noise stream are kept."""
+        if config.physics_dt_s != self._config.physics_dt_s:
+            self._t_origin_s, self._steps = self._t_s, 0
         self._config = config
 
     def advance(self, speed_m_s: float, steer_rate_rad_s: float, duration_s: float) -> None:
@@ -249,10 +254,10 @@ class Simulator:
         wheelbase, slip = cfg.wheelbase_m, cfg.slip
         steer_max = limits.steer_max_rad
         x, y, th, de = self._q
-        t0 = self._t_s
+        origin, first = self._t_origin_s, self._steps
         half = 0.5 * dt
         for k in range(n_steps):
-            on = slip.active(t0 + k * dt)
+            on = slip.active(origin + (first + k) * dt)
             k1 = state_derivative((x, y, th, de), v, rate, wheelbase, slip, on)
             k2 = state_derivative((x + half * k1[0], y + half * k1[1], th + half * k1[2],
                                    de + half * k1[3]), v, rate, wheelbase, slip, on)
@@ -270,8 +275,8 @@ class Simulator:
             elif de < -steer_max:
                 de = -steer_max
         self._q = [x, y, th, de]
-        # time as t0 + n·dt, not a running sum, so long runs do not drift
-        self._t_s = t0 + n_steps * dt
+        self._steps += n_steps
+        self._t_s = origin + self._steps * dt
 
     def rates(self) -> tuple[float, float, float, float]:
         """q̇ at the current state and time with the last command (for odometry twist)."""

@@ -1,0 +1,89 @@
+"""The ROS-free batch runner: sweeps, tables, loss detection."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from adp_tracker.batch import (
+    as_received,
+    evaluate,
+    main,
+    reference_arrays,
+    run_scenario,
+    sweep,
+    write_table,
+)
+from adp_tracker.scenario import build_scenario
+
+SHORT = {'duration_s': 30.0, 'sim': {'slip_start_s': 5.0, 'slip_stop_s': 30.0}}
+
+
+def test_sweep_of_two_amplitudes_by_two_controllers_gives_four_rows(tmp_path):
+    messages = []
+    results = sweep(build_scenario(SHORT), {
+        'sim.slip_amplitude': [0.1, 0.3],
+        'controller.controller': ['robust_adp', 'stanley']}, progress=messages.append)
+    assert len(results) == 4 and len(messages) == 4
+    labels = [(r.label['sim.slip_amplitude'], r.label['controller.controller'])
+              for r in results]
+    assert labels == [(0.1, 'robust_adp'), (0.1, 'stanley'), (0.3, 'robust_adp'),
+                      (0.3, 'stanley')]
+    md = write_table(results, tmp_path)
+    rows = json.loads((tmp_path / 'results.json').read_text())
+    assert len(rows) == 4 and len(md.read_text().strip().splitlines()) == 2 + 4
+    assert (tmp_path / 'results.csv').read_text().count('\n') == 5
+    by = {(r['sim.slip_amplitude'], r['controller.controller']): r for r in rows}
+    # Stanley has no slip compensation: more slip, more cross-track error
+    assert by[(0.3, 'stanley')]['cross_track_rmse_slip_m'] > \
+        by[(0.1, 'stanley')]['cross_track_rmse_slip_m']
+    assert all(math.isfinite(r['cross_track_rmse_slip_m']) for r in rows)
+
+
+def test_run_records_every_step_with_ground_truth():
+    scenario = build_scenario({'duration_s': 4.0, 'sim': {'noise_position_m': 0.0,
+                                                          'noise_heading_rad': 0.0}})
+    run = run_scenario(scenario)
+    assert run.t_s.size == scenario.n_steps + 1 == 201
+    np.testing.assert_allclose(np.diff(run.t_s), 0.02, atol=1e-9)
+    np.testing.assert_allclose(run.q[0], [-0.8, -1.2, 4 * math.pi / 9, 0.0])
+    assert run.cmd.shape == (201, 2) and run.weights.shape == (201, 10)
+    assert not run.slip_active.any()
+
+
+def test_reference_goes_through_the_message_conversions():
+    arrays = reference_arrays(build_scenario({}))
+    received = as_received(arrays)
+    # stamps are whole nanoseconds, yaw comes back from a quaternion: equal to ~1e-9
+    np.testing.assert_allclose(received['t_s'], arrays['t_s'], atol=1e-9)
+    np.testing.assert_allclose(np.cos(received['yaw_rad'] - arrays['yaw_rad']), 1.0)
+    # every 5 cm or closer along the 81.4 m path
+    assert arrays['t_s'].size >= (5 * 10 + 4 * math.pi * 2.5) / 0.05
+
+
+def test_large_slip_is_reported_lost():
+    scenario = build_scenario({'duration_s': 30.0, 'controller': {'controller': 'stanley'},
+                               'sim': {'slip_start_s': 2.0, 'slip_amplitude': 0.9}})
+    result = evaluate(scenario, stop_when_lost=True)
+    assert result.lost
+    assert result.metrics['t1_s'] < 30.0
+
+
+def test_cli_writes_the_table(tmp_path, capsys):
+    config = Path(__file__).resolve().parents[1] / 'config' / 'vineyard.yaml'
+    assert main(['--scenario', str(config), '--set', 'duration_s=10.0', '--sweep',
+                 'controller.controller=robust_adp,pure_pursuit', '--out', str(tmp_path)]) == 0
+    assert 'pure_pursuit' in capsys.readouterr().out
+    assert len(json.loads((tmp_path / 'results.json').read_text())) == 2
+    assert main(['--set', 'sim.slip_amplitud=0.2']) == 2
+    assert 'sim.slip_amplitud' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('controller', ['robust_adp', 'frozen_adp', 'pure_pursuit', 'stanley'])
+def test_every_controller_tracks_the_default_start(controller):
+    scenario = build_scenario({'duration_s': 20.0, 'controller': {'controller': controller}})
+    result = evaluate(scenario)
+    assert not result.lost
+    assert result.metrics['errors']['cross_track']['rmse'] < 0.3

@@ -1,0 +1,40 @@
+"""The demo in-process: bag + metrics, and the lockstep ROS run equals the batch run."""
+
+import json
+import math
+
+import pytest
+
+from adp_tracker.bagio import read_run
+from adp_tracker.batch import evaluate
+from adp_tracker.demo import DemoError, run_demo
+from adp_tracker.scenario import build_scenario
+
+SHORT = {'duration_s': 24.0, 'sim': {'slip_start_s': 8.0, 'slip_stop_s': 24.0}}
+
+
+def test_demo_writes_bag_metrics_and_equals_the_batch_run(ros_context, tmp_path):
+    scenario = build_scenario(SHORT)
+    metrics = run_demo(scenario, tmp_path / 'out', plots=False, context=ros_context,
+                       progress=False)
+    out = tmp_path / 'out'
+    assert (out / 'bag' / 'metadata.yaml').is_file()
+    assert json.loads((out / 'metrics.json').read_text())['errors']['cross_track']
+    run = read_run(out / 'bag')
+    assert run.t_s.size == scenario.n_steps + 1
+    assert run.weights.shape[1] == 10 and not run.missing
+    batch = evaluate(scenario).metrics
+    for window in ('whole', 'before_slip', 'during_slip'):
+        ros_errors = metrics['windows'][window]['errors']
+        for name, values in batch['windows'][window]['errors'].items():
+            for metric, expected in values.items():
+                got = ros_errors[name][metric]
+                if isinstance(expected, float) and math.isfinite(expected):
+                    assert got == pytest.approx(expected, rel=1e-6, abs=1e-9), \
+                        (window, name, metric)
+
+
+def test_demo_refuses_an_existing_bag(ros_context, tmp_path):
+    (tmp_path / 'bag').mkdir()
+    with pytest.raises(DemoError, match='exists'):
+        run_demo(build_scenario(SHORT), tmp_path, context=ros_context, progress=False)

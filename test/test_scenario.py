@@ -1,0 +1,78 @@
+"""Scenario files: defaults, overrides, and bad files that name the field (no ROS)."""
+
+import math
+from pathlib import Path
+
+import pytest
+
+from adp_tracker.scenario import ScenarioError, build_scenario, load_scenario, parse_set
+
+CONFIG = Path(__file__).resolve().parents[1] / 'config'
+
+
+def write(tmp_path, text, name='s.yaml'):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_shipped_scenarios_load_with_the_issue_values():
+    vineyard = load_scenario([CONFIG / 'vineyard.yaml'])
+    assert vineyard.duration_s == 140.0 and vineyard.n_steps == 7000
+    sim = vineyard.sim_config()
+    assert sim.limits.steer_max_rad == 0.6 and sim.limits.steer_rate_max_rad_s == 1.0
+    assert (sim.limits.speed_min_m_s, sim.limits.speed_max_m_s) == (0.0, 1.0)
+    assert sim.slip.model == 'lateral' and sim.slip.amplitude == 0.2
+    assert (sim.slip.start_s, sim.slip.stop_s) == (20.0, 140.0)
+    assert sim.noise_position_m == 0.01
+    assert sim.noise_heading_rad == pytest.approx(math.radians(0.2))
+    assert sim.initial_state == pytest.approx((-0.8, -1.2, 4 * math.pi / 9, 0.0))
+    assert vineyard.controller_config().controller == 'robust_adp'
+    paper = load_scenario([CONFIG / 'paper.yaml'])
+    psim = paper.sim_config()
+    assert psim.limits.unlimited and psim.noise_position_m == 0.0
+    assert psim.slip.model == 'paper' and psim.slip.amplitude == 0.5
+    assert paper.controller_config().controller == 'paper_adp'
+
+
+def test_defaults_equal_vineyard_yaml():
+    # the nodes' defaults are the vineyard.yaml values, so an empty scenario is the default run
+    assert build_scenario({}).as_dict() == load_scenario([CONFIG / 'vineyard.yaml']).as_dict()
+
+
+def test_overrides_second_file_and_set(tmp_path):
+    second = write(tmp_path, 'scenario:\n  sim:\n    slip_amplitude: 0.3\n  duration_s: 30\n')
+    s = load_scenario([CONFIG / 'vineyard.yaml', second],
+                      parse_set(['path.row_length_m=15.0', 'controller.controller=stanley']))
+    assert s.sim['slip_amplitude'] == 0.3 and s.duration_s == 30.0
+    assert s.vineyard_config().row_length_m == 15.0
+    assert s.controller_config().controller == 'stanley'
+    assert s.sim['noise_position_m'] == 0.01  # untouched keys keep the first file's value
+    assert s.with_overrides({'sim.slip_amplitude': 0.1}).sim['slip_amplitude'] == 0.1
+
+
+@pytest.mark.parametrize('text, match', [
+    ('scenario:\n  sim:\n    slip_amplitud: 0.3\n', r'sim\.slip_amplitud: unknown key'),
+    ('scenario:\n  sim:\n    slip_amplitude: lots\n', r'sim\.slip_amplitude: expected a number'),
+    ('scenario:\n  path:\n    n_rows: 2.5\n', r'path\.n_rows: expected an integer'),
+    ('scenario:\n  controller:\n    controller: mpc\n', r'controller\.controller'),
+    ('scenario:\n  sim:\n    slip_model: mud\n', r'sim\.slip_model'),
+    ('scenario:\n  duration: 3\n', r'unknown key\(s\) duration'),
+    ('scenario:\n  controller:\n    q_diag: [1.0, 2.0]\n', r'controller\.q_diag'),
+    ('scenario:\n  sim:\n    physics_dt_s: 0.003\n', r'sim\.physics_dt_s'),
+    ('scenario:\n  analysis:\n    windows:\n      late: [30.0, 10.0]\n',
+     r'analysis\.windows\.late'),
+    ('scenario: [1, 2]\n', 'must be a mapping'),
+    ('other: {}\n', 'top-level "scenario:"'),
+    ('scenario:\n  sim: {slip_amplitude: [0.2\n', 'not valid YAML'),
+])
+def test_bad_scenario_file_names_the_field(tmp_path, text, match):
+    with pytest.raises(ScenarioError, match=match):
+        load_scenario([write(tmp_path, text)])
+
+
+def test_missing_file_and_bad_set(tmp_path):
+    with pytest.raises(ScenarioError, match='not found'):
+        load_scenario([tmp_path / 'nope.yaml'])
+    with pytest.raises(ScenarioError, match='SECTION.KEY=VALUE'):
+        parse_set(['sim.slip_amplitude'])
