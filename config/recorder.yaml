@@ -1,0 +1,21 @@
+# `ros2 run adp_tracker recorder --ros-args --params-file config/recorder.yaml`
+# Records the run's topics, unchanged (raw CDR), into a rosbag2 MCAP bag (see docs/analysis.md).
+recorder:
+  ros__parameters:
+    use_sim_time: true           # message log times from the sim clock
+    topics:                      # names from interfaces.MSG_TYPES, or 'name:pkg/msg/Type'
+      - odom
+      - ground_truth/odom
+      - cmd_vel
+      - reference_path
+      - joint_states
+      - critic_weights
+      - tracking_error
+      - cross_track_error
+      - controller_status
+      - slip_state
+    bag_path: ''                 # '' = adp_run_YYYYmmdd_HHMMSS in the working directory
+    on_existing: error           # error | rename (bag_path_1, _2, ...; logged)
+    queue_depth: 1000            # subscription history depth (no drops on bursts)
+    storage_chunk_size_bytes: 262144   # a chunk is written once it holds this many bytes
+    flush_period_s: 1.0          # ... or at the latest this long (wall time) after its first message
