@@ -224,13 +224,38 @@ class _SampledGeometry:
         h = chord * ratio
         s = np.concatenate(([0.0], np.cumsum(h)))
         self.x_arr, self.y_arr = np.asarray(x, float), np.asarray(y, float)
-        self.s_arr, self.k_arr = s, dth / h
+        self.s_arr, self.k_arr, self.h_arr = s, dth / h, h
         self.s = s.tolist()
         self.x, self.y, self.th = self.x_arr.tolist(), self.y_arr.tolist(), list(th)
         self.h, self.k = h.tolist(), self.k_arr.tolist()
         self.c, self.sn = np.cos(th).tolist(), np.sin(th).tolist()
         self.length = float(s[-1])
         self.n = len(self.s)
+        self._runs = self._merge_runs()
+
+    def _merge_runs(self) -> _SegmentGeometry | None:
+        """Exact line/arc pieces for runs of equal curvature (a line/arc path), else None.
+
+        Used only to speed up the projection; every node must lie within 1e-6 m of its piece.
+        """
+        k = self.k_arr
+        brk = np.flatnonzero(np.abs(np.diff(k)) > 1e-7) + 1
+        starts = np.concatenate(([0], brk)).tolist()
+        ends = np.concatenate((brk, [len(k)])).tolist()
+        if len(starts) > max(8, len(k) // 8):
+            return None
+        segs = []
+        for a, b in zip(starts, ends, strict=True):
+            kk = float(np.dot(k[a:b], self.h_arr[a:b]) / (self.s[b] - self.s[a]))
+            seg = (self.s[a], self.s[b] - self.s[a], self.x[a], self.y[a], self.th[a],
+                   0.0 if abs(kk) < 1e-12 else kk)
+            piece = _SegmentGeometry([(0.0,) + seg[1:]])
+            for j in range(a, b + 1):
+                px, py, _, _, _ = piece.eval(self.s[j] - self.s[a])
+                if (px - self.x[j]) ** 2 + (py - self.y[j]) ** 2 > 1e-12:
+                    return None
+            segs.append(seg)
+        return _SegmentGeometry(segs)
 
     def breaks(self) -> list[float]:
         return list(self.s)
@@ -278,6 +303,8 @@ class _SampledGeometry:
         return d, (px - x) ** 2 + (py - y) ** 2
 
     def closest(self, x: float, y: float, s_lo: float, s_hi: float) -> tuple[float, float]:
+        if self._runs is not None:
+            return self._runs.closest(x, y, s_lo, s_hi)
         i_lo = self._interval(s_lo)
         i_hi = self._interval(s_hi) + 1  # node index, inclusive
         xs = self.x_arr[i_lo:i_hi + 1]

@@ -319,6 +319,31 @@ def test_projection_agrees_with_brute_force(vineyard, rebuilt, which):
             assert proj.s_m == pytest.approx(s_bf, abs=2e-3)
 
 
+def test_projection_on_a_curved_spline_path_agrees_with_brute_force():
+    u = np.arange(0.0, 12.0, 0.05)
+    arrays = {'x_m': u, 'y_m': 1.5 * np.sin(u / 1.5)}
+    path = path_from_arrays(arrays)
+    assert path._geo._runs is None  # varying curvature: the node search is used
+    rng = np.random.default_rng(5)
+    for s in rng.uniform(0.0, path.length_m, 30):
+        ref = path.sample_s(s)
+        off = rng.uniform(-0.6, 0.6)
+        x = ref.q[0] - off * math.sin(ref.q[2])
+        y = ref.q[1] + off * math.cos(ref.q[2])
+        hint = s + rng.uniform(-0.5, 0.5)
+        proj = path.project(x, y, None, hint)
+        lo = max(0.0, min(hint, path.length_m) - path.window_back_m)
+        hi = min(path.length_m, max(hint, 0.0) + path.window_ahead_m)
+        s_bf, d_bf = brute_force(path, x, y, lo, hi)
+        assert math.hypot(x - proj.x_m, y - proj.y_m) <= d_bf + 1e-6
+        assert proj.s_m == pytest.approx(s_bf, abs=2e-3)
+
+
+def test_rebuilt_line_arc_path_projects_on_exact_pieces(rebuilt):
+    assert rebuilt._geo._runs is not None
+    assert len(rebuilt._geo._runs.segs) == 9
+
+
 def test_projection_stays_on_the_hinted_row(vineyard):
     # (3.5, 5): 3.5 m right of row 1, 1.5 m left of row 2
     on_row1 = vineyard.project(3.5, 5.0, math.pi / 2, s_hint_m=5.0)
