@@ -140,6 +140,7 @@ class RunResult:
     metrics: dict[str, Any]
     lost: bool
     wall_s: float
+    run: RunData | None = None
 
     def row(self) -> dict[str, Any]:
         """Flat row: the swept values, then the headline numbers."""
@@ -174,7 +175,8 @@ def evaluate(scenario: Scenario, label: Mapping[str, Any] | None = None,
     after = run.t_s >= scenario.sim['slip_start_s']
     lost = bool(run.t_s[-1] < scenario.duration_s - 1e-6 or (
         np.any(after) and np.nanmax(np.abs(cross[after])) > LOST_CROSS_TRACK_M))
-    return RunResult(dict(label or {}), metrics, lost, time.perf_counter() - t0)
+    metrics['warnings'] = list(run.warnings)
+    return RunResult(dict(label or {}), metrics, lost, time.perf_counter() - t0, run)
 
 
 def sweep(scenario: Scenario, axes: Mapping[str, Sequence[Any]],

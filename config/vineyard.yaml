@@ -42,3 +42,6 @@ scenario:
     steer_rate_max_rad_s: 1.0
     speed_min_m_s: 0.0
     speed_max_m_s: 1.0
+  analysis:
+    windows:
+      tracking: [10.0, 140.0]    # after the initial convergence from q0

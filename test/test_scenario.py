@@ -37,7 +37,11 @@ def test_shipped_scenarios_load_with_the_issue_values():
 
 def test_defaults_equal_vineyard_yaml():
     # the nodes' defaults are the vineyard.yaml values, so an empty scenario is the default run
-    assert build_scenario({}).as_dict() == load_scenario([CONFIG / 'vineyard.yaml']).as_dict()
+    defaults = build_scenario({}).as_dict()
+    vineyard = load_scenario([CONFIG / 'vineyard.yaml']).as_dict()
+    defaults.pop('analysis')
+    assert vineyard.pop('analysis') == {'windows': {'tracking': [10.0, 140.0]}}
+    assert defaults == vineyard
 
 
 def test_overrides_second_file_and_set(tmp_path):
