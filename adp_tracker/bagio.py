@@ -432,6 +432,7 @@ class RawBag:
     types: dict[str, str]
     files: list[Path]
     warnings: list[str]
+    total_messages: int = 0  # in the bag, on every topic (also those not read)
 
 
 def _bag_files(bag_path: Path) -> tuple[list[Path], bool]:
@@ -451,12 +452,20 @@ def _bag_files(bag_path: Path) -> tuple[list[Path], bool]:
     return files, has_meta
 
 
+def _is_wanted(topic: str, wanted: set[str] | None) -> bool:
+    """``topic`` (normalized) is one of ``wanted``, or ends with '/' + one (a namespace)."""
+    if wanted is None or topic in wanted:
+        return True
+    return any(topic.endswith('/' + w) for w in wanted)
+
+
 def _read_with_rosbags(bag_dir: Path, wanted: set[str] | None, out: RawBag) -> None:
     from rosbags.rosbag2 import Reader
 
     with Reader(bag_dir) as reader:
         conns = [c for c in reader.connections
-                 if wanted is None or _norm(c.topic) in wanted]
+                 if _is_wanted(_norm(c.topic), wanted)]
+        out.total_messages += reader.message_count
         for conn in reader.connections:
             out.types.setdefault(_norm(conn.topic), conn.msgtype)
         for conn, t_ns, raw in reader.messages(connections=conns):
@@ -477,11 +486,12 @@ def _read_mcap_tolerant(file: Path, wanted: set[str] | None, out: RawBag) -> Non
         for topic_type in channels.values():
             out.types.setdefault(*topic_type)
         lost = 0
+        out.total_messages += len(messages)
         for cid, log_time, data in messages:
             topic, msgtype = channels.get(cid, ('', ''))
             if not topic:
                 lost += 1
-            elif wanted is None or topic in wanted:
+            elif _is_wanted(topic, wanted):
                 out.topics[topic].append((log_time, msgtype, data))
         if lost:
             out.warnings.append(f'{file.name}: {lost} messages of unknown channels dropped '
@@ -666,13 +676,10 @@ def read_run(bag_path: str | Path, *, wheelbase_m: float = 0.8, speed_m_s: float
     wanted = [itf.TOPIC_GROUND_TRUTH, itf.TOPIC_ODOM, itf.TOPIC_JOINT_STATES,
               itf.TOPIC_REFERENCE_PATH, itf.TOPIC_SLIP_STATE, itf.TOPIC_CRITIC_WEIGHTS,
               itf.TOPIC_CMD_VEL]
-    raw = read_raw(bag_path, topics=None)
-    if not any(raw.topics.values()):
+    raw = read_raw(bag_path, topics=wanted)   # other topics are neither read nor decoded
+    if raw.total_messages == 0:
         problem = ('; '.join(raw.warnings)) if raw.warnings else 'no messages'
         raise BagError(f'bag {bag_path} contains no messages ({problem})')
-    # keep only what we use (the rest stays undecoded)
-    raw.topics = defaultdict(list, {t: m for t, m in raw.topics.items()
-                                    if any(t == w or t.endswith('/' + w) for w in wanted)})
     missing: list[str] = []
     types = itf.MSG_TYPES
 

@@ -25,12 +25,18 @@ METRIC_TITLES = {'rmse': 'RMSE', 'ie': 'IE', 'iae': 'IAE', 'itae': 'ITAE', 'ise'
                  'itse': 'ITSE'}
 
 
-def _figure(width_in: float, height_in: float) -> Any:
+def _figure(width_in: float, height_in: float, **margins: float) -> Any:
+    """A figure with fixed margins in inches (a layout engine would double the drawing time)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width_in, height_in), dpi=DPI, layout='constrained')
+    fig = Figure(figsize=(width_in, height_in), dpi=DPI)
     FigureCanvasAgg(fig)
+    adjust = {'left': 0.85 / width_in, 'right': 1.0 - 0.2 / width_in,
+              'bottom': 0.55 / height_in, 'top': 1.0 - 0.45 / height_in,
+              'hspace': 0.25, 'wspace': 0.3}
+    adjust.update(margins)
+    fig.subplots_adjust(**adjust)
     return fig
 
 
@@ -109,7 +115,7 @@ def plot_metric_bars(metrics: Mapping[str, Any], names: Sequence[str], path: Pat
     """Fig. 6: one bar chart per metric (RMSE … ITSE) over the errors ``names``."""
     errs = metrics.get('errors', {})
     names = [n for n in names if n in errs]
-    fig = _figure(9.0, 5.0)
+    fig = _figure(9.0, 5.0, hspace=0.35, wspace=0.35)
     axes = fig.subplots(2, 3).ravel()
     for ax, (key, title) in zip(axes, METRIC_TITLES.items(), strict=True):
         values = [errs[n][key] for n in names]
@@ -157,7 +163,7 @@ def plot_commands(run: RunData, path: Path) -> Path:
 def plot_compare(runs: Sequence[tuple[str, RunData, Mapping[str, np.ndarray]]],
                  path: Path) -> Path:
     """Fig. 8: several runs' trajectories over the (first) reference, and cross-track error."""
-    fig = _figure(11.0, 5.0)
+    fig = _figure(11.0, 5.0, wspace=0.25)
     ax_xy, ax_ct = fig.subplots(1, 2)
     ref = next((_reference_xy(r) for _, r, _ in runs if r.path is not None), None)
     if ref is not None:
