@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 from datetime import datetime
+import json
 import os
 from pathlib import Path
 import sys
@@ -157,6 +158,9 @@ def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
     wall = time.perf_counter() - wall0
     metrics['demo'] = {'scenario': scenario.source, 'wall_s_run': wall_run,
                        'wall_s_total': wall, 'messages': counts}
+    stored = json.loads((out / 'metrics.json').read_text())
+    stored['demo'] = metrics['demo']
+    (out / 'metrics.json').write_text(json.dumps(stored, indent=2) + '\n')
     if progress:
         print(f'{scenario.name}: {scenario.duration_s:g} s of sim time in {wall_run:.1f} s '
               f'wall (ROS run + recording), {wall:.1f} s with analysis and figures')
