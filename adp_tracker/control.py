@@ -104,6 +104,7 @@ class ControllerConfig:
     steer_observer_bandwidth_rad_s: float = 5.0
     slip_max_m_s: float = 1.0
     policy_input_matrix: str = 'exact'
+    turn_steer_margin: float = 0.85
     # end of path
     finish_tolerance_m: float = 0.1
     finish_timeout_s: float = 10.0
@@ -131,7 +132,7 @@ class ControllerConfig:
         choice('policy_input_matrix', ('crab', 'exact'))
         positive = ('wheelbase_m', 'steer_max_rad', 'steer_rate_max_rad_s', 'weight_norm_max',
                     'design_speed_m_s', 'finish_tolerance_m', 'lookahead_m',
-                    'normalization_floor_m')
+                    'normalization_floor_m', 'turn_steer_margin')
         nonneg = ('gamma', 'attenuation', 'eta', 'xi', 'bound_coeff',
                   'slip_observer_bandwidth_rad_s', 'steer_observer_bandwidth_rad_s',
                   'slip_max_m_s', 'finish_timeout_s', 'lookahead_gain_s', 'stanley_gain',
@@ -490,10 +491,21 @@ class RobustAdpController(_AdpBase):
         d_fwd, d_left = self.slip_forward_m_s, self.slip_left_m_s
         # crab feed-forward: body velocity (vx, d_left) of magnitude v_d along the path
         vx_ff = math.sqrt(max(v_d * v_d - d_left * d_left, 0.04 * v_d * v_d))
+        vx_floor = -math.inf
+        if v_d > 0.0 and kappa != 0.0 and d_left != 0.0:
+            # in a turn the yaw rate κ·|v_path| needs vx·tan(δ)/L with |δ| ≤ margin·δmax:
+            # vx ≥ |κ·d| / sqrt(tan²(δm)/L² − κ²); faster than the schedule if need be
+            tan_m = math.tan(min(cfg.turn_steer_margin * cfg.steer_max_rad, 1.5)) / wheelbase
+            den = tan_m * tan_m - kappa * kappa
+            if den > 0.0:
+                vx_floor = abs(kappa * d_left) / math.sqrt(den)
+                vx_ff = max(vx_ff, vx_floor)
+        v_path = math.sqrt(vx_ff * vx_ff + d_left * d_left) if v_d > 0.0 else 0.0
         psi_ff = -math.atan2(d_left, vx_ff) if v_d > 0.0 else 0.0
         psi_ff = min(max(psi_ff, -_PSI_MAX), _PSI_MAX)
         v_ff = vx_ff - d_fwd if v_d > 0.0 else 0.0
-        delta_ff = math.atan(wheelbase * kappa * v_d / vx_ff) if v_d > 0.0 else ref.q.item(3)
+        delta_ff = (math.atan(wheelbase * kappa * v_path / vx_ff) if v_d > 0.0
+                    else ref.q.item(3))
         rate_ff = ref.q_dot.item(3) - self.slip_steer_rate_rad_s
         # path-frame errors
         hp = proj.heading_rad
@@ -523,6 +535,7 @@ class RobustAdpController(_AdpBase):
         rate_cmd = rate_ff + float(du[1])
         if not (math.isfinite(v_cmd) and math.isfinite(rate_cmd)):
             v_cmd, rate_cmd = v_ff, rate_ff
+        v_cmd = max(v_cmd, vx_floor - d_fwd)   # never too slow to make the turn under slip
         v, rate, saturated = self._limits.clip_command(v_cmd, rate_cmd, delta, dt_s)
         if saturated:
             self.n_saturated += 1

@@ -224,7 +224,7 @@ def main() -> None:
     for name in ('robust_adp', 'paper_adp'):
         memory_run(name, args.hours)
     if args.scenarios:
-        default_scenario((0.0, 0.2, 0.3, 0.4, 0.42, 0.45, -0.4))
+        default_scenario((0.0, 0.2, 0.3, 0.4, 0.42, 0.45, 0.5, 0.6, -0.4))
         paper_reproduction(tuple(args.paper_dt), args.paper_t_end)
 
 
