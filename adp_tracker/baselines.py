@@ -192,13 +192,12 @@ class PurePursuitController(_GeometricBase):
         ld = cfg.lookahead_m + cfg.lookahead_gain_s * abs(ref.speed_m_s)
         s_t = proj.s_m + ld
         if s_t <= path.length_m:
-            tq = path.sample_s(s_t).q
-            tx, ty = float(tq[0]), float(tq[1])
+            tx, ty, _, _ = path.point_s(s_t)
         else:  # beyond the end: continue straight along the last heading
-            eq = path.sample_s(path.length_m).q
+            ex, ey, eth, _ = path.point_s(path.length_m)
             extra = s_t - path.length_m
-            tx = float(eq[0]) + extra * math.cos(float(eq[2]))
-            ty = float(eq[1]) + extra * math.sin(float(eq[2]))
+            tx = ex + extra * math.cos(eth)
+            ty = ey + extra * math.sin(eth)
         x, y, th = float(q[0]), float(q[1]), float(q[2])
         dx, dy = tx - x, ty - y
         c, s = math.cos(th), math.sin(th)
@@ -230,11 +229,10 @@ class StanleyController(_GeometricBase):
         """Reference front axle at arc length s: c = p + L·t, its tangent angle, θ_d, δ_d."""
         path, wb = self._path, self.config.wheelbase_m
         if s <= path.length_m:
-            ref = path.sample_s(max(s, 0.0))
-            px, py, th, dd = (float(v) for v in ref.q)
+            px, py, th, k = path.point_s(max(s, 0.0))
+            dd = math.atan(wb * k)
         else:  # beyond the end: continue straight along the last heading
-            ref = path.sample_s(path.length_m)
-            px, py, th, _ = (float(v) for v in ref.q)
+            px, py, th, _ = path.point_s(path.length_m)
             px += (s - path.length_m) * math.cos(th)
             py += (s - path.length_m) * math.sin(th)
             dd = 0.0

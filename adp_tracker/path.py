@@ -500,6 +500,11 @@ class ReferencePath:
         t, v = self._prof.time_of(s)
         return self._make(t, s, v if s < self.length_m else 0.0)
 
+    def point_s(self, s_m: float) -> tuple[float, float, float, float]:
+        """Geometry only at arc length ``s_m`` (clamped): x [m], y [m], θ [rad], κ [1/m]."""
+        x, y, th, k, _ = self._geo.eval(s_m)
+        return x, y, th, k
+
     def project(self, x_m: float, y_m: float, theta_rad: float | None = None,
                 s_hint_m: float | None = None) -> Projection:
         """Closest path point to (x, y); within [hint − back, hint + ahead] when hinted."""

@@ -492,3 +492,12 @@ def test_example_waypoints_file_builds():
     path = path_from_arrays(load_waypoints(str(file)))
     assert path.length_m > 5.0
     assert check_feasible(path, 0.6) == []
+
+
+def test_point_s_is_the_geometry_of_sample_s(vineyard, rebuilt):
+    for path in (vineyard, rebuilt):
+        for s in np.linspace(-1.0, path.length_m + 1.0, 97):
+            ref = path.sample_s(s)
+            x, y, th, k = path.point_s(s)
+            np.testing.assert_allclose([x, y, th], ref.q[:3], atol=1e-12)
+            assert k == ref.curvature_1_m
