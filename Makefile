@@ -17,7 +17,7 @@ export AMENT_PREFIX_PATH := $(abspath install/adp_tracker):$(VENV_ABS)
 export PYTHONUNBUFFERED := 1
 export MPLBACKEND := Agg
 
-.PHONY: all venv build test lint demo paper bench clean
+.PHONY: all venv build test lint demo paper bench reproduce clean
 all: build
 
 $(STAMP): requirements.txt
@@ -46,6 +46,13 @@ demo: build
 
 paper: build
 	. install/setup.sh && install/adp_tracker/lib/adp_tracker/demo --scenario config/paper.yaml
+
+# benchmarks print numbers (no timed tests); this also writes them into docs/benchmarks.md
+bench: build
+	$(PY) bench/run_all.py
+
+reproduce: build
+	PYTHONPATH=$(CURDIR) $(PY) bench/reproduce_paper.py --write-docs
 
 clean:
 	rm -rf build install log

@@ -5,6 +5,7 @@ Prints Markdown tables (the ones in docs/benchmarks.md) and writes them with CSV
 the initial convergence from q0 (10-140 s), "slip" is 20-140 s.
 
     .venv/bin/python bench/compare_controllers.py [--seeds 0,1,2] [--out runs/compare]
+    (`make bench` runs it and puts the tables into docs/benchmarks.md)
 """
 
 from __future__ import annotations
@@ -60,8 +61,6 @@ def main() -> int:
     parser.add_argument('--amplitudes', default='0.0,0.1,0.2,0.3,0.4')
     parser.add_argument('--no-boundary', action='store_true', help='skip the bisections')
     parser.add_argument('--out', default='runs/compare')
-    parser.add_argument('--write-docs', action='store_true',
-                        help='put the tables into docs/benchmarks.md (block "compare")')
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(',')]
     amplitudes = [float(a) for a in args.amplitudes.split(',')]
@@ -125,14 +124,8 @@ def main() -> int:
                  'lost = |cross-track| > 1 m after slip starts)\n',
                  table(boundaries, ['controller', 'boundary_m_s', 'boundary_x_speed',
                                     'bounded'])]
-    command = ' '.join(['bench/compare_controllers.py', *sys.argv[1:]])
-    report = '\n'.join(text) + (f'\n\n(`{command}`, {time.perf_counter() - t0:.0f} s wall '
-                                f'on this machine)\n')
+    report = '\n'.join(text) + f'\n\n({time.perf_counter() - t0:.0f} s wall)\n'
     print(report)
-    if args.write_docs:
-        from docblock import replace_block
-        replace_block(Path(__file__).resolve().parents[1] / 'docs' / 'benchmarks.md',
-                      'compare', report.replace(' --write-docs', ''))
     (out / 'compare.md').write_text(report)
     (out / 'compare.json').write_text(json.dumps(
         {'vineyard': main_rows, 'amplitudes': amp_rows, 'boundaries': boundaries}, indent=2,
