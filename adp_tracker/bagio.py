@@ -24,7 +24,9 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from functools import cache
 from io import BytesIO
+import math
 from pathlib import Path
+import struct
 import time
 from typing import Any
 from zlib import crc32
@@ -613,6 +615,105 @@ def _find_topic(raw: RawBag, name: str) -> str | None:
 
 def _deserialize(raw: RawBag, name: str, expected: str) -> tuple[list[tuple[int, Any]], str]:
     """``[(log_ns, msg)]`` of topic ``name`` ('' reason) or ``[]`` and why it is unusable."""
+    return _decode(raw, name, expected, None, lambda msg: msg)
+
+
+# Fast paths: the few fields read_run needs, straight from little-endian CDR (XCDR1; the
+# alignment of a field is relative to the payload after the 4-byte encapsulation header).
+# Any message they cannot handle goes through rosbags (the slow path gives the same tuple).
+_CDR_LE = b'\x00\x01'
+
+
+def _al(p: int, n: int) -> int:
+    return (p + n - 1) & -n
+
+
+def _skip_string(d: bytes, p: int) -> tuple[int, str]:
+    """Payload offset after the string at (aligned) ``p``, and the string."""
+    p = _al(p, 4)
+    (n,) = struct.unpack_from('<I', d, 4 + p)
+    if n == 0 or 4 + p + 4 + n > len(d):
+        raise ValueError('bad string length')
+    return p + 4 + n, d[8 + p:8 + p + n - 1].decode()
+
+
+def _odom_fast(d: bytes) -> tuple[int, float, float, float]:
+    sec, nsec = struct.unpack_from('<iI', d, 4)
+    p, _ = _skip_string(d, 8)                       # header.frame_id
+    p, _ = _skip_string(d, p)                       # child_frame_id
+    x, y, _, qx, qy, qz, qw = struct.unpack_from('<7d', d, 4 + _al(p, 8))
+    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return sec * 1_000_000_000 + nsec, x, y, yaw
+
+
+def _odom_slow(m: Any) -> tuple[int, float, float, float]:
+    st = m.header.stamp
+    return (int(st.sec) * 1_000_000_000 + int(st.nanosec), float(m.pose.pose.position.x),
+            float(m.pose.pose.position.y), msgconv.quaternion_to_yaw(m.pose.pose.orientation))
+
+
+def _joint_fast(d: bytes) -> tuple[int, float]:
+    sec, nsec = struct.unpack_from('<iI', d, 4)
+    p, _ = _skip_string(d, 8)
+    p = _al(p, 4)
+    (count,) = struct.unpack_from('<I', d, 4 + p)
+    p += 4
+    names = []
+    for _ in range(count):
+        p, name = _skip_string(d, p)
+        names.append(name)
+    p = _al(p, 4)
+    (n_pos,) = struct.unpack_from('<I', d, 4 + p)
+    pos = struct.unpack_from(f'<{n_pos}d', d, 4 + _al(p + 4, 8)) if n_pos else ()
+    return sec * 1_000_000_000 + nsec, _steer_of(names, pos)
+
+
+def _joint_slow(m: Any) -> tuple[int, float]:
+    st = m.header.stamp
+    return int(st.sec) * 1_000_000_000 + int(st.nanosec), _steer_of(list(m.name), m.position)
+
+
+def _steer_of(names: Sequence[str], position: Sequence[float]) -> float:
+    idx = names.index(itf.STEERING_JOINT) if itf.STEERING_JOINT in names else 0
+    return float(position[idx]) if len(position) > idx else math.nan
+
+
+def _array_fast(d: bytes) -> tuple[str, np.ndarray]:
+    (n_dim,) = struct.unpack_from('<I', d, 4)
+    p, label = 4, ''
+    for i in range(n_dim):
+        p, text = _skip_string(d, p)
+        label = text if i == 0 else label
+        p = _al(p, 4) + 8                           # size, stride
+    p = _al(p, 4) + 4                               # data_offset
+    (count,) = struct.unpack_from('<I', d, 4 + p)
+    if count == 0:                                  # no element: no alignment padding either
+        return label, np.zeros(0)
+    start = 4 + _al(p + 4, 8)
+    if start + 8 * count > len(d):
+        raise ValueError('bad data length')
+    return label, np.frombuffer(d, '<f8', count, start).astype(float)
+
+
+def _array_slow(m: Any) -> tuple[str, np.ndarray]:
+    return (m.layout.dim[0].label if m.layout.dim else '', np.asarray(m.data, dtype=float))
+
+
+def _twist_fast(d: bytes) -> tuple[float, float]:
+    vx, _, _, _, _, wz = struct.unpack_from('<6d', d, 4)
+    return vx, wz
+
+
+def _twist_slow(m: Any) -> tuple[float, float]:
+    return float(m.linear.x), float(m.angular.z)
+
+
+def _decode(raw: RawBag, name: str, expected: str, fast: Any, slow: Any
+            ) -> tuple[list[tuple[int, Any]], str]:
+    """Rows of topic ``name``: ``([(log_ns, row)], '')`` or ``([], why it is unusable)``.
+
+    ``row`` = ``fast(cdr bytes)`` when it can, else ``slow(rosbags message)``.
+    """
     topic = _find_topic(raw, name)
     if topic is None:
         return [], 'absent'
@@ -623,8 +724,14 @@ def _deserialize(raw: RawBag, name: str, expected: str) -> tuple[list[tuple[int,
         if msgtype != expected:
             raw.warnings.append(f'topic {topic}: type {msgtype}, expected {expected}; ignored')
             return [], 'wrong type'
+        if fast is not None and data[:2] == _CDR_LE:
+            try:
+                out.append((t_ns, fast(data)))
+                continue
+            except (struct.error, ValueError, UnicodeDecodeError, IndexError):
+                pass
         try:
-            out.append((t_ns, ts.deserialize_cdr(data, msgtype)))
+            out.append((t_ns, slow(ts.deserialize_cdr(data, msgtype))))
         except Exception:  # noqa: BLE001 - a corrupted message: skip it, count it
             bad += 1
     if bad:
@@ -632,13 +739,12 @@ def _deserialize(raw: RawBag, name: str, expected: str) -> tuple[list[tuple[int,
     return out, '' if out else 'no readable messages'
 
 
-def _times(msgs: list[tuple[int, Any]], stamped: bool) -> np.ndarray:
-    """Header stamps [s]; the log time instead when every stamp of the topic is zero."""
-    log = np.array([msgconv.ns_to_s(t_ns) for t_ns, _ in msgs], dtype=float)
-    if not stamped:
-        return log
-    stamps = np.array([msgconv.stamp_to_s(msg.header.stamp) for _, msg in msgs])
-    return stamps if np.any(stamps != 0.0) else log
+def _stamp_times(rows: list[tuple[int, Any]]) -> np.ndarray:
+    """Header stamps [s] (row[1][0] in ns); the log time when every stamp is zero."""
+    stamps = [r[0] for _, r in rows]
+    if not any(stamps):
+        stamps = [t_ns for t_ns, _ in rows]
+    return np.array([msgconv.ns_to_s(t) for t in stamps], dtype=float)
 
 
 def _sorted_unique(t: np.ndarray, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -682,20 +788,17 @@ def read_run(bag_path: str | Path, *, wheelbase_m: float = 0.8, speed_m_s: float
         raise BagError(f'bag {bag_path} contains no messages ({problem})')
     missing: list[str] = []
     types = itf.MSG_TYPES
-
-    gt, why_gt = _deserialize(raw, itf.TOPIC_GROUND_TRUTH, types[itf.TOPIC_GROUND_TRUTH])
-    state_topic = itf.TOPIC_GROUND_TRUTH
-    if not gt:
-        missing.append(itf.TOPIC_GROUND_TRUTH)
-        gt, why_odom = _deserialize(raw, itf.TOPIC_ODOM, types[itf.TOPIC_ODOM])
-        state_topic = itf.TOPIC_ODOM
-        if not gt:
-            missing.append(itf.TOPIC_ODOM)
-            state_topic = ''
+    state_topic = ''
+    gt: list[tuple[int, Any]] = []
+    for topic in (itf.TOPIC_GROUND_TRUTH, itf.TOPIC_ODOM):
+        gt, _ = _decode(raw, topic, types[topic], _odom_fast, _odom_slow)
+        if gt:
+            state_topic = topic
+            break
+        missing.append(topic)
     if gt:
-        t_s = _times(gt, stamped=True)
-        pose = np.array([[m.pose.pose.position.x, m.pose.pose.position.y,
-                          msgconv.quaternion_to_yaw(m.pose.pose.orientation)] for _, m in gt])
+        t_s = _stamp_times(gt)
+        pose = np.array([r[1:] for _, r in gt], dtype=float)
         t_s, pose = _sorted_unique(t_s, pose)
         yaw = pose[:, 2]
         finite = np.isfinite(yaw)
@@ -704,17 +807,10 @@ def read_run(bag_path: str | Path, *, wheelbase_m: float = 0.8, speed_m_s: float
     else:
         t_s, q = np.zeros(0), np.zeros((0, 4))
 
-    js, _ = _deserialize(raw, itf.TOPIC_JOINT_STATES, types[itf.TOPIC_JOINT_STATES])
-    js_t = _times(js, stamped=True) if js else np.zeros(0)
-    delta_t, delta = [], []
-    for i, (_, m) in enumerate(js):
-        names = list(m.name)
-        idx = names.index(itf.STEERING_JOINT) if itf.STEERING_JOINT in names else 0
-        if len(m.position) > idx:
-            delta_t.append(js_t[i])
-            delta.append(float(m.position[idx]))
-    if delta:
-        dt_arr, d_arr = _sorted_unique(np.array(delta_t), np.array(delta))
+    js, _ = _decode(raw, itf.TOPIC_JOINT_STATES, types[itf.TOPIC_JOINT_STATES], _joint_fast,
+                    _joint_slow)
+    if js:
+        dt_arr, d_arr = _sorted_unique(_stamp_times(js), np.array([r[1] for _, r in js]))
         ok = np.isfinite(d_arr)
         if q.shape[0] and np.any(ok):
             q[:, 3] = np.interp(t_s, dt_arr[ok], d_arr[ok])
@@ -737,12 +833,13 @@ def read_run(bag_path: str | Path, *, wheelbase_m: float = 0.8, speed_m_s: float
     else:
         missing.append(itf.TOPIC_REFERENCE_PATH)
 
-    slip, _ = _deserialize(raw, itf.TOPIC_SLIP_STATE, types[itf.TOPIC_SLIP_STATE])
+    slip, _ = _decode(raw, itf.TOPIC_SLIP_STATE, types[itf.TOPIC_SLIP_STATE], _array_fast,
+                      _array_slow)
     slip_t, slip_on = np.zeros(0), np.zeros(0, dtype=bool)
     if slip:
-        labels = msgconv.labels_of(slip[-1][1])
+        labels = [label for label in slip[-1][1][0].split(',') if label]
         k = labels.index('active') if 'active' in labels else 0
-        rows = [(msgconv.ns_to_s(t), float(m.data[k])) for t, m in slip if len(m.data) > k]
+        rows = [(msgconv.ns_to_s(t), float(r[1][k])) for t, r in slip if len(r[1]) > k]
         if rows:
             arr = np.array(rows)
             slip_t, active = _sorted_unique(arr[:, 0], arr[:, 1])
@@ -750,30 +847,30 @@ def read_run(bag_path: str | Path, *, wheelbase_m: float = 0.8, speed_m_s: float
     if not slip_t.size:
         missing.append(itf.TOPIC_SLIP_STATE)
 
-    weights_msgs, _ = _deserialize(raw, itf.TOPIC_CRITIC_WEIGHTS,
-                                   types[itf.TOPIC_CRITIC_WEIGHTS])
+    weights_rows, _ = _decode(raw, itf.TOPIC_CRITIC_WEIGHTS, types[itf.TOPIC_CRITIC_WEIGHTS],
+                              _array_fast, _array_slow)
     w_t, w, w_labels = np.zeros(0), np.zeros((0, 0)), ()
-    if weights_msgs:
-        last = weights_msgs[-1][1]
-        width = len(last.data)
-        w_labels = msgconv.labels_of(last)
+    if weights_rows:
+        label, last = weights_rows[-1][1]
+        width = last.size
+        w_labels = tuple(x for x in label.split(',') if x)
         if len(w_labels) != width:
             w_labels = ()
-        rows = [(t, m.data) for t, m in weights_msgs if len(m.data) == width]
-        if len(rows) < len(weights_msgs):
-            raw.warnings.append(f'critic_weights: {len(weights_msgs) - len(rows)} messages '
+        rows = [(t, r[1]) for t, r in weights_rows if r[1].size == width]
+        if len(rows) < len(weights_rows):
+            raw.warnings.append(f'critic_weights: {len(weights_rows) - len(rows)} messages '
                                 f'with another length than {width} skipped')
         w_t, w = _sorted_unique(np.array([msgconv.ns_to_s(t) for t, _ in rows]),
-                                np.array([np.asarray(d, dtype=float) for _, d in rows]
-                                         ).reshape(len(rows), width))
+                                np.array([d for _, d in rows]).reshape(len(rows), width))
     else:
         missing.append(itf.TOPIC_CRITIC_WEIGHTS)
 
-    cmds, _ = _deserialize(raw, itf.TOPIC_CMD_VEL, types[itf.TOPIC_CMD_VEL])
+    cmds, _ = _decode(raw, itf.TOPIC_CMD_VEL, types[itf.TOPIC_CMD_VEL], _twist_fast,
+                      _twist_slow)
     c_t, c = np.zeros(0), np.zeros((0, 2))
     if cmds:
         c_t, c = _sorted_unique(np.array([msgconv.ns_to_s(t) for t, _ in cmds]),
-                                np.array([[m.linear.x, m.angular.z] for _, m in cmds]))
+                                np.array([r for _, r in cmds], dtype=float))
     else:
         missing.append(itf.TOPIC_CMD_VEL)
 

@@ -287,3 +287,42 @@ def test_wrong_message_type_on_a_known_topic_is_ignored(tmp_path: Path) -> None:
     assert itf.TOPIC_CMD_VEL in run.missing
     assert any('expected geometry_msgs/msg/Twist' in w for w in run.warnings)
     assert run.t_s.size == 1
+
+
+def test_fast_cdr_paths_equal_rosbags(tmp_path: Path) -> None:
+    """read_run's fast field extraction gives exactly what the rosbags decoder gives."""
+    ts = bagio.typestore()
+    t = ts.types
+    for n in range(0, 10):                         # frame ids of every length mod 8
+        frame = 'f' * n
+        odom = bagio.odometry_msg(12.345678901, -3.25, 7.5, 2.9)
+        odom.header.frame_id, odom.child_frame_id = frame, 'c' * (9 - n)
+        data = bytes(ts.serialize_cdr(odom, odom.__msgtype__))
+        assert bagio._odom_fast(data) == bagio._odom_slow(odom)
+        joints = t['sensor_msgs/msg/JointState'](
+            header=bagio._header(1.5, frame), name=['w' * n, itf.STEERING_JOINT],
+            position=np.array([0.5, -0.25]), velocity=np.zeros(0), effort=np.zeros(0))
+        data = bytes(ts.serialize_cdr(joints, joints.__msgtype__))
+        assert bagio._joint_fast(data) == bagio._joint_slow(joints) == (1_500_000_000, -0.25)
+        arr = bagio.labelled_array_msg(['a' * (n + 1), 'b'], np.arange(float(n)))
+        arr.layout.dim.append(t['std_msgs/msg/MultiArrayDimension'](
+            label='x' * n, size=1, stride=1))
+        data = bytes(ts.serialize_cdr(arr, arr.__msgtype__))
+        fast, slow = bagio._array_fast(data), bagio._array_slow(arr)
+        assert fast[0] == slow[0] and np.array_equal(fast[1], slow[1])
+    tw = bagio.twist_msg(0.7, -0.9)
+    assert bagio._twist_fast(bytes(ts.serialize_cdr(tw, tw.__msgtype__))) == (0.7, -0.9)
+    with pytest.raises(ValueError):
+        bagio._array_fast(b'\x00\x01\x00\x00' + b'\xff' * 12)   # absurd length → slow path
+
+
+def test_read_run_fast_and_slow_paths_agree(tmp_path: Path,
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    bag = bagio.write_run(synthetic_run(n=300), tmp_path / 'both')
+    fast = bagio.read_run(bag)
+    monkeypatch.setattr(bagio, '_CDR_LE', b'no')    # every message through rosbags
+    slow = bagio.read_run(bag)
+    for name in ('t_s', 'q', 'slip_t_s', 'slip_active', 'weights_t_s', 'weights', 'cmd_t_s',
+                 'cmd'):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
+    assert fast.weight_labels == slow.weight_labels == WEIGHT_LABELS
