@@ -127,6 +127,10 @@ class RecorderNode(Node):
                 sub = self.create_subscription(classes[topic], topic,
                                                self._callback_for(topic), qos, raw=True)
                 resolved = sub.topic_name  # fully qualified, as rosbag2 records it
+                if resolved in self.message_counts:
+                    self.destroy_subscription(sub)
+                    self.get_logger().warning(f'topics: {topic} listed twice; recorded once')
+                    continue
                 self._writer.add_topic(resolved, msgtype, bagio.make_qos(
                     reliable=True, transient_local=latched, depth=qos.depth))
                 self._names[topic] = resolved

@@ -203,6 +203,15 @@ def test_bad_parameters_are_refused(ros_context, tmp_path: Path) -> None:
         'odom': 'nav_msgs/msg/Odometry', 'x': 'std_msgs/msg/String'}
 
 
+def test_topic_listed_twice_is_recorded_once(ros_context, tmp_path: Path) -> None:
+    node = recorder(ros_context, tmp_path / 'dup', topics=['odom', '/odom', 'cmd_vel'])
+    try:
+        assert sorted(node.message_counts) == ['/cmd_vel', '/odom']
+        assert node.count_subscribers('/odom') == 1
+    finally:
+        node.destroy_node()
+
+
 def test_default_bag_name_is_timestamped(tmp_path: Path) -> None:
     from datetime import datetime
 
