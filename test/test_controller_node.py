@@ -37,7 +37,7 @@ def path_msg(arrays):
 class Probe:
     """Publishes the reference; records the controller's outputs."""
 
-    def __init__(self, ros_context, executor, n_rows=None):
+    def __init__(self, ros_context, executor, n_rows=None, t_start_s=0.0):
         self.node = rclpy.create_node('probe', context=ros_context)
         executor.add_node(self.node)
         self.cmd, self.cross, self.status, self.weights = [], [], [], []
@@ -51,7 +51,7 @@ class Probe:
                               lambda m: self.weights.append(list(m.data)), RELIABLE_QOS)
         self.path_pub = n.create_publisher(Path, 'reference_path', LATCHED_QOS)
         if n_rows is not None:
-            self.path = vineyard_path(VineyardConfig(n_rows=n_rows))
+            self.path = vineyard_path(VineyardConfig(n_rows=n_rows, t_start_s=t_start_s))
             self.path_pub.publish(path_msg(self.path.to_arrays(0.05)))
 
 
@@ -167,3 +167,32 @@ def test_freeze_service_stops_the_weights(ros_context, executor):
     n = len(probe.weights)
     assert spin_until(executor, lambda: len(probe.weights) >= n + 100, timeout_s=30.0)
     assert not np.array_equal(probe.weights[n], probe.weights[-1])
+
+
+def test_stale_odometry_commands_zero_with_a_warning(ros_context, executor):
+    # wall clock here: the reference starts now
+    now_s = rclpy.clock.Clock().now().nanoseconds / 1e9
+    probe = Probe(ros_context, executor, n_rows=1, t_start_s=now_s)
+    controller = ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter('odom_timeout_s', value=0.2), Parameter('control_rate_hz', value=50.0)])
+    executor.add_node(controller)
+    odom_pub = probe.node.create_publisher(Odometry, 'odom', RELIABLE_QOS)
+    joint_pub = probe.node.create_publisher(JointState, 'joint_states', RELIABLE_QOS)
+    assert spin_until(executor, lambda: controller.path is not None and
+                      odom_pub.get_subscription_count() > 0, 10.0)
+    stamp = controller.get_clock().now().to_msg()
+    joint = JointState(name=['steering_joint'], position=[0.0])
+    joint.header.stamp = stamp
+    joint_pub.publish(joint)
+    odom = Odometry()
+    odom.header.stamp = stamp
+    odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = yaw_to_quaternion(math.pi / 2)[2:]
+    odom_pub.publish(odom)
+    # fresh odometry: the controller tracks (the robot sits at the path start, 0.5 m/s ahead)
+    assert spin_until(executor, lambda: any(c.linear.x > 0.0 for c in probe.cmd), 5.0)
+    # then nothing more arrives: after 0.2 s of node-clock time the command is zero
+    assert spin_until(executor, lambda: probe.status and probe.status[-1] == 'stale_odometry',
+                      5.0)
+    n = len(probe.cmd)
+    assert spin_until(executor, lambda: len(probe.cmd) >= n + 3, 5.0)
+    assert all(c.linear.x == 0.0 and c.angular.z == 0.0 for c in probe.cmd[n:])
