@@ -324,3 +324,18 @@ def test_subprocess_sigkill_leaves_a_readable_bag(ros_context, executor,
     assert n - per_chunk <= got <= n
     np.testing.assert_array_equal(run.cmd[:, 0], np.arange(got))    # an exact prefix
     assert itf.TOPIC_CMD_VEL not in run.missing
+
+
+def test_subprocess_refuses_an_existing_bag_path(ros_context, tmp_path: Path) -> None:
+    taken = tmp_path / 'taken'
+    taken.mkdir()
+    proc = start_recorder(ros_context, taken)
+    try:
+        out, _ = proc.communicate(timeout=30.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 2
+    assert 'exists already' in out
+    assert list(taken.iterdir()) == []
