@@ -13,8 +13,11 @@ Reading (:func:`read_run`): a bag directory (with or without ``metadata.yaml``) 
 ``.mcap`` file → :class:`~adp_tracker.rundata.RunData`. Finished bags are read with the
 rosbags reader; a file the rosbags reader refuses (unfinished: no footer after a SIGKILL,
 truncated, corrupted) is scanned record by record with the ``mcap`` stream reader up to the
-first unreadable record. Problems are raised as :class:`BagError` or, where data could be
-recovered and ``strict`` is False, reported in ``RunData.warnings``.
+first unreadable record (a chunk failing its CRC is skipped). Problems are raised as
+:class:`BagError` or, where data could be recovered and ``strict`` is False, reported in
+``RunData.warnings``. The fields read_run needs are taken straight from the CDR bytes for the
+high-rate types (odometry, joint states, Float64MultiArray, Twist); anything else, or any
+message those fast paths cannot parse, goes through the rosbags decoder.
 """
 
 from __future__ import annotations
