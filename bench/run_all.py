@@ -25,6 +25,7 @@ SCRIPTS = {  # block name -> command (relative to the repo)
     'sim': ['bench/bench_sim.py'],
     'controller': ['bench/bench_controller.py'],
     'path': ['bench/bench_path.py'],
+    'recorder': ['bench/bench_recorder_kill.py'],
     'compare': ['bench/compare_controllers.py'],
 }
 
