@@ -149,6 +149,31 @@ def test_weights_move_under_slip_and_adaptive_vs_frozen_stay_stable():
     assert cross['robust_adp'] < 0.03 and cross['frozen_adp'] < 0.03
 
 
+def test_adaptation_beats_the_frozen_critic_from_a_poor_warm_start():
+    # Default scenario (vineyard, lateral slip 0.2 m/s from 20 s, limits, seeded noise) with
+    # the critic started at 0.2 × the Riccati weights: measured 5.3 vs 8.4 cm cross-track RMSE.
+    w0 = tuple(0.2 * riccati_warm_start(ControllerConfig()))
+    slip = SlipConfig(model='lateral', amplitude=0.2, start_s=20.0, stop_s=140.0)
+    path = vineyard_path(VineyardConfig())
+    rms, peak = {}, {}
+    for name in ('robust_adp', 'frozen_adp'):
+        cfg = ControllerConfig(controller=name, w0=w0)
+        sim = Simulator(SimConfig(limits=cfg.limits, slip=slip, noise_position_m=0.01,
+                                  noise_heading_rad=math.radians(0.2), noise_seed=1))
+        ctrl = make_controller(cfg)
+        ctrl.set_path(path)
+        cross = []
+        for k in range(int(140.0 / DT)):
+            out = ctrl.step(k * DT, sim.measure(), DT)
+            if k * DT >= 20.0:
+                cross.append(out.errors[4])
+            sim.advance(out.speed_m_s, out.steer_rate_rad_s, DT)
+        cross = np.array(cross)
+        rms[name], peak[name] = np.sqrt(np.mean(cross ** 2)), np.abs(cross).max()
+    assert rms['robust_adp'] < 0.8 * rms['frozen_adp']
+    assert peak['robust_adp'] < 0.8 * peak['frozen_adp']
+
+
 # ------------------------------------------------------------------------ safety
 def test_non_finite_weights_are_reset_and_never_returned():
     ctrl = RobustAdpController(ControllerConfig())
