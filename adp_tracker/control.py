@@ -95,6 +95,8 @@ class ControllerConfig:
     weight_norm_max: float = 1.0e4
     adaptation_enabled: bool = True
     adapt_when_saturated: bool = False
+    require_positive_definite: bool = True
+    adapt_error_norm_max: float = math.inf
     normalization: str = 'none'
     normalization_floor_m: float = 0.01
     # robust formulation
@@ -132,7 +134,7 @@ class ControllerConfig:
         choice('policy_input_matrix', ('crab', 'exact'))
         positive = ('wheelbase_m', 'steer_max_rad', 'steer_rate_max_rad_s', 'weight_norm_max',
                     'design_speed_m_s', 'finish_tolerance_m', 'lookahead_m',
-                    'normalization_floor_m', 'turn_steer_margin')
+                    'normalization_floor_m', 'turn_steer_margin', 'adapt_error_norm_max')
         nonneg = ('gamma', 'attenuation', 'eta', 'xi', 'bound_coeff',
                   'slip_observer_bandwidth_rad_s', 'steer_observer_bandwidth_rad_s',
                   'slip_max_m_s', 'finish_timeout_s', 'lookahead_gain_s', 'stanley_gain',
@@ -150,7 +152,7 @@ class ControllerConfig:
             if not isinstance(value, (int, float)) or math.isnan(value):
                 raise ValueError(f'{name}: must be a number, got {value!r}')
         for name in ('paper_adp_limits', 'adaptation_enabled', 'adapt_when_saturated',
-                     'curvature_feedforward'):
+                     'curvature_feedforward', 'require_positive_definite'):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f'{name}: must be a bool, got {getattr(self, name)!r}')
         for name, size in (('q_diag', 4), ('r_diag', 2), ('w0', 10)):
@@ -160,6 +162,8 @@ class ControllerConfig:
                                  f'got {len(value)}')
             if any(not isinstance(v, (int, float)) or not math.isfinite(v) for v in value):
                 raise ValueError(f'{name}: entries must be finite numbers, got {value!r}')
+        if not self.turn_steer_margin <= 1.0:
+            raise ValueError(f'turn_steer_margin: must be in (0, 1], got {self.turn_steer_margin}')
         if any(v < 0.0 for v in self.q_diag):
             raise ValueError(f'q_diag: entries must be >= 0, got {self.q_diag}')
         if any(v <= 0.0 for v in self.r_diag):
@@ -265,6 +269,11 @@ class _AdpBase:
     def n_weight_resets(self) -> int:
         """Safety resets of the critic weights so far (non-finite or norm > weight_norm_max)."""
         return self.critic.n_resets
+
+    @property
+    def n_rejected_updates(self) -> int:
+        """Critic updates skipped because V̂ would not be positive definite (robust only)."""
+        return self.critic.n_rejected
 
     @property
     def last_reset_reason(self) -> str:
@@ -391,7 +400,8 @@ class RobustAdpController(_AdpBase):
             r_diag=config.r_diag or ROBUST_R_DIAG, bound_mode=config.bound_mode,
             bound_coeff=config.bound_coeff, weight_norm_max=config.weight_norm_max,
             normalization=config.normalization,
-            normalization_floor_m=config.normalization_floor_m)
+            normalization_floor_m=config.normalization_floor_m,
+            require_positive_definite=config.require_positive_definite)
         w0 = np.array(config.w0) if config.w0 else riccati_warm_start(config)
         if config.filter_init == 'paper':
             e0, o0 = np.eye(10), np.ones(10)
@@ -540,7 +550,8 @@ class RobustAdpController(_AdpBase):
         if saturated:
             self.n_saturated += 1
         self._last_v, self._last_rate = v, rate
-        if self._adapting and dt_s > 0.0 and (cfg.adapt_when_saturated or not saturated):
+        if (self._adapting and dt_s > 0.0 and (cfg.adapt_when_saturated or not saturated)
+                and float(np.dot(e, e)) <= cfg.adapt_error_norm_max ** 2):
             u = self._u
             u[0] = v - v_ff
             u[1] = rate - rate_ff

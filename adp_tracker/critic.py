@@ -92,6 +92,8 @@ class CriticConfig:
     ``bound_mode`` / ``bound_coeff`` select the uncertainty-bound term γ_z²(e) of Eq. 17:
     'zero' (0), 'constant' (coeff) or 'quadratic' (coeff·‖e‖²).
     ``weight_norm_max``: above this norm (or if non-finite) the weights are reset.
+    ``require_positive_definite``: reject (skip) an update whose V̂ = eᵀPe is not positive
+    definite (parameter projection onto the Lyapunov-function cone; not in the paper).
     ``normalization``: 'none' (the paper) or 'error_norm': A and B are both divided by
     (‖e‖² + ``normalization_floor_m``²) before entering the filters. Both are quadratic in e,
     so this is a weighted least squares with the same solution W; it makes the learning speed
@@ -110,6 +112,7 @@ class CriticConfig:
     weight_norm_max: float = 1.0e6
     normalization: str = 'none'
     normalization_floor_m: float = 0.01
+    require_positive_definite: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.n_states, int) or self.n_states < 1:
@@ -177,6 +180,8 @@ class Critic:
         self._lhs = np.empty((k, k))
         self.labels = weight_labels(n)
         self.n_resets = 0
+        #: updates skipped because they would make V̂ indefinite (require_positive_definite)
+        self.n_rejected = 0
         self.last_reset_reason = ''
         self.reset()
 
@@ -291,6 +296,17 @@ class Critic:
             return self._reset_weights('non-finite weights')
         if norm_sq > cfg.weight_norm_max ** 2:
             return self._reset_weights('weight norm above weight_norm_max')
+        if cfg.require_positive_definite:
+            m = np.zeros_like(self._grad_matrix)
+            flat = m.reshape(-1)
+            flat[self._flat_ij] = w_new
+            flat[self._flat_ji] += w_new
+            if lapack.dpotrf(m)[1] != 0:      # M = 2P not positive definite
+                self.n_rejected += 1
+                return False
+            self.weights = w_new
+            self._grad_matrix = m
+            return False
         self.weights = w_new
         self._refresh_grad_matrix()
         return False
