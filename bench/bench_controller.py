@@ -209,6 +209,28 @@ def paper_reproduction(dts: tuple[float, ...], t_end_s: float) -> None:
             print(f'      final W {np.round(r["w_last"], 1).tolist()}')
 
 
+def robust_on_paper_scenario() -> None:
+    """robust_adp / frozen_adp on the paper's slip model, without and with the limits."""
+    slip = SlipConfig(model='paper', amplitude=0.5, start_s=20.0, stop_s=140.0)
+    inf = math.inf
+    print('\nrobust/frozen on the paper scenario (paper slip 0.5 + 1 rad/s steering term, 50 Hz, '
+          'exact odometry)')
+    for lim_label, limits, kw in (
+            ('no limits', ActuatorLimits(), {'steer_max_rad': inf, 'steer_rate_max_rad_s': inf,
+                                             'speed_min_m_s': -inf, 'speed_max_m_s': inf}),
+            ('default limits', ActuatorLimits(0.6, 1.0, 0.0, 1.0), {})):
+        for name in ('robust_adp', 'frozen_adp'):
+            r = run_scenario(ControllerConfig(controller=name, **kw), slip, limits, 0.02)
+            e, t = r['e'], r['t']
+            m = t >= 20.0
+            status = f'diverged at {r["diverged_s"]:.2f} s' if r['diverged_s'] is not None \
+                else 'ran to the end'
+            print(f'  {lim_label:14s} {name:10s} {status}; RMSE e_x,e_y,e_θ,e_δ '
+                  f'{[round(_rmse(e[:, i]), 3) for i in range(4)]}; cross-track RMSE 20-140 s '
+                  f'{_rmse(e[m, 4]):.3f} m, max {np.abs(e[m, 4]).max():.3f} m; '
+                  f'sat {100.0 * r["saturated"] / r["steps"]:.0f} %')
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--scenarios', action='store_true', help='also run the scenarios')
@@ -225,6 +247,7 @@ def main() -> None:
         memory_run(name, args.hours)
     if args.scenarios:
         default_scenario((0.0, 0.2, 0.3, 0.4, 0.42, 0.45, 0.5, 0.6, -0.4))
+        robust_on_paper_scenario()
         paper_reproduction(tuple(args.paper_dt), args.paper_t_end)
 
 
