@@ -434,6 +434,15 @@ class RobustAdpController(_AdpBase):
         self._last_rate = 0.0
         self._last_theta = 0.0
 
+    def command_applied(self, speed_m_s: float, steer_rate_rad_s: float) -> None:
+        """Tell the slip observer the command actually sent when it is not the last output.
+
+        E.g. the node publishes zero on stale odometry; without this the observer would read
+        the difference as slip. Non-finite values are ignored.
+        """
+        if math.isfinite(speed_m_s) and math.isfinite(steer_rate_rad_s):
+            self._last_v, self._last_rate = float(speed_m_s), float(steer_rate_rad_s)
+
     # --- slip observer ------------------------------------------------------------
     def _observe(self, q: np.ndarray, dt_s: float) -> None:
         """Disturbance observer: body-frame velocity slip and steering-rate slip.

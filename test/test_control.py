@@ -278,3 +278,21 @@ def test_positive_definite_guard_rejects_indefinite_updates():
             assert eig.min() > 0.0 and ctrl.n_rejected_updates > 0
         else:
             assert eig.min() < 0.0 and ctrl.n_rejected_updates == 0
+
+
+def test_observer_uses_the_applied_command_when_told():
+    # the robot is held still (e.g. the node sent zero on stale odometry): told so, the
+    # observer must not read the missing motion as a backward slip
+    estimates = {}
+    for told in (True, False):
+        ctrl = RobustAdpController(ControllerConfig())
+        ctrl.set_path(_straight_path())
+        q = np.array([0.0, 0.0, math.pi / 2, 0.0])
+        for k in range(100):
+            out = ctrl.step(1.0 + k * DT, q, DT)
+            if told:
+                ctrl.command_applied(0.0, 0.0)
+        assert out.speed_m_s > 0.0
+        estimates[told] = ctrl.slip_forward_m_s
+    assert abs(estimates[True]) < 1e-9
+    assert estimates[False] < -0.3
