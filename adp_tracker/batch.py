@@ -203,8 +203,8 @@ def stability_boundary(scenario: Scenario, key: str = 'sim.slip_amplitude', lo: 
                        progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Largest value of ``key`` in [lo, hi] that is still tracked (bisection to ``tol``).
 
-    Tracked = not lost (see :data:`LOST_CROSS_TRACK_M`). Assumes tracked at ``lo``; if ``hi``
-    is tracked too, returns it with ``bounded`` False.
+    Tracked = not lost (see :data:`LOST_CROSS_TRACK_M`). Lost already at ``lo``: boundary NaN;
+    tracked at ``hi`` too: boundary ``hi`` with ``bounded`` False.
     """
     def tracked(value: float) -> bool:
         result = evaluate(scenario.with_overrides({key: value}), stop_when_lost=True)
@@ -212,6 +212,9 @@ def stability_boundary(scenario: Scenario, key: str = 'sim.slip_amplitude', lo: 
             progress(f'  {key}={value:.4f}: {"lost" if result.lost else "tracked"}')
         return not result.lost
 
+    if not tracked(lo):
+        return {'key': key, 'boundary': math.nan, 'first_lost': lo, 'bounded': True,
+                'tol': tol, 'note': f'lost already at {key}={lo}'}
     if tracked(hi):
         return {'key': key, 'boundary': hi, 'bounded': False, 'tol': tol}
     while hi - lo > tol:

@@ -111,9 +111,9 @@ class ControllerConfig:
     finish_tolerance_m: float = 0.1
     finish_timeout_s: float = 10.0
     # baselines
-    lookahead_m: float = 1.0
+    lookahead_m: float = 0.8
     lookahead_gain_s: float = 0.0
-    stanley_gain: float = 1.0
+    stanley_gain: float = 2.0
     stanley_softening_m_s: float = 0.1
     heading_gain: float = 1.0
     curvature_feedforward: bool = True

@@ -114,6 +114,7 @@ class ControllerNode(Node):
         self._last_step_t: float | None = None
         self._last_output: ControlOutput | None = None
         self._last_status = ''
+        self._weight_resets = 0
         self.add_on_set_parameters_callback(
             on_set_validator(self, CONTROLLER_PARAMS + NODE_PARAMS, self._validate))
         self.add_post_set_parameters_callback(self._after_set)
@@ -160,6 +161,7 @@ class ControllerNode(Node):
         if config != self.config:
             self.config = config
             self.controller = make_controller(config)
+            self._weight_resets = 0
             if self.path is not None:
                 self.controller.set_path(self.path)
             self.get_logger().info(
@@ -259,11 +261,20 @@ class ControllerNode(Node):
             return
         self._last_step_t = clock_t
         self._last_output = out
+        resets = getattr(self.controller, 'n_weight_resets', 0)
+        if resets > self._weight_resets:
+            self._weight_resets = resets
+            self.get_logger().warning(
+                f'critic weights reset to the warm start ({resets} so far): '
+                f'{getattr(self.controller, "last_reset_reason", "")}')
         self._publish(out)
 
     def _hold(self, status: str, why: str) -> None:
         self.get_logger().warning(why, throttle_duration_sec=2.0)
         self.cmd_pub.publish(Twist())
+        applied = getattr(self.controller, 'command_applied', None)
+        if applied is not None:  # the slip observer must not read the zero as slip
+            applied(0.0, 0.0)
         self._publish_status(status)
 
     def _publish(self, out: ControlOutput) -> None:

@@ -46,7 +46,8 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
             progress: bool = True) -> dict[str, int]:
     """Run ``scenario`` through the four nodes on one executor; record to ``bag_path``.
 
-    Returns the recorder's message counts per topic. Raises DemoError on a stall.
+    Returns the recorder's message counts per topic (and ``diverged_at_s`` when the simulated
+    state diverged and the run ended early). Raises DemoError on a stall.
     """
     import rclpy
     from rclpy.context import Context
@@ -116,8 +117,10 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
                 last_report = time.monotonic()
                 print(f'  t = {sim.sim.t_s:6.1f} / {scenario.duration_s:g} s sim '
                       f'({last_report - wall0:.1f} s wall)', file=sys.stderr, flush=True)
-            return (sim.finished and counts.get(gt_topic, 0) >= n_steps + 1
-                    and counts.get(cmd_topic, 0) >= n_steps + 1)
+            # every state the simulator published is in the bag, with its command (a run
+            # that diverged ends early: the simulator holds and says so)
+            return (sim.finished and counts.get(gt_topic, 0) >= sim.published_steps
+                    and counts.get(cmd_topic, 0) >= sim.published_steps)
 
         spin_until(done, f'{scenario.duration_s:g} s of sim time', limit)
         # let the last controller outputs of the final step reach the recorder
@@ -125,6 +128,8 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
         while time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)
         counts = dict(recorder.message_counts)
+        if sim.diverged_at_s is not None:
+            counts['diverged_at_s'] = sim.diverged_at_s
     finally:
         if recorder is not None:
             recorder.close()
@@ -156,13 +161,17 @@ def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
     metrics = analyze_run(run, out, windows=scenario.windows, plots=plots,
                           quiet=not progress, label=scenario.name)
     wall = time.perf_counter() - wall0
+    diverged = counts.pop('diverged_at_s', None)
     metrics['demo'] = {'scenario': scenario.source, 'wall_s_run': wall_run,
-                       'wall_s_total': wall, 'messages': counts}
+                       'wall_s_total': wall, 'messages': counts, 'diverged_at_s': diverged}
     stored = json.loads((out / 'metrics.json').read_text())
     stored['demo'] = metrics['demo']
     (out / 'metrics.json').write_text(json.dumps(stored, indent=2) + '\n')
     if progress:
-        print(f'{scenario.name}: {scenario.duration_s:g} s of sim time in {wall_run:.1f} s '
+        if diverged is not None:
+            print(f'{scenario.name}: the simulated state DIVERGED at t = {diverged:.3f} s '
+                  f'(controller {scenario.controller["controller"]}); the run ended there')
+        print(f'{scenario.name}: {run.end_s:g} s of sim time in {wall_run:.1f} s '
               f'wall (ROS run + recording), {wall:.1f} s with analysis and figures')
         print(f'bag: {bag}\nmetrics: {out / "metrics.json"}\nfigures: {out / "figures"}')
     return metrics

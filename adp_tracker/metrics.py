@@ -119,7 +119,10 @@ def run_errors(run: RunData) -> dict[str, np.ndarray]:
             continue
         theta_arg = float(theta) if math.isfinite(theta) else None
         ref = path.sample(float(run.t_s[i]))
-        proj = path.project(float(x), float(y), theta_arg, s_hint_m=s_hint)
+        try:
+            proj = path.project(float(x), float(y), theta_arg, s_hint_m=s_hint)
+        except ValueError:  # a position out of any sensible range (a diverged run)
+            continue
         s_hint = proj.s_m
         out[i] = tracking_errors(run.q[i], ref, proj)
     return {name: out[:, j] for j, name in enumerate(TRACKING_ERROR_LABELS)}

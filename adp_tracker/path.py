@@ -32,6 +32,10 @@ WINDOW_BACK_M = 2.0
 WINDOW_AHEAD_M = 3.0
 
 
+#: positions beyond this [m] are refused by ReferencePath.project
+MAX_COORDINATE_M = 1.0e9
+
+
 class PathError(ValueError):
     """A path that cannot be built or used (empty, NaN, stamps going backwards, cusps...)."""
 
@@ -507,7 +511,13 @@ class ReferencePath:
 
     def project(self, x_m: float, y_m: float, theta_rad: float | None = None,
                 s_hint_m: float | None = None) -> Projection:
-        """Closest path point to (x, y); within [hint − back, hint + ahead] when hinted."""
+        """Closest path point to (x, y); within [hint − back, hint + ahead] when hinted.
+
+        A position that is not finite or farther than ``MAX_COORDINATE_M`` from the origin
+        raises PathError (no projection means anything there, and squares would overflow).
+        """
+        if not (abs(x_m) <= MAX_COORDINATE_M and abs(y_m) <= MAX_COORDINATE_M):
+            raise PathError(f'position ({x_m:.3g}, {y_m:.3g}) m is not finite or out of range')
         if s_hint_m is None:
             s_lo, s_hi = 0.0, self.length_m
         else:

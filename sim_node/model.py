@@ -78,8 +78,11 @@ class SimConfig:
     noise_position_m: float = 0.0
     noise_heading_rad: float = 0.0
     noise_seed: int = 0
+    divergence_limit_m: float = 1.0e6
 
     def __post_init__(self) -> None:
+        if not self.divergence_limit_m > 0.0:
+            raise ValueError(f'divergence_limit_m: must be > 0, got {self.divergence_limit_m}')
         if not (math.isfinite(self.wheelbase_m) and self.wheelbase_m > 0.0):
             raise ValueError(f'wheelbase_m: must be > 0, got {self.wheelbase_m}')
         if not (math.isfinite(self.physics_dt_s) and 0.0 < self.physics_dt_s <= 0.1):
@@ -159,6 +162,7 @@ SIM_PARAMETER_DEFAULTS: dict[str, float | int | str] = {
     'noise_position_m': 0.01,
     'noise_heading_rad': math.radians(0.2),
     'noise_seed': 0,
+    'divergence_limit_m': 1.0e6,
 }
 
 
@@ -179,7 +183,12 @@ def sim_config_from_params(values: dict) -> SimConfig:
         initial_state=(values['initial_x_m'], values['initial_y_m'],
                        values['initial_heading_rad'], values['initial_steer_rad']),
         noise_position_m=values['noise_position_m'],
-        noise_heading_rad=values['noise_heading_rad'], noise_seed=int(values['noise_seed']))
+        noise_heading_rad=values['noise_heading_rad'], noise_seed=int(values['noise_seed']),
+        divergence_limit_m=values['divergence_limit_m'])
+
+
+class DivergedError(ValueError):
+    """A step left a non-finite state or one beyond ``divergence_limit_m``; it was undone."""
 
 
 class Simulator:
@@ -241,7 +250,9 @@ class Simulator:
 
         The command is clipped to the actuator limits; the steering angle saturates at
         |δ| ≤ steer_max_rad. ``duration_s`` is rounded to whole physics steps (at least one).
-        Non-finite commands raise ValueError and leave the state untouched.
+        Non-finite commands raise ValueError, and a step whose result is not finite or farther
+        than ``divergence_limit_m`` from the origin raises DivergedError; both leave the
+        state and time untouched.
         """
         if not (math.isfinite(speed_m_s) and math.isfinite(steer_rate_rad_s)):
             raise ValueError(f'non-finite command v={speed_m_s}, steer_rate={steer_rate_rad_s}')
@@ -274,6 +285,13 @@ class Simulator:
                 de = steer_max
             elif de < -steer_max:
                 de = -steer_max
+        limit = cfg.divergence_limit_m
+        if not (abs(x) <= limit and abs(y) <= limit and math.isfinite(th)
+                and math.isfinite(de)):
+            # the loop blew up (e.g. gains of 1e3 at a long control period): keep the last
+            # sane state and time, and say so
+            raise DivergedError(f'the state diverged in the step from t = {self._t_s:.4f} s '
+                                f'(command v = {v:.3g} m/s, steering rate = {rate:.3g} rad/s)')
         self._q = [x, y, th, de]
         self._steps += n_steps
         self._t_s = origin + self._steps * dt

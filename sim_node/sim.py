@@ -36,7 +36,13 @@ from adp_tracker.rosutil import (
     on_set_validator,
     spin_node,
 )
-from sim_node.model import SIM_PARAMETER_DEFAULTS, SLIP_MODELS, Simulator, sim_config_from_params
+from sim_node.model import (
+    SIM_PARAMETER_DEFAULTS,
+    SLIP_MODELS,
+    DivergedError,
+    Simulator,
+    sim_config_from_params,
+)
 
 INF = math.inf
 D = SIM_PARAMETER_DEFAULTS
@@ -83,6 +89,8 @@ PARAMS = (
     Param('noise_heading_rad', D['noise_heading_rad'], 'odometry heading noise σ', 0.0, 1.0,
           unit='rad'),
     Param('noise_seed', D['noise_seed'], 'seed of the odometry noise', 0, 2**31 - 1),
+    Param('divergence_limit_m', D['divergence_limit_m'], 'a state farther than this from '
+          'the origin counts as diverged: the run holds there', 1.0, INF, unit='m'),
     Param('publish_clock', True, 'publish /clock (the simulator owns sim time)'),
     Param('autostart', True, 'start at once (false: hold at t = 0 until start() is called)'),
     Param('odom_frame', itf.ODOM_FRAME, 'odometry frame id', read_only=True),
@@ -112,6 +120,11 @@ class SimNode(Node):
         self._started = self._values['autostart']
         self._measurement: tuple[float, object] | None = None  # (t, odometry sample)
         self.finished = False
+        #: sim time at which the state diverged (None while it has not)
+        self.diverged_at_s: float | None = None
+        #: distinct states published so far (a lockstep republish does not count)
+        self.published_steps = 0
+        self._measurement_t = math.nan
         self._last_publish_wall = time.monotonic()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
 
@@ -205,6 +218,8 @@ class SimNode(Node):
             self._publish()
 
     def _step_and_publish(self) -> None:
+        if self.finished:
+            return
         duration = self._values['duration_s']
         if duration > 0.0 and self.sim.t_s >= duration - 0.5 * self._period_s:
             if not self.finished:
@@ -220,7 +235,13 @@ class SimNode(Node):
                     throttle_duration_sec=5.0)
             v, rate = 0.0, 0.0
             self._command = (0.0, 0.0)
-        self.sim.advance(v, rate, self._period_s)
+        try:
+            self.sim.advance(v, rate, self._period_s)
+        except DivergedError as exc:
+            self.get_logger().error(f'{exc}: holding the last finite state')
+            self.finished = True
+            self.diverged_at_s = self.sim.t_s
+            return
         self._publish()
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Any:
@@ -276,6 +297,9 @@ class SimNode(Node):
                                              cfg.noise_position_m, cfg.noise_heading_rad))
         active, *slip = self.sim.slip_now()
         self.slip_pub.publish(labelled_array(itf.SLIP_STATE_LABELS, (float(active), *slip)))
+        if not self._published_once or self._measurement_t != self.sim.t_s:
+            self.published_steps += 1
+            self._measurement_t = self.sim.t_s
         self._published_once = True
         self._last_publish_wall = time.monotonic()
         self._waiting_for_command = self._lockstep

@@ -85,14 +85,18 @@ def test_runtime_slip_toggle_changes_drift(ros_context, executor):
     assert y_before == pytest.approx(0.0, abs=1e-12)
     client = driver.node.create_client(SetBool, 'sim/set_slip')
     assert client.wait_for_service(timeout_sec=5.0)
+    t_request = sim.sim.t_s
     future = client.call_async(SetBool.Request(data=True))
     assert spin_until(executor, future.done, timeout_s=10.0) and future.result().success
-    t_on, y_on = sim.sim.t_s, sim.sim.state[1]
-    assert spin_until(executor, lambda: sim.sim.t_s >= t_on + 1.0, timeout_s=20.0)
+    t_on = sim.get_parameter('slip_start_s').value
+    # slip starts when the service runs: between the request and the reply
+    assert t_request <= t_on <= sim.sim.t_s
+    y_on = sim.sim.state[1]
+    t_reply = sim.sim.t_s
+    assert spin_until(executor, lambda: sim.sim.t_s >= t_reply + 1.0, timeout_s=20.0)
     drift = sim.sim.state[1] - y_on
     # 0.2 m/s to the right of a robot heading +x: y decreases by 0.2 m per second
-    assert drift == pytest.approx(-0.2 * (sim.sim.t_s - t_on), abs=0.01)
-    assert sim.get_parameter('slip_start_s').value == pytest.approx(t_on)
+    assert drift == pytest.approx(-0.2 * (sim.sim.t_s - t_reply), abs=1e-9)
     future = client.call_async(SetBool.Request(data=False))
     assert spin_until(executor, future.done, timeout_s=10.0) and future.result().success
     t_off, y_off = sim.sim.t_s, sim.sim.state[1]
