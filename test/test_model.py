@@ -174,3 +174,16 @@ def test_bad_config_is_refused_with_the_field_named(kwargs, match):
 def test_bad_slip_is_refused(kwargs, match):
     with pytest.raises(ValueError, match=match):
         SlipConfig(**kwargs)
+
+
+def test_a_step_that_diverges_is_undone_and_reported():
+    from sim_node.model import DivergedError
+    sim = make_sim((0.0, 0.0, 0.0, 0.0), divergence_limit_m=100.0)
+    sim.advance(1.0, 0.0, 1.0)
+    before, t_before = sim.state, sim.t_s
+    with pytest.raises(DivergedError, match='diverged'):
+        sim.advance(1.0e6, 0.0, 0.02)  # 20 km in one step
+    np.testing.assert_array_equal(sim.state, before)
+    assert sim.t_s == t_before
+    with pytest.raises(DivergedError):
+        sim.advance(1e308, 1e308, 0.02)  # overflows to inf
