@@ -267,24 +267,27 @@ class Simulator:
         x, y, th, de = self._q
         origin, first = self._t_origin_s, self._steps
         half = 0.5 * dt
-        for k in range(n_steps):
-            on = slip.active(origin + (first + k) * dt)
-            k1 = state_derivative((x, y, th, de), v, rate, wheelbase, slip, on)
-            k2 = state_derivative((x + half * k1[0], y + half * k1[1], th + half * k1[2],
-                                   de + half * k1[3]), v, rate, wheelbase, slip, on)
-            k3 = state_derivative((x + half * k2[0], y + half * k2[1], th + half * k2[2],
-                                   de + half * k2[3]), v, rate, wheelbase, slip, on)
-            k4 = state_derivative((x + dt * k3[0], y + dt * k3[1], th + dt * k3[2],
-                                   de + dt * k3[3]), v, rate, wheelbase, slip, on)
-            sixth = dt / 6.0
-            x += sixth * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-            y += sixth * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-            th += sixth * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-            de += sixth * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
-            if de > steer_max:
-                de = steer_max
-            elif de < -steer_max:
-                de = -steer_max
+        try:
+            for k in range(n_steps):
+                on = slip.active(origin + (first + k) * dt)
+                k1 = state_derivative((x, y, th, de), v, rate, wheelbase, slip, on)
+                k2 = state_derivative((x + half * k1[0], y + half * k1[1], th + half * k1[2],
+                                       de + half * k1[3]), v, rate, wheelbase, slip, on)
+                k3 = state_derivative((x + half * k2[0], y + half * k2[1], th + half * k2[2],
+                                       de + half * k2[3]), v, rate, wheelbase, slip, on)
+                k4 = state_derivative((x + dt * k3[0], y + dt * k3[1], th + dt * k3[2],
+                                       de + dt * k3[3]), v, rate, wheelbase, slip, on)
+                sixth = dt / 6.0
+                x += sixth * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+                y += sixth * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+                th += sixth * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+                de += sixth * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
+                if de > steer_max:
+                    de = steer_max
+                elif de < -steer_max:
+                    de = -steer_max
+        except (ValueError, OverflowError):  # math.tan(inf) and the like
+            x = math.nan
         limit = cfg.divergence_limit_m
         if not (abs(x) <= limit and abs(y) <= limit and math.isfinite(th)
                 and math.isfinite(de)):
