@@ -185,8 +185,8 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
     top = {k: _coerce(k, data.get(k, d), d) for k, d in TOP_DEFAULTS.items()}
     if not top['duration_s'] > 0.0 or not math.isfinite(top['duration_s']):
         raise ScenarioError(f'duration_s: must be > 0, got {top["duration_s"]}')
-    if not 0.0 < top['control_rate_hz'] <= 2000.0:
-        raise ScenarioError(f'control_rate_hz: must be in (0, 2000], got '
+    if not 0.0 < top['control_rate_hz'] <= 10000.0:
+        raise ScenarioError(f'control_rate_hz: must be in (0, 10000], got '
                             f'{top["control_rate_hz"]}')
     sections: dict[str, dict[str, Any]] = {}
     for name, defaults in section_defaults().items():

@@ -33,7 +33,16 @@ PAPER_TABLE1 = {  # the paper's Table 1 (slip amplitude 0.5)
     'e_delta': (0.01, 0.2, 0.67, 29.75, 0.01, 0.32),
 }
 METRICS = ('rmse', 'ie', 'iae', 'itae', 'ise', 'itse')
-FORMULATIONS = ('paper_adp', 'robust_adp')
+#: the runs compared: label -> overrides of paper.yaml. paper.yaml itself runs the paper's
+#: controller at 1 kHz; 5 kHz (0.2 ms) is the period at which it stays numerically bounded
+#: (docs/controller.md), the most favourable faithful case.
+RUNS = {
+    'paper_adp 1 kHz': {'controller.controller': 'paper_adp'},
+    'paper_adp 5 kHz': {'controller.controller': 'paper_adp', 'control_rate_hz': 5000.0,
+                        'sim.physics_dt_s': 0.0002},
+    'robust_adp': {'controller.controller': 'robust_adp'},
+}
+FIG8_RUNS = ('paper_adp 5 kHz', 'robust_adp')
 
 
 def fmt(value: float) -> str:
@@ -77,31 +86,37 @@ def main() -> int:
     # 1. Table 1
     table_results = {}
     notes = []
-    for name in FORMULATIONS:
-        result = evaluate(paper.with_overrides({'controller.controller': name}))
+    for name, overrides in RUNS.items():
+        result = evaluate(paper.with_overrides(overrides))
         table_results[name] = result.metrics
         state = 'LOST' if result.lost else 'tracked'
-        cross = result.metrics['windows']['during_slip']['errors']['cross_track']
-        notes.append(f'- `{name}`: {state}; run ended at t = {result.metrics["t1_s"]:.2f} s; '
-                     f'cross-track during slip RMSE {100 * cross["rmse"]:.2f} cm, max '
-                     f'{100 * cross["max_abs"]:.2f} cm ({result.wall_s:.1f} s wall)')
+        slip = result.metrics['windows'].get('during_slip')
+        cross = result.metrics['errors']['cross_track']
+        where = 'whole run'
+        if slip is not None:
+            cross, where = slip['errors']['cross_track'], 'during slip'
+        notes.append(f'- `{name}`: {state}; run ended at t = {result.metrics["t1_s"]:.3f} s; '
+                     f'cross-track ({where}) RMSE {fmt(100 * cross["rmse"])} cm, max '
+                     f'{fmt(100 * cross["max_abs"])} cm ({result.wall_s:.1f} s wall)')
         for warning in result.metrics.get('warnings', []):
             notes.append(f'  - {warning}')
         print(notes[-1], file=sys.stderr, flush=True)
-    text += ['### Table 1: paper.yaml (paper slip D, amplitude 0.5), world-frame errors\n',
+    text += ['### Table 1: paper.yaml (paper slip D, amplitude 0.5), world-frame errors, '
+             'whole run\n',
              table1(table_results), '', *notes]
 
     # 2. Fig. 8: amplitudes
     amplitudes = [float(a) for a in args.amplitudes.split(',')]
     rows = []
-    overlays = {name: [] for name in FORMULATIONS}
+    overlays = {name: [] for name in FIG8_RUNS}
     for amp in amplitudes:
         row: dict[str, str] = {'amplitude': f'{amp:g}'}
-        for name in FORMULATIONS:
-            scenario = paper.with_overrides({'controller.controller': name,
-                                             'sim.slip_amplitude': amp})
+        for name in FIG8_RUNS:
+            scenario = paper.with_overrides({**RUNS[name], 'sim.slip_amplitude': amp})
             result = evaluate(scenario, stop_when_lost=True)
-            slip = result.metrics['windows']['during_slip']['errors']['cross_track']
+            window = result.metrics['windows'].get('during_slip', result.metrics['windows']
+                                                   ['whole'])
+            slip = window['errors']['cross_track']
             t_end = result.metrics['t1_s']
             if result.lost and t_end < paper.duration_s - 1e-6:
                 row[name] = f'LOST at t = {t_end:.1f} s'
@@ -112,23 +127,23 @@ def main() -> int:
             overlays[name].append((f'{name} D={amp:g}', result.run, run_errors(result.run)))
         rows.append(row)
         print(f'  amplitude {amp}: {row}', file=sys.stderr, flush=True)
-    lines = ['| amplitude | ' + ' | '.join(FORMULATIONS) + ' |',
-             '|---|' + '---|' * len(FORMULATIONS)]
-    lines += ['| ' + ' | '.join(r[k] for k in ('amplitude', *FORMULATIONS)) + ' |'
+    lines = ['| amplitude | ' + ' | '.join(FIG8_RUNS) + ' |',
+             '|---|' + '---|' * len(FIG8_RUNS)]
+    lines += ['| ' + ' | '.join(r[k] for k in ('amplitude', *FIG8_RUNS)) + ' |'
               for r in rows]
     text += ['\n### Fig. 8: slip amplitudes, cross-track RMSE / max during slip [cm]\n',
              '\n'.join(lines)]
     from adp_tracker import plots
     figures = []
     for name, runs in overlays.items():
-        figures.append(plots.plot_compare(runs, out / f'fig8_{name}.png'))
+        figures.append(plots.plot_compare(runs, out / f'fig8_{name.replace(" ", "_")}.png'))
     text.append('\nFigures: ' + ', '.join(f'`{f}`' for f in figures))
 
     # 3. stability boundary
     if not args.no_boundary:
         lines = ['| formulation | largest amplitude tracked | first lost |', '|---|---|---|']
-        for name in FORMULATIONS:
-            b = stability_boundary(paper.with_overrides({'controller.controller': name}),
+        for name in FIG8_RUNS:
+            b = stability_boundary(paper.with_overrides(RUNS[name]),
                                    'sim.slip_amplitude', 0.0, 2.0, 0.01)
             lines.append(f'| {name} | {b["boundary"]:.3f} | '
                          f'{b.get("first_lost", float("nan")):.3f} |')
