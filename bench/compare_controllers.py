@@ -58,7 +58,7 @@ def table(rows: list[dict], keys: list[str]) -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seeds', default='0,1,2', help='odometry-noise seeds to average')
-    parser.add_argument('--amplitudes', default='0.0,0.1,0.2,0.3,0.4')
+    parser.add_argument('--amplitudes', default='0.0,0.1,0.2,0.3,0.4,0.45,0.5')
     parser.add_argument('--no-boundary', action='store_true', help='skip the bisections')
     parser.add_argument('--out', default='runs/compare')
     args = parser.parse_args()

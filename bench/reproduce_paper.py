@@ -40,7 +40,9 @@ RUNS = {
     'paper_adp 1 kHz': {'controller.controller': 'paper_adp'},
     'paper_adp 5 kHz': {'controller.controller': 'paper_adp', 'control_rate_hz': 5000.0,
                         'sim.physics_dt_s': 0.0002},
-    'robust_adp': {'controller.controller': 'robust_adp'},
+    # the robust formulation with its own Q, R (paper.yaml sets the paper's Q = I, R = 0.01 I)
+    'robust_adp': {'controller.controller': 'robust_adp', 'controller.q_diag': [],
+                   'controller.r_diag': []},
 }
 FIG8_RUNS = ('paper_adp 5 kHz', 'robust_adp')
 

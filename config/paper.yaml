@@ -36,6 +36,10 @@ scenario:
   controller:
     controller: paper_adp
     wheelbase_m: 0.8
+    steer_max_rad: .inf          # the paper's simulation has no actuator limits
+    steer_rate_max_rad_s: .inf
+    speed_min_m_s: -.inf
+    speed_max_m_s: .inf
     gamma: 0.5
     eta: 100.0
     xi: 50.0
