@@ -41,9 +41,11 @@ RUNS = {
     'paper_adp 5 kHz': {'controller.controller': 'paper_adp', 'control_rate_hz': 5000.0,
                         'sim.physics_dt_s': 0.0002},
     # the robust formulation with its own Q, R (paper.yaml sets the paper's Q = I, R = 0.01 I)
+    # at its design rate of 50 Hz (same plant: 1 ms RK4, the paper's slip, no limits)
     'robust_adp': {'controller.controller': 'robust_adp', 'controller.q_diag': [],
-                   'controller.r_diag': []},
+                   'controller.r_diag': [], 'control_rate_hz': 50.0},
 }
+GRID = [round(0.1 * i, 1) for i in range(11)]  # amplitudes for the tracked/lost grid
 FIG8_RUNS = ('paper_adp 5 kHz', 'robust_adp')
 
 
@@ -139,7 +141,14 @@ def main() -> int:
     figures = []
     for name, runs in overlays.items():
         figures.append(plots.plot_compare(runs, out / f'fig8_{name.replace(" ", "_")}.png'))
-    text.append('\nFigures: ' + ', '.join(f'`{f}`' for f in figures))
+    if args.write_docs:  # the doc links its own copies, so a fresh clone shows them
+        import shutil
+        fig_dir = ROOT / 'docs' / 'figures'
+        fig_dir.mkdir(exist_ok=True)
+        figures = [Path(shutil.copy(f, fig_dir / f.name)) for f in figures]
+        text.append('\n' + '\n'.join(f'![{f.stem}](figures/{f.name})' for f in figures))
+    else:
+        text.append('\nFigures: ' + ', '.join(f'`{f}`' for f in figures))
 
     # 3. stability boundary
     if not args.no_boundary:
@@ -152,6 +161,19 @@ def main() -> int:
             print(f'  boundary {name}: {b}', file=sys.stderr, flush=True)
         text += ['\n### Stability boundary on paper.yaml (bisection to 0.01; lost = '
                  '|cross-track| > 1 m after slip starts)\n', '\n'.join(lines)]
+        # bisection assumes "lost" is monotone in the amplitude; the grid shows whether it is
+        grid_lines = ['| amplitude | ' + ' | '.join(FIG8_RUNS) + ' |',
+                      '|---|' + '---|' * len(FIG8_RUNS)]
+        for amp in GRID:
+            cells = []
+            for name in FIG8_RUNS:
+                r = evaluate(paper.with_overrides({**RUNS[name], 'sim.slip_amplitude': amp}),
+                             stop_when_lost=True)
+                cells.append('lost' if r.lost else 'tracked')
+            grid_lines.append(f'| {amp:g} | ' + ' | '.join(cells) + ' |')
+            print(f'  grid {amp}: {cells}', file=sys.stderr, flush=True)
+        text += ['\nTracked or lost on a grid of amplitudes (the bisection above is only '
+                 'meaningful where this is monotone):\n', '\n'.join(grid_lines)]
 
     command = ' '.join(['bench/reproduce_paper.py', *sys.argv[1:]]).replace(' --write-docs', '')
     report = '\n'.join(text) + (f'\n\n(`{command}`, {time.perf_counter() - t0:.0f} s wall '
