@@ -3,7 +3,8 @@
 Subscribes `odom` (nav_msgs/Odometry), `joint_states` (the steering angle) and
 `reference_path` (nav_msgs/Path, latched). Publishes `cmd_vel` (Twist: linear.x = speed,
 angular.z = steering rate), `critic_weights`, `tracking_error` (labelled Float64MultiArray),
-`cross_track_error` (Float64, positive = left of the path) and `controller_status` (String).
+`cross_track_error` (Float64, positive = left of the path) and `controller_status` (String,
+latched, published when it changes).
 
 ``control_trigger``: ``timer`` runs the control step at ``control_rate_hz`` on the node clock
 (sim time with use_sim_time) using the latest odometry; ``odometry`` runs it once per odometry
@@ -126,8 +127,9 @@ class ControllerNode(Node):
                                                RELIABLE_QOS)
         self.cross_pub = self.create_publisher(Float64, itf.TOPIC_CROSS_TRACK_ERROR,
                                                RELIABLE_QOS)
+        # status changes only: latched, so a late subscriber gets the current one
         self.status_pub = self.create_publisher(String, itf.TOPIC_CONTROLLER_STATUS,
-                                                RELIABLE_QOS)
+                                                LATCHED_QOS)
         self.create_subscription(Odometry, itf.TOPIC_ODOM, self._on_odom, RELIABLE_QOS)
         self.create_subscription(JointState, itf.TOPIC_JOINT_STATES, self._on_joint,
                                  RELIABLE_QOS)
@@ -291,11 +293,13 @@ class ControllerNode(Node):
         self._publish_status(out.status)
 
     def _publish_status(self, status: str) -> None:
-        if status != self._last_status:
-            # saturation comes and goes every few steps: log it at debug level only
-            quiet = {status, self._last_status} <= {'tracking', 'saturated'}
-            (self.get_logger().debug if quiet else self.get_logger().info)(f'status: {status}')
-            self._last_status = status
+        """Publish the status when it changes (the topic is latched)."""
+        if status == self._last_status:
+            return
+        # saturation comes and goes every few steps: log it at debug level only
+        quiet = {status, self._last_status} <= {'tracking', 'saturated'}
+        (self.get_logger().debug if quiet else self.get_logger().info)(f'status: {status}')
+        self._last_status = status
         self.status_pub.publish(String(data=status))
 
     # -- services ---------------------------------------------------------------------------
