@@ -175,6 +175,10 @@ def main(argv: list[str] | None = None) -> int:
 
     args = build_parser().parse_args(argv)
     out = Path(args.out) if args.out else Path(str(Path(args.bag)).rstrip('/') + '_analysis')
+    for name, value in (('--wheelbase', args.wheelbase), ('--speed', args.speed)):
+        if not (math.isfinite(value) and value > 0.0):
+            print(f'analyze: {name} {value}: must be > 0', file=sys.stderr)
+            return 2
     windows = {}
     for t0, t1 in args.window:
         if not (math.isfinite(t0) and math.isfinite(t1)) or t0 > t1:

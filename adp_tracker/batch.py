@@ -278,7 +278,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--seeds', default='', help='comma-separated noise seeds to sweep')
     parser.add_argument('--boundary', metavar='SECTION.KEY', default='',
                         help='bisect the largest tracked value of this field instead')
-    parser.add_argument('--range', nargs=2, type=float, default=(0.0, 1.0), metavar=('LO', 'HI'))
+    parser.add_argument('--range', nargs=2, type=float, default=(0.0, 1.0), metavar=('LO', 'HI'),
+                        help='interval the --boundary bisection searches (default 0 1)')
     parser.add_argument('--out', default='runs/batch', help='output directory')
     args = parser.parse_args(argv)
     try:
@@ -287,7 +288,17 @@ def main(argv: list[str] | None = None) -> int:
         scenario = load_scenario(files, parse_set(args.set))
         axes = dict(_parse_axis(text) for text in args.sweep)
         if args.seeds:
-            axes['sim.noise_seed'] = [int(s) for s in args.seeds.split(',')]
+            try:
+                axes['sim.noise_seed'] = [int(s) for s in args.seeds.split(',')]
+            except ValueError as exc:
+                raise ScenarioError(f'--seeds {args.seeds!r}: expected integers') from exc
+        if args.boundary and axes:
+            raise ScenarioError('--boundary bisects one field: it does not combine with '
+                                '--sweep or --seeds')
+        # every combination is checked before anything runs
+        keys = list(axes)
+        for values in itertools.product(*(axes[k] for k in keys)):
+            scenario.with_overrides(dict(zip(keys, values, strict=True)))
     except ScenarioError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
@@ -297,7 +308,11 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.boundary:
         result = stability_boundary(scenario, args.boundary, *args.range, progress=say)
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / 'boundary.json').write_text(json.dumps(result, indent=2) + '\n')
         print(json.dumps(result))
+        print(f'result: {out}/boundary.json')
         return 0
     results = sweep(scenario, axes, progress=say)
     md = write_table(results, args.out)

@@ -46,6 +46,8 @@ from adp_tracker.rosutil import (
 )
 
 TRIGGERS = ('timer', 'odometry')
+#: odometry older than the last one by more than this [s] means time restarted
+TIME_JUMP_BACK_S = 1.0
 #: descriptions of the ControllerConfig fields, which are declared one to one as parameters
 _DESCRIPTIONS = {
     'controller': ('which controller runs', ''),
@@ -213,7 +215,13 @@ class ControllerNode(Node):
                                       throttle_duration_sec=1.0)
             return
         t = stamp_to_s(msg.header.stamp)
-        if self._odom is not None and t < self._odom[0]:
+        if self._odom is not None and t < self._odom[0] - TIME_JUMP_BACK_S:
+            # time went back (a restarted simulator or bag): start over from the warm start
+            self.get_logger().warning(
+                f'odometry time jumped back from {self._odom[0]:.3f} s to {t:.3f} s: '
+                f'restarting the controller')
+            self._restart()
+        elif self._odom is not None and t < self._odom[0]:
             self.get_logger().warning(
                 f'ignoring out-of-order odometry (stamp {t:.3f} s < {self._odom[0]:.3f} s)',
                 throttle_duration_sec=1.0)
@@ -225,6 +233,15 @@ class ControllerNode(Node):
             self._control(t, xy_theta)
         else:
             self._pending_odom = (t, xy_theta)
+
+    def _restart(self) -> None:
+        """Forget odometry, steering and step history; the controller back to its start."""
+        self._odom, self._pending_odom, self._steer_latest = None, None, None
+        self._steer.clear()
+        self._last_step_t, self._last_output = None, None
+        self.controller.reset()
+        if self.path is not None:
+            self.controller.set_path(self.path)
 
     # -- control ----------------------------------------------------------------------------
     def _on_timer(self) -> None:
@@ -243,9 +260,8 @@ class ControllerNode(Node):
             return
         clock_t = t if now is None else now
         if self._last_step_t is not None and clock_t <= self._last_step_t:
-            # the same odometry again (e.g. a lockstep retry): repeat the last command
-            if self._last_output is not None:
-                self._publish(self._last_output)
+            # the same odometry again (a lockstep republish): it was answered already, and a
+            # second answer would be taken by the simulator as the command for the next step
             return
         dt = (1.0 / self._values['control_rate_hz'] if self._last_step_t is None
               else clock_t - self._last_step_t)

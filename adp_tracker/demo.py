@@ -43,7 +43,7 @@ class DemoError(RuntimeError):
 
 def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
             timeout_s: float | None = None, context: Any = None,
-            progress: bool = True) -> dict[str, int]:
+            progress: bool = True, domain_id: int | None = None) -> dict[str, int]:
     """Run ``scenario`` through the four nodes on one executor; record to ``bag_path``.
 
     Returns the recorder's message counts per topic (and ``diverged_at_s`` when the simulated
@@ -51,6 +51,7 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
     """
     import rclpy
     from rclpy.context import Context
+    from rclpy.exceptions import ParameterException
     from rclpy.executors import SingleThreadedExecutor
 
     from adp_tracker.controller_node import ControllerNode
@@ -61,31 +62,41 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
     own_context = context is None
     if own_context:
         context = Context()
-        rclpy.init(context=context)
+        rclpy.init(context=context, domain_id=domain_id)
     if os.environ.get('ADP_DEMO_EXECUTOR', 'events') == 'events':
         from rclpy.experimental.events_executor import EventsExecutor
         executor = EventsExecutor(context=context)
     else:
         executor = SingleThreadedExecutor(context=context)
     nodes: list[Any] = []
+    added: list[Any] = []
     recorder = None
     sim_time = {'use_sim_time': True}
     try:
-        reference = ReferenceNode(context=context, parameter_overrides=_overrides(
-            dict(scenario.path), wheelbase_m=scenario.controller['wheelbase_m'], **sim_time))
-        controller = ControllerNode(context=context, parameter_overrides=_overrides(
-            dict(scenario.controller), control_trigger='odometry',
-            control_rate_hz=scenario.control_rate_hz,
-            reference_speed_m_s=scenario.path['speed_m_s'], **sim_time))
-        recorder = RecorderNode(context=context, parameter_overrides=_overrides(
-            {}, bag_path=str(bag_path), **sim_time))
-        sim = SimNode(context=context, parameter_overrides=_overrides(
-            dict(scenario.sim), odom_rate_hz=scenario.control_rate_hz,
-            real_time_factor=1.0 if real_time else 0.0, lockstep=True,
-            duration_s=scenario.duration_s, autostart=False))
-        nodes = [reference, controller, recorder, sim]
+        try:
+            # the simulator first and the recorder last: a refused parameter leaves no bag
+            sim = SimNode(context=context, parameter_overrides=_overrides(
+                dict(scenario.sim), odom_rate_hz=scenario.control_rate_hz,
+                real_time_factor=1.0 if real_time else 0.0, lockstep=True,
+                duration_s=scenario.duration_s, autostart=False))
+            nodes.append(sim)
+            controller = ControllerNode(context=context, parameter_overrides=_overrides(
+                dict(scenario.controller), control_trigger='odometry',
+                control_rate_hz=scenario.control_rate_hz,
+                reference_speed_m_s=scenario.path['speed_m_s'], **sim_time))
+            nodes.append(controller)
+            reference = ReferenceNode(context=context, parameter_overrides=_overrides(
+                dict(scenario.path), wheelbase_m=scenario.controller['wheelbase_m'], **sim_time))
+            nodes.append(reference)
+            recorder = RecorderNode(context=context, parameter_overrides=_overrides(
+                {}, bag_path=str(bag_path), **sim_time))
+            nodes.append(recorder)
+        except (ValueError, ParameterException) as exc:
+            raise DemoError(f'a node refused the scenario: {type(exc).__name__}: {exc}') \
+                from exc
         for node in nodes:
             executor.add_node(node)
+            added.append(node)
 
         def spin_until(predicate: Any, what: str, limit_s: float) -> None:
             deadline = time.monotonic() + limit_s
@@ -133,8 +144,9 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
     finally:
         if recorder is not None:
             recorder.close()
-        for node in nodes:
+        for node in added:
             executor.remove_node(node)
+        for node in nodes:
             node.destroy_node()
         executor.shutdown()
         if own_context:
@@ -143,7 +155,8 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
 
 
 def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
-             plots: bool = True, context: Any = None, progress: bool = True) -> dict[str, Any]:
+             plots: bool = True, context: Any = None, progress: bool = True,
+             domain_id: int | None = None) -> dict[str, Any]:
     """Run, record, analyse. Returns the metrics dict (also written to ``out_dir``)."""
     from adp_tracker.analysis import analyze_run
     from adp_tracker.bagio import read_run
@@ -154,7 +167,8 @@ def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
         raise DemoError(f'{bag} exists: choose another --out (bags are never overwritten)')
     out.mkdir(parents=True, exist_ok=True)
     wall0 = time.perf_counter()
-    counts = run_ros(scenario, bag, real_time=real_time, context=context, progress=progress)
+    counts = run_ros(scenario, bag, real_time=real_time, context=context, progress=progress,
+                     domain_id=domain_id)
     wall_run = time.perf_counter() - wall0
     run = read_run(bag, wheelbase_m=scenario.controller['wheelbase_m'],
                    speed_m_s=scenario.path['speed_m_s'])
@@ -193,13 +207,22 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--out', help='output directory (default runs/<scenario>_<time>)')
     parser.add_argument('--real-time', action='store_true', help='pace by the wall clock')
     parser.add_argument('--no-plots', action='store_true', help='skip the figures')
+    parser.add_argument('--domain-id', type=int, choices=range(0, 233), metavar='N',
+                        help='ROS domain of the run (default: one of its own, 150-229)')
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of `ros2 run adp_tracker demo` and `make demo`."""
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    """Entry point of `ros2 run adp_tracker demo` and `make demo`.
+
+    Exit status: 0 done, 2 bad input (scenario, parameters, existing bag), 3 the run diverged
+    (it ran, the results are written, but the robot was lost), 130 interrupted.
+    """
+    # DDS stays on this machine, and in a domain of this run's own unless one is given, so
+    # two demos at once do not hear each other
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     args = build_parser().parse_args(list(argv) if argv is not None else None)
+    domain = args.domain_id if args.domain_id is not None else 150 + os.getpid() % 80
     try:
         overrides = parse_set(args.set)
         if args.controller:
@@ -207,7 +230,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         scenario = load_scenario(args.scenario or [default_scenario_file()], overrides)
         out = Path(args.out) if args.out else Path('runs') / (
             f'{scenario.name}_{datetime.now().strftime("%Y%m%d_%H%M%S")}')
-        run_demo(scenario, out, real_time=args.real_time, plots=not args.no_plots)
+        print(f'demo: {scenario.source} in ROS domain {domain} (localhost only)',
+              file=sys.stderr)
+        metrics = run_demo(scenario, out, real_time=args.real_time, plots=not args.no_plots,
+                           domain_id=domain)
     except (ScenarioError, DemoError) as exc:
         print(f'demo: {exc}', file=sys.stderr)
         return 2
@@ -215,7 +241,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print('demo: interrupted; the bag written so far is closed and readable',
               file=sys.stderr)
         return 130
-    return 0
+    return 3 if metrics['demo']['diverged_at_s'] is not None else 0
 
 
 if __name__ == '__main__':

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 import math
+import sys
 from typing import Any
 
 from rcl_interfaces.msg import (
@@ -14,11 +15,15 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+RCLError = _rclpy.RCLError
 
 # Commands and odometry: reliable, keep last 10.
 RELIABLE_QOS = QoSProfile(
@@ -85,10 +90,11 @@ class Param:
 
 
 def declare_params(node: Node, params: Sequence[Param]) -> dict[str, Any]:
-    """Declare ``params`` on ``node`` and return their values; a bad value raises ValueError.
+    """Declare ``params`` on ``node`` and return their values.
 
-    rclpy itself refuses wrong types and out-of-range numbers; this adds the allowed-values
-    check, NaN, and a message that names the parameter.
+    rclpy itself refuses wrong types and out-of-range numbers (its ParameterException
+    subclasses); this adds the allowed-values check and NaN, raising ValueError with a
+    message that names the parameter.
     """
     values: dict[str, Any] = {}
     for param in params:
@@ -158,7 +164,11 @@ def values_of(mapping: Mapping[str, Any], names: Sequence[str]) -> dict[str, Any
 
 
 def spin_node(node_factory: Callable[[], Node], args: list[str] | None = None) -> None:
-    """Jazzy `main()`: init, spin until Ctrl-C or external shutdown, then clean up."""
+    """Jazzy `main()`: init, spin until Ctrl-C or external shutdown, then clean up.
+
+    A node that refuses its parameters (ValueError, rclpy's ParameterException) ends the
+    process with one line naming the reason and exit status 2, not a traceback.
+    """
     rclpy.init(args=args)
     node = None
     try:
@@ -166,6 +176,12 @@ def spin_node(node_factory: Callable[[], Node], args: list[str] | None = None) -
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (ValueError, ParameterException) as exc:
+        print(f'error: {type(exc).__name__}: {exc}', file=sys.stderr)
+        raise SystemExit(2) from None
+    except RCLError:
+        if rclpy.ok():  # a real failure; after Ctrl-C the context is just gone
+            raise
     finally:
         if node is not None:
             node.destroy_node()

@@ -81,6 +81,9 @@ class SimConfig:
     divergence_limit_m: float = 1.0e6
 
     def __post_init__(self) -> None:
+        if isinstance(self.noise_seed, bool) or not isinstance(self.noise_seed, int) \
+                or self.noise_seed < 0:
+            raise ValueError(f'noise_seed: must be an integer >= 0, got {self.noise_seed!r}')
         if not self.divergence_limit_m > 0.0:
             raise ValueError(f'divergence_limit_m: must be > 0, got {self.divergence_limit_m}')
         if not (math.isfinite(self.wheelbase_m) and self.wheelbase_m > 0.0):
@@ -258,8 +261,9 @@ class Simulator:
             raise ValueError(f'non-finite command v={speed_m_s}, steer_rate={steer_rate_rad_s}')
         cfg = self._config
         limits = cfg.limits
+        if not (math.isfinite(duration_s) and duration_s > 0.0):
+            raise ValueError(f'duration_s: must be finite and > 0, got {duration_s}')
         v, rate, _ = limits.clip_command(speed_m_s, steer_rate_rad_s, self._q[3])
-        self._last_command = (v, rate)
         dt = cfg.physics_dt_s
         n_steps = max(1, int(round(duration_s / dt)))
         wheelbase, slip = cfg.wheelbase_m, cfg.slip
@@ -296,6 +300,7 @@ class Simulator:
             raise DivergedError(f'the state diverged in the step from t = {self._t_s:.4f} s '
                                 f'(command v = {v:.3g} m/s, steering rate = {rate:.3g} rad/s)')
         self._q = [x, y, th, de]
+        self._last_command = (v, rate)
         self._steps += n_steps
         self._t_s = origin + self._steps * dt
 

@@ -75,7 +75,8 @@ PARAMS = (
           unit='m/s'),
     Param('slip_model', D['slip_model'], 'wheel slip model', choices=SLIP_MODELS),
     Param('slip_amplitude', D['slip_amplitude'], 'paper: D amplitude [m/s]; lateral: slip '
-          'velocity to the right [m/s]; sideslip: slip angle [rad]'),
+          'velocity, positive = to the right of the heading [m/s]; sideslip: rear slip angle, '
+          'positive = lateral velocity to the left [rad]'),
     Param('slip_start_s', D['slip_start_s'], 'slip switches on at this sim time (T1)',
           0.0, INF, unit='s'),
     Param('slip_stop_s', D['slip_stop_s'], 'slip switches off at this sim time (T2, .inf = '
@@ -96,7 +97,8 @@ PARAMS = (
     Param('odom_frame', itf.ODOM_FRAME, 'odometry frame id', read_only=True),
     Param('base_frame', itf.BASE_FRAME, 'robot base frame id', read_only=True),
 )
-_RESTART_PARAMS = ('physics_dt_s', 'odom_rate_hz', 'real_time_factor', 'lockstep')
+_RESTART_PARAMS = ('physics_dt_s', 'odom_rate_hz', 'real_time_factor', 'lockstep',
+                   'noise_seed')
 
 
 
@@ -113,6 +115,10 @@ class SimNode(Node):
         self.add_on_set_parameters_callback(
             on_set_validator(self, PARAMS, self._validate))
         self._period_s = 1.0 / self._values['odom_rate_hz']
+        steps = self._period_s / self._values['physics_dt_s']
+        if steps < 1.0 - 1e-9 or abs(steps - round(steps)) > 1e-6:
+            raise ValueError(f'physics_dt_s: {self._values["physics_dt_s"]} s must divide the '
+                             f'odometry period 1/odom_rate_hz = {self._period_s:.6g} s')
         self._command = (0.0, 0.0)
         self._last_cmd_sim_s = 0.0
         self._waiting_for_command = False
@@ -120,6 +126,8 @@ class SimNode(Node):
         self._started = self._values['autostart']
         self._measurement: tuple[float, object] | None = None  # (t, odometry sample)
         self.finished = False
+        #: non-finite commands ignored so far
+        self.ignored_commands = 0
         #: sim time at which the state diverged (None while it has not)
         self.diverged_at_s: float | None = None
         #: distinct states published so far (a lockstep republish does not count)
@@ -136,6 +144,7 @@ class SimNode(Node):
                                               itf.TOPIC_SLIP_STATE, RELIABLE_QOS)
         self.create_subscription(Twist, itf.TOPIC_CMD_VEL, self._on_cmd, RELIABLE_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(SetBool, '~/set_slip', self._on_set_slip)
         self.add_post_set_parameters_callback(self._after_set)
 
@@ -172,6 +181,7 @@ class SimNode(Node):
     def _on_cmd(self, msg: Twist) -> None:
         v, rate = msg.linear.x, msg.angular.z
         if not (math.isfinite(v) and math.isfinite(rate)):
+            self.ignored_commands += 1
             self.get_logger().warning(
                 f'ignoring non-finite cmd_vel (v={v}, steering rate={rate})',
                 throttle_duration_sec=1.0)
@@ -222,9 +232,7 @@ class SimNode(Node):
             return
         duration = self._values['duration_s']
         if duration > 0.0 and self.sim.t_s >= duration - 0.5 * self._period_s:
-            if not self.finished:
-                self.finished = True
-                self.get_logger().info(f'duration_s {duration} reached: holding')
+            self._finish(f'duration_s {duration} reached: holding')
             return
         v, rate = self._command
         timeout = self._values['cmd_timeout_s']
@@ -238,11 +246,26 @@ class SimNode(Node):
         try:
             self.sim.advance(v, rate, self._period_s)
         except DivergedError as exc:
-            self.get_logger().error(f'{exc}: holding the last finite state')
-            self.finished = True
             self.diverged_at_s = self.sim.t_s
+            self._finish(f'{exc}: holding the last finite state', error=True)
             return
         self._publish()
+
+    def _finish(self, why: str, error: bool = False) -> None:
+        """Hold from now on; a free-running timer stops (it would spin a core for nothing)."""
+        if self.finished:
+            return
+        self.finished = True
+        (self.get_logger().error if error else self.get_logger().info)(why)
+        if not self._lockstep and self._values['real_time_factor'] == 0.0:
+            self._timer.cancel()
+
+    def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Any:
+        already = self._started
+        self.start()
+        response.success = True
+        response.message = 'already running' if already else 'started'
+        return response
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Any:
         self.sim.reset()

@@ -87,3 +87,13 @@ def test_every_controller_tracks_the_default_start(controller):
     result = evaluate(scenario)
     assert not result.lost
     assert result.metrics['errors']['cross_track']['rmse'] < 0.3
+
+
+def test_cli_checks_every_sweep_value_before_running(tmp_path, capsys):
+    assert main(['--set', 'duration_s=1.0', '--sweep', 'sim.slip_amplitude=0.1,foo',
+                 '--out', str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert 'sim.slip_amplitude' in err and '[1/' not in err  # nothing ran
+    assert main(['--seeds', '1,x', '--out', str(tmp_path)]) == 2
+    assert '--seeds' in capsys.readouterr().err
+    assert not (tmp_path / 'results.json').exists()

@@ -130,6 +130,8 @@ def test_nan_odometry_is_ignored_and_no_nan_published(ros_context, executor):
 
     send(0.02, 0.0, 0.0, math.pi / 2)
     assert spin_until(executor, lambda: len(probe.cmd) >= 1, 10.0)
+    # the same state again (a lockstep republish) is not answered a second time
+    send(0.02, 0.0, 0.0, math.pi / 2)
     send(0.04, math.nan, 0.0, math.pi / 2)
     send(0.06, 0.0, math.inf, math.pi / 2)
     send(0.08, 0.0, 0.01, math.pi / 2)
@@ -139,6 +141,15 @@ def test_nan_odometry_is_ignored_and_no_nan_published(ros_context, executor):
     assert len(probe.cmd) == 2
     assert all(math.isfinite(c.linear.x) and math.isfinite(c.angular.z) for c in probe.cmd)
     assert probe.cmd[-1].linear.x > 0.0
+    # odometry time jumping back (a restarted simulator) restarts the controller
+    send(0.02, 0.0, 0.0, math.pi / 2)
+    executor.spin_once(timeout_sec=0.1)
+    assert len(probe.cmd) == 2  # 0.06 s back: out of order, ignored
+    send(5.0, 0.0, 2.5, math.pi / 2)
+    assert spin_until(executor, lambda: len(probe.cmd) >= 3, 10.0)
+    send(1.0, 0.0, 0.5, math.pi / 2)
+    assert spin_until(executor, lambda: len(probe.cmd) >= 4, 10.0)
+    assert controller._last_step_t == pytest.approx(1.0)
 
 
 def test_bad_gain_is_refused_and_good_one_applied(ros_context, executor):

@@ -38,3 +38,17 @@ def test_demo_refuses_an_existing_bag(ros_context, tmp_path):
     (tmp_path / 'bag').mkdir()
     with pytest.raises(DemoError, match='exists'):
         run_demo(build_scenario(SHORT), tmp_path, context=ros_context, progress=False)
+
+
+def test_demo_command_line_refuses_bad_input_with_exit_2(tmp_path, capfd):
+    from adp_tracker.demo import main
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('scenario:\n  sim:\n    slip_amplitud: 0.3\n')
+    assert main(['--scenario', str(bad), '--out', str(tmp_path / 'a')]) == 2
+    assert 'sim.slip_amplitud' in capfd.readouterr().err
+    assert main(['--scenario', str(tmp_path / 'missing.yaml')]) == 2
+    assert 'not found' in capfd.readouterr().err
+    # valid for the scenario loader, refused by the simulator node's declared range
+    assert main(['--set', 'sim.wheelbase_m=25.0', '--set', 'controller.wheelbase_m=25.0',
+                 '--set', 'duration_s=1.0', '--out', str(tmp_path / 'b'), '--no-plots']) == 2
+    assert 'wheelbase_m' in capfd.readouterr().err

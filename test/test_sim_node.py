@@ -128,6 +128,8 @@ def test_nan_command_is_ignored(ros_context, executor):
     assert spin_until(executor, lambda: sim.sim.last_command == (0.3, 0.1), timeout_s=10.0)
     driver.send(math.nan, 0.0)
     driver.send(0.0, math.inf)
+    # both reached the node and were refused
+    assert spin_until(executor, lambda: sim.ignored_commands == 2, timeout_s=10.0)
     t0 = sim.sim.t_s
     assert spin_until(executor, lambda: sim.sim.t_s > t0 + 0.2, timeout_s=10.0)
     assert sim.sim.last_command == (0.3, 0.1)
@@ -155,3 +157,45 @@ def test_bad_startup_parameter_is_refused(ros_context):
         SimNode(context=ros_context, parameter_overrides=[Parameter('wheelbase_m', value=-1.0)])
     with pytest.raises(ValueError, match='slip_model'):
         SimNode(context=ros_context, parameter_overrides=[Parameter('slip_model', value='mud')])
+
+
+def test_lockstep_republishes_an_unanswered_state_without_advancing(ros_context, executor):
+    sim = make_sim(ros_context, executor, real_time_factor=0.0, lockstep=True,
+                   lockstep_timeout_s=0.1, slip_model='none', initial_x_m=0.0,
+                   initial_y_m=0.0, initial_heading_rad=0.0, initial_steer_rad=0.0)
+    driver = Driver(ros_context, executor, answer=False)  # records odom, answers nothing
+    deliveries = []
+
+    def answer_all_but_the_first(msg):
+        deliveries.append(msg)
+        if len(deliveries) > 1:  # the controller "misses" the first state
+            driver.send(0.5, 0.0)
+    driver.node.create_subscription(Odometry, 'odom', answer_all_but_the_first, RELIABLE_QOS)
+    assert spin_until(executor, lambda: len(driver.odom) >= 12, timeout_s=20.0)
+    stamps = [stamp_to_s(m.header.stamp) for m in driver.odom[:12]]
+    # t = 0 twice (the timeout republish, same stamp and same measurement), then one step per
+    # command, 20 ms apart: the unanswered state was not integrated
+    assert stamps == pytest.approx([0.0, 0.0] + [0.02 * k for k in range(1, 11)], abs=1e-9)
+    assert driver.odom[0].pose.pose == driver.odom[1].pose.pose
+    assert driver.odom[11].pose.pose.position.x == pytest.approx(0.5 * 0.2, abs=1e-9)
+    assert sim.published_steps >= 11
+
+
+def test_reset_and_start_services(ros_context, executor):
+    from std_srvs.srv import Trigger
+    sim = make_sim(ros_context, executor, real_time_factor=50.0, autostart=False,
+                   slip_model='none', initial_x_m=1.0, initial_y_m=2.0,
+                   initial_heading_rad=0.0, initial_steer_rad=0.0, cmd_timeout_s=0.0)
+    driver = Driver(ros_context, executor, answer=False)
+    start = driver.node.create_client(Trigger, 'sim/start')
+    reset = driver.node.create_client(Trigger, 'sim/reset')
+    assert start.wait_for_service(timeout_sec=5.0) and reset.wait_for_service(timeout_sec=5.0)
+    executor.spin_once(timeout_sec=0.05)
+    assert sim.sim.t_s == 0.0 and not driver.truth  # held at t = 0 until started
+    future = start.call_async(Trigger.Request())
+    assert spin_until(executor, future.done, 10.0) and future.result().success
+    driver.send(0.5, 0.0)
+    assert spin_until(executor, lambda: sim.sim.state[0] > 1.2, timeout_s=10.0)
+    future = reset.call_async(Trigger.Request())
+    assert spin_until(executor, future.done, 10.0) and future.result().success
+    assert sim.sim.state[:2] == pytest.approx([1.0, 2.0], abs=0.02)
