@@ -185,6 +185,12 @@ def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
         if diverged is not None:
             print(f'{scenario.name}: the simulated state DIVERGED at t = {diverged:.3f} s '
                   f'(controller {scenario.controller["controller"]}); the run ended there')
+        for window in ('during_slip', *scenario.windows):
+            block = metrics['windows'].get(window, {}).get('errors', {}).get('cross_track')
+            if block:
+                w = metrics['windows'][window]
+                print(f'cross-track {window} ({w["t0_s"]:g}-{w["t1_s"]:g} s): RMSE '
+                      f'{100 * block["rmse"]:.2f} cm, max {100 * block["max_abs"]:.2f} cm')
         print(f'{scenario.name}: {run.end_s:g} s of sim time in {wall_run:.1f} s '
               f'wall (ROS run + recording), {wall:.1f} s with analysis and figures')
         print(f'bag: {bag}\nmetrics: {out / "metrics.json"}\nfigures: {out / "figures"}')
