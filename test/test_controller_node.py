@@ -207,3 +207,17 @@ def test_stale_odometry_commands_zero_with_a_warning(ros_context, executor):
     n = len(probe.cmd)
     assert spin_until(executor, lambda: len(probe.cmd) >= n + 3, 5.0)
     assert all(c.linear.x == 0.0 and c.angular.z == 0.0 for c in probe.cmd[n:])
+
+
+def test_reset_critic_service_restores_the_warm_start(ros_context, executor):
+    from std_srvs.srv import Trigger
+    probe = Probe(ros_context, executor, n_rows=1)
+    sim, controller = make_loop(ros_context, executor, initial=(0.3, 0.0, math.pi / 2, 0.0))
+    assert spin_until(executor, lambda: len(probe.weights) >= 200, timeout_s=30.0)
+    warm = np.array(probe.weights[0])
+    assert not np.allclose(controller.controller.weights, warm)  # learning moved them
+    client = probe.node.create_client(Trigger, 'controller/reset_critic')
+    assert client.wait_for_service(timeout_sec=5.0)
+    future = client.call_async(Trigger.Request())
+    assert spin_until(executor, future.done, 10.0) and future.result().success
+    np.testing.assert_allclose(controller.controller.weights, warm, rtol=1e-6)
