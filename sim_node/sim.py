@@ -101,7 +101,6 @@ _RESTART_PARAMS = ('physics_dt_s', 'odom_rate_hz', 'real_time_factor', 'lockstep
                    'noise_seed')
 
 
-
 class SimNode(Node):
     """Kinematic Ackermann simulator publishing odometry and sim time."""
 
