@@ -330,17 +330,22 @@ class _AdpBase:
                              self.critic.weights.copy())
 
 
+def _critic_config(config: ControllerConfig, q_default: tuple[float, ...],
+                   r_default: tuple[float, ...], **extra: Any) -> CriticConfig:
+    """The critic's configuration from the controller's, with the formulation's Q, R defaults."""
+    return CriticConfig(
+        gamma=config.gamma, attenuation=config.attenuation or None, eta=config.eta,
+        xi=config.xi, q_diag=config.q_diag or q_default, r_diag=config.r_diag or r_default,
+        bound_mode=config.bound_mode, bound_coeff=config.bound_coeff,
+        weight_norm_max=config.weight_norm_max, normalization=config.normalization,
+        normalization_floor_m=config.normalization_floor_m, **extra)
+
+
 class PaperAdpController(_AdpBase):
     """The paper's formulation (Eq. 25–29): world-frame errors, g = J(q), f = −q̇_d."""
 
     def __init__(self, config: ControllerConfig) -> None:
-        cfg = CriticConfig(
-            gamma=config.gamma, attenuation=config.attenuation or None, eta=config.eta,
-            xi=config.xi, q_diag=config.q_diag or PAPER_Q_DIAG,
-            r_diag=config.r_diag or PAPER_R_DIAG, bound_mode=config.bound_mode,
-            bound_coeff=config.bound_coeff, weight_norm_max=config.weight_norm_max,
-            normalization=config.normalization,
-            normalization_floor_m=config.normalization_floor_m)
+        cfg = _critic_config(config, PAPER_Q_DIAG, PAPER_R_DIAG)
         w0 = np.array(config.w0 or PAPER_W0)
         if config.filter_init in ('default', 'paper'):
             e0, o0 = np.eye(10), np.ones(10)   # Eq. 29
@@ -394,14 +399,8 @@ class RobustAdpController(_AdpBase):
     """Path-frame ADP with feed-forward, limits, Riccati warm start and slip compensation."""
 
     def __init__(self, config: ControllerConfig) -> None:
-        cfg = CriticConfig(
-            gamma=config.gamma, attenuation=config.attenuation or None, eta=config.eta,
-            xi=config.xi, q_diag=config.q_diag or ROBUST_Q_DIAG,
-            r_diag=config.r_diag or ROBUST_R_DIAG, bound_mode=config.bound_mode,
-            bound_coeff=config.bound_coeff, weight_norm_max=config.weight_norm_max,
-            normalization=config.normalization,
-            normalization_floor_m=config.normalization_floor_m,
-            require_positive_definite=config.require_positive_definite)
+        cfg = _critic_config(config, ROBUST_Q_DIAG, ROBUST_R_DIAG,
+                             require_positive_definite=config.require_positive_definite)
         w0 = np.array(config.w0) if config.w0 else riccati_warm_start(config)
         if config.filter_init == 'paper':
             e0, o0 = np.eye(10), np.ones(10)
