@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from adp_tracker.control_api import ActuatorLimits
+from adp_tracker.vehicle import ActuatorLimits
 
 SLIP_MODELS = ('none', 'paper', 'lateral', 'sideslip')
 #: the paper's initial posture q(0) = [-0.8, -1.2, 4π/9, 0]
