@@ -7,7 +7,6 @@ the ADP formulations and the baselines are interchangeable by name.
 from __future__ import annotations
 
 from dataclasses import dataclass
-import math
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
