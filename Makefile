@@ -17,7 +17,7 @@ export AMENT_PREFIX_PATH := $(abspath install/adp_tracker):$(VENV_ABS)
 export PYTHONUNBUFFERED := 1
 export MPLBACKEND := Agg
 
-.PHONY: all venv build test lint demo paper bench reproduce clean
+.PHONY: all venv build test lint typecheck demo paper bench reproduce clean
 all: build
 
 $(STAMP): requirements.txt
@@ -37,6 +37,10 @@ test: build
 
 lint: $(STAMP)
 	$(VENV_ABS)/bin/ruff check .
+
+# mypy over adp_tracker/ and sim_node/ (strict on the pure modules; pyproject.toml)
+typecheck: $(STAMP)
+	$(VENV_ABS)/bin/mypy
 
 # the main job: the vineyard scenario end to end (ROS run, bag, analysis, figures), run from
 # the colcon install exactly as `ros2 run adp_tracker demo` would

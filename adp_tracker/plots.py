@@ -8,11 +8,15 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from adp_tracker.rundata import RunData
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 MAX_POINTS = 1500
 DPI = 100
@@ -25,7 +29,7 @@ METRIC_TITLES = {'rmse': 'RMSE', 'ie': 'IE', 'iae': 'IAE', 'itae': 'ITAE', 'ise'
                  'itse': 'ITSE'}
 
 
-def _figure(width_in: float, height_in: float, **margins: float) -> Any:
+def _figure(width_in: float, height_in: float, **margins: float) -> Figure:
     """A figure with fixed margins in inches (a layout engine would double the drawing time)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -40,7 +44,7 @@ def _figure(width_in: float, height_in: float, **margins: float) -> Any:
     return fig
 
 
-def _save(fig: Any, path: Path) -> Path:
+def _save(fig: Figure, path: Path) -> Path:
     fig.savefig(path, dpi=DPI)
     return path
 
@@ -54,7 +58,7 @@ def decimate(*arrays: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndar
     return tuple(np.asarray(a)[idx] for a in arrays)
 
 
-def _shade_slip(ax: Any, run: RunData) -> None:
+def _shade_slip(ax: Axes, run: RunData) -> None:
     for k, (on, off) in enumerate(run.slip_intervals()):
         ax.axvspan(on, off, color='tab:red', alpha=0.08, lw=0,
                    label='slip' if k == 0 else None)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 import math
 import sys
@@ -17,13 +17,16 @@ from rcl_interfaces.msg import (
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-RCLError = _rclpy.RCLError
+__all__ = ['LATCHED_QOS', 'RELIABLE_QOS', 'Param', 'ParamValue', 'declare_params',
+           'labelled_array', 'on_set_validator', 'spin_node']
+
+#: what a parameter holds once read back as plain Python (arrays as tuples, unset as ())
+ParamValue = bool | int | float | str | tuple[float, ...] | tuple[str, ...] | list[float]
 
 # Commands and odometry: reliable, keep last 10.
 RELIABLE_QOS = QoSProfile(
@@ -46,7 +49,7 @@ class Param:
     """One declared parameter: default, description, and its range or allowed values."""
 
     name: str
-    default: Any
+    default: ParamValue
     description: str
     min_value: float | None = None
     max_value: float | None = None
@@ -76,7 +79,7 @@ class Param:
                     desc.additional_constraints + f' range [{lo}, {hi}]').strip()
         return desc
 
-    def check(self, value: Any) -> None:
+    def check(self, value: object) -> None:
         """Raise ValueError naming the parameter if ``value`` is not allowed."""
         if self.choices and value not in self.choices:
             raise ValueError(f'{self.name}: {value!r} is not one of {list(self.choices)}')
@@ -96,9 +99,11 @@ def declare_params(node: Node, params: Sequence[Param]) -> dict[str, Any]:
     subclasses); this adds the allowed-values check and NaN, raising ValueError with a
     message that names the parameter.
     """
+    # values are heterogeneous (numbers, strings, tuples): each node reads its own by name
     values: dict[str, Any] = {}
     for param in params:
-        default, descriptor = param.default, param.descriptor()
+        default: ParamValue | None = param.default
+        descriptor = param.descriptor()
         if isinstance(default, list | tuple) and not default:
             # an empty list has no ROS type of its own: leave it unset (= "use the default")
             # and dynamically typed, so a list of numbers can be set later
@@ -110,13 +115,13 @@ def declare_params(node: Node, params: Sequence[Param]) -> dict[str, Any]:
     return values
 
 
-def _plain(value: Any) -> Any:
+def _plain(value: object) -> Any:
     """Parameter value as plain Python: arrays become tuples, unset arrays become ()."""
     if value is None:
         return ()
-    if isinstance(value, list | tuple) or hasattr(value, 'tolist'):
-        return tuple(value)
-    return value
+    if isinstance(value, bool | int | float | str):
+        return value
+    return tuple(value)  # type: ignore[arg-type]  # a list or array.array from rclpy
 
 
 def on_set_validator(
@@ -158,11 +163,6 @@ def labelled_array(labels: Sequence[str], values: Sequence[float]) -> Float64Mul
     return msg
 
 
-def values_of(mapping: Mapping[str, Any], names: Sequence[str]) -> dict[str, Any]:
-    """The entries of ``mapping`` named in ``names`` (for building config objects)."""
-    return {name: mapping[name] for name in names}
-
-
 def spin_node(node_factory: Callable[[], Node], args: list[str] | None = None) -> None:
     """Jazzy `main()`: init, spin until Ctrl-C or external shutdown, then clean up.
 
@@ -179,8 +179,10 @@ def spin_node(node_factory: Callable[[], Node], args: list[str] | None = None) -
     except (ValueError, ParameterException) as exc:
         print(f'error: {type(exc).__name__}: {exc}', file=sys.stderr)
         raise SystemExit(2) from None
-    except RCLError:
-        if rclpy.ok():  # a real failure; after Ctrl-C the context is just gone
+    except RuntimeError:
+        # rclpy's RCLError (a RuntimeError; not in its public API) after the context went
+        # away on Ctrl-C is the normal end; anything while the context is alive is real
+        if rclpy.ok():
             raise
     finally:
         if node is not None:

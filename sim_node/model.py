@@ -12,12 +12,17 @@ independent of the control and publish rates. Slip is evaluated at each RK4 stag
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from adp_tracker.vehicle import ActuatorLimits
+
+#: a state q = [x, y, θ, δ] as an array or a sequence of floats
+StateLike = Sequence[float] | NDArray[np.float64]
 
 SLIP_MODELS = ('none', 'paper', 'lateral', 'sideslip')
 #: the paper's initial posture q(0) = [-0.8, -1.2, 4π/9, 0]
@@ -109,7 +114,7 @@ def input_matrix(q: np.ndarray, wheelbase_m: float) -> np.ndarray:
     ])
 
 
-def slip_rates(slip: SlipConfig, active: bool, q: np.ndarray | tuple, speed_m_s: float,
+def slip_rates(slip: SlipConfig, active: bool, q: StateLike, speed_m_s: float,
                wheelbase_m: float) -> tuple[float, float, float, float]:
     """The disturbance K·D added to q̇ while ``active``: (ẋ, ẏ, θ̇, δ̇) contributions."""
     if not active:
@@ -131,7 +136,7 @@ def slip_rates(slip: SlipConfig, active: bool, q: np.ndarray | tuple, speed_m_s:
     return dx, dy, dtheta, 0.0
 
 
-def state_derivative(q: np.ndarray | tuple, speed_m_s: float, steer_rate_rad_s: float,
+def state_derivative(q: StateLike, speed_m_s: float, steer_rate_rad_s: float,
                      wheelbase_m: float, slip: SlipConfig,
                      slip_active: bool) -> tuple[float, float, float, float]:
     """q̇ = J(q)u + K·D (Eq. 2), with the slip term on while ``slip_active``."""
@@ -169,25 +174,32 @@ SIM_PARAMETER_DEFAULTS: dict[str, float | int | str] = {
 }
 
 
-def sim_config_from_params(values: dict) -> SimConfig:
+def _number(values: Mapping[str, float | int | str], name: str) -> float:
+    value = values[name]
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f'{name}: must be a number, got {value!r}')
+    return float(value)
+
+
+def sim_config_from_params(values: Mapping[str, float | int | str]) -> SimConfig:
     """SimConfig from flat parameter values named as SIM_PARAMETER_DEFAULTS (ValueError if bad)."""
+    def num(name: str) -> float:
+        return _number(values, name)
+
     limits = ActuatorLimits(
-        steer_max_rad=values['steer_max_rad'],
-        steer_rate_max_rad_s=values['steer_rate_max_rad_s'],
-        speed_min_m_s=values['speed_min_m_s'], speed_max_m_s=values['speed_max_m_s'])
+        steer_max_rad=num('steer_max_rad'), steer_rate_max_rad_s=num('steer_rate_max_rad_s'),
+        speed_min_m_s=num('speed_min_m_s'), speed_max_m_s=num('speed_max_m_s'))
     slip = SlipConfig(
-        model=values['slip_model'], amplitude=values['slip_amplitude'],
-        start_s=values['slip_start_s'], stop_s=values['slip_stop_s'],
-        paper_steer_rate_rad_s=values['paper_steer_rate_rad_s'],
-        slip_ratio=values['slip_ratio'])
+        model=str(values['slip_model']), amplitude=num('slip_amplitude'),
+        start_s=num('slip_start_s'), stop_s=num('slip_stop_s'),
+        paper_steer_rate_rad_s=num('paper_steer_rate_rad_s'), slip_ratio=num('slip_ratio'))
     return SimConfig(
-        wheelbase_m=values['wheelbase_m'], physics_dt_s=values['physics_dt_s'],
+        wheelbase_m=num('wheelbase_m'), physics_dt_s=num('physics_dt_s'),
         limits=limits, slip=slip,
-        initial_state=(values['initial_x_m'], values['initial_y_m'],
-                       values['initial_heading_rad'], values['initial_steer_rad']),
-        noise_position_m=values['noise_position_m'],
-        noise_heading_rad=values['noise_heading_rad'], noise_seed=int(values['noise_seed']),
-        divergence_limit_m=values['divergence_limit_m'])
+        initial_state=(num('initial_x_m'), num('initial_y_m'), num('initial_heading_rad'),
+                       num('initial_steer_rad')),
+        noise_position_m=num('noise_position_m'), noise_heading_rad=num('noise_heading_rad'),
+        noise_seed=int(num('noise_seed')), divergence_limit_m=num('divergence_limit_m'))
 
 
 class DivergedError(ValueError):

@@ -19,6 +19,8 @@ from typing import Any
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
+import numpy as np
+from numpy.typing import NDArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -123,7 +125,7 @@ class SimNode(Node):
         self._waiting_for_command = False
         self._published_once = False
         self._started = self._values['autostart']
-        self._measurement: tuple[float, object] | None = None  # (t, odometry sample)
+        self._measurement: tuple[float, NDArray[np.float64]] | None = None  # (t, odometry)
         self.finished = False
         #: non-finite commands ignored so far
         self.ignored_commands = 0
@@ -259,14 +261,14 @@ class SimNode(Node):
         if not self._lockstep and self._values['real_time_factor'] == 0.0:
             self._timer.cancel()
 
-    def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Any:
+    def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         already = self._started
         self.start()
         response.success = True
         response.message = 'already running' if already else 'started'
         return response
 
-    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Any:
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.sim.reset()
         self._command = (0.0, 0.0)
         self._measurement = None
@@ -275,7 +277,8 @@ class SimNode(Node):
         self.get_logger().info(response.message)
         return response
 
-    def _on_set_slip(self, request: SetBool.Request, response: SetBool.Response) -> Any:
+    def _on_set_slip(self, request: SetBool.Request,
+                     response: SetBool.Response) -> SetBool.Response:
         """Start (data=True: from now, no end) or stop (data=False: now) the slip."""
         now = self.sim.t_s
         if request.data:
@@ -326,7 +329,8 @@ class SimNode(Node):
         self._last_publish_wall = time.monotonic()
         self._waiting_for_command = self._lockstep
 
-    def _odometry(self, stamp: Time, q: Any, rates: tuple[float, float, float, float],
+    def _odometry(self, stamp: Time, q: NDArray[np.float64],
+                  rates: tuple[float, float, float, float],
                   sigma_pos: float, sigma_yaw: float) -> Odometry:
         msg = Odometry()
         msg.header.stamp = stamp
