@@ -36,7 +36,7 @@ class SlipConfig:
     - ``paper``: the simulation section's D exactly as written, amplitude a:
       ẋ += a sin θ, ẏ += a cos θ, θ̇ += a tan δ / L, and δ̇ += ``paper_steer_rate_rad_s``
       (the [0, 0, 0, H(t−20) − H(t−140)] term; 0 switches it off). Note [sin θ, cos θ] is not
-      perpendicular to the heading (see NOTES.md).
+      perpendicular to the heading (docs/paper.md, section 7).
     - ``lateral``: pure lateral slip velocity a [m/s] to the right of the heading (Eq. 3's
       direction a·[sin θ, −cos θ]); negative a drifts left.
     - ``sideslip``: physical slip of the rear axle: slip angle β = a [rad] (lateral velocity
