@@ -2,14 +2,16 @@
 
 from glob import glob
 
-from setuptools import setup
+from setuptools import find_packages, setup
 
 PACKAGE = 'adp_tracker'
 
 setup(
     name=PACKAGE,
     version='0.1.0',
-    packages=[PACKAGE, 'sim_node'],
+    # every package folder below adp_tracker/ (bag, path, controllers, ...) and sim_node
+    packages=find_packages(include=[PACKAGE, PACKAGE + '.*', 'sim_node']),
+    package_data={PACKAGE: ['py.typed']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),

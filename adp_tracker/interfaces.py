@@ -11,6 +11,13 @@ from __future__ import annotations
 
 from typing import Final
 
+__all__ = ['ODOM_FRAME', 'BASE_FRAME', 'STEERING_JOINT', 'TOPIC_CMD_VEL', 'TOPIC_ODOM',
+           'TOPIC_GROUND_TRUTH', 'TOPIC_JOINT_STATES', 'TOPIC_SLIP_STATE',
+           'TOPIC_CLOCK', 'TOPIC_REFERENCE_PATH', 'TOPIC_REFERENCE_POSE',
+           'TOPIC_CRITIC_WEIGHTS', 'TOPIC_TRACKING_ERROR', 'TOPIC_CROSS_TRACK_ERROR',
+           'TOPIC_CONTROLLER_STATUS', 'MSG_TYPES', 'SLIP_STATE_LABELS',
+           'TRACKING_ERROR_LABELS']
+
 ODOM_FRAME: Final = 'odom'
 BASE_FRAME: Final = 'base_link'
 STEERING_JOINT: Final = 'steering_joint'

@@ -31,6 +31,9 @@ import numpy as np
 from adp_tracker.interfaces import TRACKING_ERROR_LABELS
 from adp_tracker.rundata import RunData
 
+__all__ = ['METRIC_NAMES', 'EFFORT_NAMES', 'error_metrics', 'run_errors', 'effort_metrics',
+           'default_windows', 'compute_metrics']
+
 METRIC_NAMES = ('rmse', 'ie', 'iae', 'itae', 'ise', 'itse', 'max_abs')
 EFFORT_NAMES = ('int_v2', 'int_steer_rate2', 'rms_v', 'rms_steer_rate', 'max_abs_steer_rate')
 

@@ -18,6 +18,9 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+__all__ = ['decimate', 'plot_trajectory', 'plot_error_series', 'plot_metric_bars', 'plot_weights',
+           'plot_commands', 'plot_compare', 'make_figures']
+
 MAX_POINTS = 1500
 DPI = 100
 ERROR_TITLES = {

@@ -21,6 +21,10 @@ from numpy.typing import NDArray
 
 from adp_tracker.vehicle import ActuatorLimits
 
+__all__ = ['SLIP_MODELS', 'PAPER_INITIAL_STATE', 'SIM_PARAMETER_DEFAULTS', 'StateLike',
+           'SlipConfig', 'SimConfig', 'DivergedError', 'Simulator', 'input_matrix',
+           'slip_rates', 'state_derivative', 'sim_config_from_params']
+
 #: a state q = [x, y, θ, δ] as an array or a sequence of floats
 StateLike = Sequence[float] | NDArray[np.float64]
 

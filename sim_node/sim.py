@@ -46,6 +46,8 @@ from sim_node.model import (
     sim_config_from_params,
 )
 
+__all__ = ['SimNode', 'main', 'PARAMS']
+
 INF = math.inf
 D = SIM_PARAMETER_DEFAULTS
 PARAMS = (
