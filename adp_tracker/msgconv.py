@@ -1,15 +1,82 @@
 """Duck-typed conversions between ROS messages and numpy (ROS-free).
 
 These read attributes only, so they accept rclpy messages and the messages rosbags
-deserializes alike; the offline analysis uses them without rclpy installed.
+deserializes alike; the offline analysis uses them without rclpy installed. The protocols
+below name the attributes read.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 import math
-from typing import Any
+from typing import Protocol
 
 import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ['PathLike', 'QuaternionLike', 'StampLike', 'ns_to_s', 'path_to_arrays',
+           'quaternion_to_yaw', 's_to_sec_nanosec', 'stamp_to_s', 'yaw_to_quaternion']
+
+
+class QuaternionLike(Protocol):
+    """`geometry_msgs/Quaternion`: x, y, z, w."""
+
+    x: float
+    y: float
+    z: float
+    w: float
+
+
+class StampLike(Protocol):
+    """`builtin_interfaces/Time`: sec [s], nanosec [ns]."""
+
+    sec: int
+    nanosec: int
+
+
+class _PointLike(Protocol):
+    x: float
+    y: float
+
+
+# nested messages are read-only properties: a protocol then matches them covariantly
+
+
+class _PoseLike(Protocol):
+    """`geometry_msgs/Pose`: position and orientation."""
+
+    @property
+    def position(self) -> _PointLike: ...
+    @property
+    def orientation(self) -> QuaternionLike: ...
+
+
+class _HeaderLike(Protocol):
+    """`std_msgs/Header`: the stamp (the frame is not read)."""
+
+    @property
+    def stamp(self) -> StampLike: ...
+
+
+class _StampedLike(Protocol):
+    """Any message with a `std_msgs/Header`."""
+
+    @property
+    def header(self) -> _HeaderLike: ...
+
+
+class _PoseStampedLike(_StampedLike, Protocol):
+    """`geometry_msgs/PoseStamped`: the header's stamp and the pose."""
+
+    @property
+    def pose(self) -> _PoseLike: ...
+
+
+class PathLike(Protocol):
+    """`nav_msgs/Path`: the stamped poses (the header is not read)."""
+
+    @property
+    def poses(self) -> Sequence[_PoseStampedLike]: ...
 
 
 def yaw_to_quaternion(yaw_rad: float) -> tuple[float, float, float, float]:
@@ -18,7 +85,7 @@ def yaw_to_quaternion(yaw_rad: float) -> tuple[float, float, float, float]:
     return 0.0, 0.0, math.sin(half), math.cos(half)
 
 
-def quaternion_to_yaw(q: Any) -> float:
+def quaternion_to_yaw(q: QuaternionLike) -> float:
     """Yaw in rad (-π, π] of a quaternion message (attributes x, y, z, w)."""
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
@@ -32,7 +99,7 @@ def ns_to_s(t_ns: int) -> float:
     return int(t_ns) / 1e9
 
 
-def stamp_to_s(stamp: Any) -> float:
+def stamp_to_s(stamp: StampLike) -> float:
     """`builtin_interfaces/Time` to seconds (see :func:`ns_to_s`)."""
     return ns_to_s(int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec))
 
@@ -43,18 +110,11 @@ def s_to_sec_nanosec(t_s: float) -> tuple[int, int]:
     return total_ns // 1_000_000_000, total_ns % 1_000_000_000
 
 
-def labels_of(msg: Any) -> tuple[str, ...]:
-    """Labels of a Float64MultiArray written by :func:`adp_tracker.rosutil.labelled_array`."""
-    if not msg.layout.dim:
-        return ()
-    return tuple(label for label in msg.layout.dim[0].label.split(',') if label)
-
-
-def path_to_arrays(msg: Any) -> dict[str, np.ndarray]:
+def path_to_arrays(msg: PathLike) -> dict[str, NDArray[np.float64]]:
     """`nav_msgs/Path` to arrays ``t_s, x_m, y_m, yaw_rad``.
 
     ``t_s`` holds the poses' header stamps as they are; a path counts as time-parameterized
-    when any stamp is non-zero (see :func:`path_is_stamped`).
+    when any stamp is non-zero (see :func:`adp_tracker.path.path_is_stamped`).
     """
     n = len(msg.poses)
     out = {key: np.empty(n) for key in ('t_s', 'x_m', 'y_m', 'yaw_rad')}
@@ -65,8 +125,3 @@ def path_to_arrays(msg: Any) -> dict[str, np.ndarray]:
         out['y_m'][i] = pose_stamped.pose.position.y
         out['yaw_rad'][i] = quaternion_to_yaw(pose_stamped.pose.orientation)
     return out
-
-
-def path_is_stamped(t_s: np.ndarray) -> bool:
-    """True when the poses carry stamps (any non-zero), i.e. the path defines q_d(t)."""
-    return bool(np.any(np.asarray(t_s) != 0.0))

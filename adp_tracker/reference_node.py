@@ -14,10 +14,13 @@ from dataclasses import fields
 import math
 from typing import Any
 
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
+from rclpy.timer import Timer
 
 from adp_tracker import interfaces
 from adp_tracker.msgconv import ns_to_s, s_to_sec_nanosec, yaw_to_quaternion
@@ -38,8 +41,13 @@ from adp_tracker.rosutil import (
     on_set_validator,
     spin_node,
 )
+from adp_tracker.vehicle import VehicleConfig
+
+__all__ = ['PARAMS', 'ReferenceNode', 'build_reference', 'main', 'path_message']
 
 _DEFAULT = VineyardConfig()
+#: the default robot: wheelbase and the steering limit of the feasibility check
+_VEHICLE = VehicleConfig()
 
 PARAMS: tuple[Param, ...] = (
     Param('n_rows', _DEFAULT.n_rows, 'number of vineyard rows', 1, 1000),
@@ -63,11 +71,11 @@ PARAMS: tuple[Param, ...] = (
           0.001, 100.0, unit='m/s^2'),
     Param('t_start_s', _DEFAULT.t_start_s, 'reference time of the first pose (ROS time)', 0.0,
           1.0e9, unit='s'),
-    Param('wheelbase_m', 0.8, 'wheelbase L (steering reference atan(L*kappa))', 0.01, 100.0,
-          unit='m'),
+    Param('wheelbase_m', _VEHICLE.wheelbase_m, 'wheelbase L (steering reference atan(L*kappa))',
+          0.01, 100.0, unit='m'),
     Param('spacing_m', 0.05, 'spacing of the published poses', 0.001, 1.0, unit='m'),
-    Param('steer_max_rad', 0.6, 'steering limit for the feasibility warning', 0.001, 1.57,
-          unit='rad'),
+    Param('steer_max_rad', _VEHICLE.limits.steer_max_rad,
+          'steering limit for the feasibility warning', 0.001, 1.57, unit='rad'),
     Param('waypoints_file', '', 'CSV (x_m,y_m[,yaw_rad][,t_s]) or YAML waypoints; empty = '
           'vineyard'),
     Param('publish_reference_pose', False, 'also publish the current reference pose'),
@@ -102,7 +110,12 @@ def build_reference(values: dict[str, Any]) -> ReferencePath:
     return path
 
 
-def path_message(path: ReferencePath, spacing_m: float, stamp: Any) -> Path:
+def _validate(values: dict[str, Any]) -> None:
+    """Refuse (ValueError) parameter values that do not give a path."""
+    build_reference(values)
+
+
+def path_message(path: ReferencePath, spacing_m: float, stamp: Time) -> Path:
     """nav_msgs/Path of ``path`` with every pose stamped by its arrival time."""
     arrays = path.to_arrays(spacing_m)
     msg = Path()
@@ -134,10 +147,9 @@ class ReferenceNode(Node):
         self.path_msg: Path | None = None
         self._path_pub = self.create_publisher(Path, interfaces.TOPIC_REFERENCE_PATH,
                                                LATCHED_QOS)
-        self._pose_pub = None
-        self._pose_timer = None
-        self.add_on_set_parameters_callback(
-            on_set_validator(self, PARAMS, lambda merged: build_reference(merged)))
+        self._pose_pub: Publisher | None = None
+        self._pose_timer: Timer | None = None
+        self.add_on_set_parameters_callback(on_set_validator(self, PARAMS, _validate))
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self._publish_path()
         self._configure_pose_timer()
@@ -182,6 +194,8 @@ class ReferenceNode(Node):
                                              self._publish_pose)
 
     def _publish_pose(self) -> None:
+        if self._pose_pub is None:
+            return
         now = self.get_clock().now()
         ref = self.path.sample(ns_to_s(now.nanoseconds))
         msg = PoseStamped()

@@ -24,10 +24,16 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from adp_tracker.baselines import make_baseline  # noqa: E402
-from adp_tracker.path import VineyardConfig, path_from_arrays, vineyard_path  # noqa: E402
+from adp_tracker.path import (  # noqa: E402
+    ReferencePath,
+    VineyardConfig,
+    path_from_arrays,
+    vineyard_path,
+)
 
 
-def loop(path, n_steps: int, dt_s: float = 0.02) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def loop(path: ReferencePath, n_steps: int,
+         dt_s: float = 0.02) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-call times [µs] of sample, project and the pair over ``n_steps`` control steps."""
     rng = np.random.default_rng(0)
     offsets = rng.normal(0.0, 0.1, (n_steps, 2)).tolist()
@@ -55,8 +61,8 @@ def _rhs(q: np.ndarray, v: float, rate: float, slip: float) -> np.ndarray:
                      v * math.sin(th) - slip * math.cos(th), v * math.tan(d) / 0.8, rate])
 
 
-def closed_loop(ctl, path, q0, t_end_s, slip_m_s=0.0, slip_s=(20.0, 140.0), noise=False,
-                dt_s=0.02, substeps=4, seed=0) -> dict[str, np.ndarray]:
+def closed_loop(ctl, path: ReferencePath, q0, t_end_s, slip_m_s=0.0, slip_s=(20.0, 140.0),
+                noise=False, dt_s=0.02, substeps=4, seed=0) -> dict[str, np.ndarray]:
     """Ground-truth time, cross-track and along-track errors and s of a closed-loop run."""
     rng = np.random.default_rng(seed)
     ctl.set_path(path)

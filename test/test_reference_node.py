@@ -18,8 +18,13 @@ from rclpy.parameter import Parameter  # noqa: E402
 import yaml  # noqa: E402
 
 from adp_tracker import interfaces  # noqa: E402
-from adp_tracker.msgconv import path_is_stamped, path_to_arrays, stamp_to_s  # noqa: E402
-from adp_tracker.path import VineyardConfig, path_from_arrays, vineyard_path  # noqa: E402
+from adp_tracker.msgconv import path_to_arrays, stamp_to_s  # noqa: E402
+from adp_tracker.path import (  # noqa: E402
+    VineyardConfig,
+    path_from_arrays,
+    path_is_stamped,
+    vineyard_path,
+)
 from adp_tracker.reference_node import PARAMS, ReferenceNode, build_reference  # noqa: E402
 from adp_tracker.rosutil import LATCHED_QOS, RELIABLE_QOS  # noqa: E402
 
@@ -157,3 +162,12 @@ def test_yaml_defaults_match_the_declared_parameters():
         assert type(values[p.name]) is type(p.default), p.name
         assert values[p.name] == pytest.approx(p.default), p.name
     assert build_reference(values).length_m == pytest.approx(50.0 + 4 * math.pi * 2.5)
+
+
+def test_vehicle_defaults_come_from_the_one_vehicle_description():
+    from adp_tracker.vehicle import VehicleConfig
+
+    defaults = {p.name: p.default for p in PARAMS}
+    vehicle = VehicleConfig()
+    assert defaults['wheelbase_m'] == vehicle.wheelbase_m
+    assert defaults['steer_max_rad'] == vehicle.limits.steer_max_rad

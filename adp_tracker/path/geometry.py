@@ -1,0 +1,262 @@
+"""Path geometries over arc length s (ROS-free): exact lines/arcs and sampled poses.
+
+Both answer the same questions (:class:`Geometry`): the point x [m], y [m], θ [rad],
+κ [1/m], dκ/ds [1/m²] at s [m], the constant-curvature pieces, and the closest point to a
+position within an s window.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from typing import NamedTuple, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from adp_tracker.angles import TWO_PI
+
+__all__ = ['CurvaturePiece', 'Geometry', 'GeometryPoint', 'SampledGeometry', 'Segment',
+           'SegmentGeometry']
+
+#: x [m], y [m], θ [rad], κ [1/m], dκ/ds [1/m²] at one arc length
+GeometryPoint = tuple[float, float, float, float, float]
+#: (s_start [m], s_end [m], κ [1/m]) of a constant-curvature piece
+CurvaturePiece = tuple[float, float, float]
+
+
+class Segment(NamedTuple):
+    """A line (κ = 0) or circular arc starting at arc length ``s0_m`` at pose (x, y, θ)."""
+
+    s0_m: float
+    length_m: float
+    x0_m: float
+    y0_m: float
+    theta0_rad: float
+    curvature_1_m: float
+
+
+class Geometry(Protocol):
+    """What :class:`~adp_tracker.path.ReferencePath` needs of a geometry."""
+
+    length: float
+
+    def breaks(self) -> list[float]:
+        """Arc lengths [m] of the piece boundaries, 0 and the length included."""
+        ...
+
+    def pieces(self) -> list[CurvaturePiece]:
+        """(s_start, s_end, curvature) of every constant-curvature piece."""
+        ...
+
+    def eval(self, s: float) -> GeometryPoint:
+        """x, y, θ, κ, dκ/ds at arc length s (clamped to [0, length])."""
+        ...
+
+    def closest(self, x: float, y: float, s_lo: float, s_hi: float) -> tuple[float, float]:
+        """(s, squared distance) of the closest point with s in [s_lo, s_hi]."""
+        ...
+
+
+class SegmentGeometry:
+    """Exact lines and circular arcs (the generated vineyard path)."""
+
+    def __init__(self, segments: list[Segment]) -> None:
+        self.segs = segments
+        self.s0 = [seg[0] for seg in segments]
+        self.length = segments[-1][0] + segments[-1][1]
+
+    def breaks(self) -> list[float]:
+        """Arc lengths [m] of the segment joins, 0 and the length included."""
+        return self.s0 + [self.length]
+
+    def pieces(self) -> list[CurvaturePiece]:
+        """(s_start, s_end, curvature) of every constant-curvature piece."""
+        return [(s0, s0 + ln, k) for s0, ln, _, _, _, k in self.segs]
+
+    def _seg(self, s: float) -> int:
+        i = bisect.bisect_right(self.s0, s) - 1
+        return 0 if i < 0 else i
+
+    def eval(self, s: float) -> GeometryPoint:
+        """x, y, θ, κ, dκ/ds at arc length s (clamped to [0, length])."""
+        s = 0.0 if s < 0.0 else (self.length if s > self.length else s)
+        s0, _, x0, y0, th0, k = self.segs[self._seg(s)]
+        d = s - s0
+        if k == 0.0:
+            return x0 + d * math.cos(th0), y0 + d * math.sin(th0), th0, 0.0, 0.0
+        th = th0 + k * d
+        return (x0 + (math.sin(th) - math.sin(th0)) / k,
+                y0 - (math.cos(th) - math.cos(th0)) / k, th, k, 0.0)
+
+    def closest(self, x: float, y: float, s_lo: float, s_hi: float) -> tuple[float, float]:
+        """(s, squared distance) of the closest point with s in [s_lo, s_hi]."""
+        best_s, best_d2 = s_lo, math.inf
+        i = self._seg(s_lo)
+        n = len(self.segs)
+        while i < n:
+            s0, ln, x0, y0, th0, k = self.segs[i]
+            if s0 > s_hi:
+                break
+            a = max(s_lo, s0) - s0
+            b = min(s_hi, s0 + ln) - s0
+            if b >= a:
+                c, sn = math.cos(th0), math.sin(th0)
+                if k == 0.0:
+                    d = (x - x0) * c + (y - y0) * sn
+                    d = a if d < a else (b if d > b else d)
+                    px, py = x0 + d * c, y0 + d * sn
+                    d2 = (x - px) ** 2 + (y - py) ** 2
+                    if d2 < best_d2:
+                        best_s, best_d2 = s0 + d, d2
+                else:
+                    r = 1.0 / abs(k)
+                    sg = 1.0 if k > 0.0 else -1.0
+                    cx, cy = x0 - sn / k, y0 + c / k
+                    phi0 = math.atan2(y0 - cy, x0 - cx)
+                    phi = math.atan2(y - cy, x - cx)
+                    dphi = math.fmod(math.fmod(sg * (phi - phi0), TWO_PI) + TWO_PI, TWO_PI)
+                    cand = [a, b]
+                    d = dphi * r
+                    if a <= d <= b:
+                        cand.append(d)
+                    for d in cand:
+                        px, py, _, _, _ = self.eval(s0 + d)
+                        d2 = (x - px) ** 2 + (y - py) ** 2
+                        if d2 < best_d2:
+                            best_s, best_d2 = s0 + d, d2
+            i += 1
+        return best_s, best_d2
+
+
+class SampledGeometry:
+    """Poses with headings: cubic Hermite positions, heading linear in s, κ constant per interval.
+
+    Exact for any path made of lines and arcs sampled with poses at the joins (the interval
+    length is the arc length of the circle through both poses, κ = Δθ / Δs).
+    """
+
+    def __init__(self, x: NDArray[np.float64], y: NDArray[np.float64],
+                 th: NDArray[np.float64]) -> None:
+        dx, dy = np.diff(x), np.diff(y)
+        chord = np.hypot(dx, dy)
+        dth = np.diff(th)
+        half = 0.5 * dth
+        with np.errstate(invalid='ignore', divide='ignore'):
+            ratio = np.where(np.abs(half) < 1e-8, 1.0, half / np.sin(half))
+        h = chord * ratio
+        s = np.concatenate(([0.0], np.cumsum(h)))
+        self.x_arr: NDArray[np.float64] = np.asarray(x, float)
+        self.y_arr: NDArray[np.float64] = np.asarray(y, float)
+        self.s_arr, self.k_arr, self.h_arr = s, dth / h, h
+        self.s: list[float] = s.tolist()
+        self.x: list[float] = self.x_arr.tolist()
+        self.y: list[float] = self.y_arr.tolist()
+        self.th: list[float] = np.asarray(th, float).tolist()
+        self.h: list[float] = h.tolist()
+        self.k: list[float] = self.k_arr.tolist()
+        self.c: list[float] = np.cos(th).tolist()
+        self.sn: list[float] = np.sin(th).tolist()
+        self.length = float(s[-1])
+        self.n = len(self.s)
+        self._runs = self._merge_runs()
+
+    @property
+    def line_arc_runs(self) -> SegmentGeometry | None:
+        """The exact line/arc pieces the projection uses, or None (curvature varies)."""
+        return self._runs
+
+    def _merge_runs(self) -> SegmentGeometry | None:
+        """Exact line/arc pieces for runs of equal curvature (a line/arc path), else None.
+
+        Used only to speed up the projection; every node must lie within 1e-6 m of its piece.
+        """
+        k = self.k_arr
+        brk = np.flatnonzero(np.abs(np.diff(k)) > 1e-7) + 1
+        starts: list[int] = np.concatenate(([0], brk)).tolist()
+        ends: list[int] = np.concatenate((brk, [len(k)])).tolist()
+        if len(starts) > max(8, len(k) // 8):
+            return None
+        segs = []
+        for a, b in zip(starts, ends, strict=True):
+            kk = float(np.dot(k[a:b], self.h_arr[a:b]) / (self.s[b] - self.s[a]))
+            seg = Segment(self.s[a], self.s[b] - self.s[a], self.x[a], self.y[a], self.th[a],
+                          0.0 if abs(kk) < 1e-12 else kk)
+            piece = SegmentGeometry([seg._replace(s0_m=0.0)])
+            for j in range(a, b + 1):
+                px, py, _, _, _ = piece.eval(self.s[j] - self.s[a])
+                if (px - self.x[j]) ** 2 + (py - self.y[j]) ** 2 > 1e-12:
+                    return None
+            segs.append(seg)
+        return SegmentGeometry(segs)
+
+    def breaks(self) -> list[float]:
+        """Arc lengths [m] of the nodes."""
+        return list(self.s)
+
+    def pieces(self) -> list[CurvaturePiece]:
+        """(s_start, s_end, curvature) of every interval between two nodes."""
+        return [(self.s[i], self.s[i + 1], self.k[i]) for i in range(self.n - 1)]
+
+    def _interval(self, s: float) -> int:
+        i = bisect.bisect_right(self.s, s) - 1
+        return 0 if i < 0 else (self.n - 2 if i > self.n - 2 else i)
+
+    def _point(self, i: int, u: float) -> tuple[float, float]:
+        h = self.h[i]
+        u2 = u * u
+        u3 = u2 * u
+        h00, h10 = 2 * u3 - 3 * u2 + 1, (u3 - 2 * u2 + u) * h
+        h01, h11 = -2 * u3 + 3 * u2, (u3 - u2) * h
+        return (h00 * self.x[i] + h10 * self.c[i] + h01 * self.x[i + 1] + h11 * self.c[i + 1],
+                h00 * self.y[i] + h10 * self.sn[i] + h01 * self.y[i + 1] + h11 * self.sn[i + 1])
+
+    def eval(self, s: float) -> GeometryPoint:
+        """x, y, θ, κ, dκ/ds at arc length s (clamped to [0, length])."""
+        s = 0.0 if s < 0.0 else (self.length if s > self.length else s)
+        i = self._interval(s)
+        d = s - self.s[i]
+        px, py = self._point(i, d / self.h[i])
+        k = self.k[i]
+        return px, py, self.th[i] + k * d, k, 0.0
+
+    def _closest_in(self, i: int, x: float, y: float) -> tuple[float, float]:
+        """(d, squared distance): closest point of interval i, d = arc length from node i.
+
+        Closed form on the interval's own arc (pose i, curvature κ_i), which the Hermite
+        curve follows to within ~h⁴κ³; the distance is then taken to the Hermite point.
+        """
+        c, sn, k, h = self.c[i], self.sn[i], self.k[i], self.h[i]
+        dx, dy = x - self.x[i], y - self.y[i]
+        a = dx * c + dy * sn
+        if abs(k) * h < 1e-9:
+            d = a
+        else:
+            b = -dx * sn + dy * c
+            d = math.atan2(k * a, 1.0 - k * b) / k
+        d = 0.0 if d < 0.0 else (h if d > h else d)
+        px, py = self._point(i, d / h)
+        return d, (px - x) ** 2 + (py - y) ** 2
+
+    def closest(self, x: float, y: float, s_lo: float, s_hi: float) -> tuple[float, float]:
+        """(s, squared distance) of the closest point with s in [s_lo, s_hi]."""
+        if self._runs is not None:
+            return self._runs.closest(x, y, s_lo, s_hi)
+        i_lo = self._interval(s_lo)
+        i_hi = self._interval(s_hi) + 1  # node index, inclusive
+        xs = self.x_arr[i_lo:i_hi + 1]
+        ys = self.y_arr[i_lo:i_hi + 1]
+        j = i_lo + int(np.argmin((xs - x) ** 2 + (ys - y) ** 2))
+        best_s, best_d2 = s_lo, math.inf
+        for i in (j - 1, j):
+            if i < i_lo or i > i_hi - 1:
+                continue
+            d, d2 = self._closest_in(i, x, y)
+            s = self.s[i] + d
+            if s < s_lo or s > s_hi:
+                s = min(max(s, s_lo), s_hi)
+                px, py, _, _, _ = self.eval(s)
+                d2 = (px - x) ** 2 + (py - y) ** 2
+            if d2 < best_d2:
+                best_s, best_d2 = s, d2
+        return best_s, best_d2

@@ -1,0 +1,193 @@
+"""The reference q_d(t) (ROS-free): :class:`ReferencePath`, its samples, projection, errors.
+
+q = [x, y, θ, δ]: rear-axle position [m] in ``odom``, heading θ [rad] continuous (unwrapped),
+steering δ = atan(L·κ) [rad], L the wheelbase [m], κ the curvature [1/m] (positive = left).
+δ_d jumps where κ jumps: the reference is right-continuous there and δ̇_d carries no impulse.
+Cross-track error is positive when the robot is LEFT of the path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from adp_tracker.angles import TWO_PI, wrap_angle
+from adp_tracker.path.errors import PathError
+from adp_tracker.path.geometry import CurvaturePiece, Geometry
+from adp_tracker.path.profiles import TimeProfile
+
+__all__ = ['MAX_COORDINATE_M', 'WINDOW_AHEAD_M', 'WINDOW_BACK_M', 'Projection',
+           'ReferencePath', 'ReferenceSample', 'tracking_errors']
+
+#: default projection window behind / ahead of the progress hint [m]
+WINDOW_BACK_M = 2.0
+WINDOW_AHEAD_M = 3.0
+#: positions beyond this [m] are refused by ReferencePath.project
+MAX_COORDINATE_M = 1.0e9
+
+
+def _heading_difference(a_rad: float, b_rad: float) -> float:
+    """wrap(a − b) into (-π, π] [rad], evaluated as π − a + b (the recorded runs' rounding)."""
+    return math.pi - math.fmod(math.fmod(math.pi - a_rad + b_rad, TWO_PI) + TWO_PI, TWO_PI)
+
+
+@dataclass(frozen=True, slots=True)
+class ReferenceSample:
+    """q_d(t) = [x, y, θ (unwrapped), δ] and q̇_d(t); speed [m/s], curvature [1/m]."""
+
+    t_s: float
+    s_m: float
+    q: NDArray[np.float64]
+    q_dot: NDArray[np.float64]
+    speed_m_s: float
+    curvature_1_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class Projection:
+    """The closest path point to a robot position, and the path-frame errors."""
+
+    s_m: float
+    x_m: float
+    y_m: float
+    heading_rad: float
+    curvature_1_m: float
+    cross_track_m: float
+    heading_error_rad: float
+
+
+class ReferencePath:
+    """A reference q_d(t): geometry over arc length plus a time profile s(t).
+
+    Built by :func:`~adp_tracker.path.vineyard_path` or
+    :func:`~adp_tracker.path.path_from_arrays`, not directly. Attributes: ``wheelbase_m``,
+    ``length_m``, ``t_start_s``, ``t_end_s``, ``stamped`` (time from the poses' stamps),
+    ``warnings`` (what was repaired while building, e.g. dropped repeated poses),
+    ``window_back_m`` / ``window_ahead_m`` (projection window around the progress hint).
+    """
+
+    def __init__(self, geometry: Geometry, profile: TimeProfile, wheelbase_m: float, *,
+                 stamped: bool, warnings: tuple[str, ...] = (),
+                 window_back_m: float = WINDOW_BACK_M,
+                 window_ahead_m: float = WINDOW_AHEAD_M) -> None:
+        if not (math.isfinite(wheelbase_m) and wheelbase_m > 0.0):
+            raise PathError(f'wheelbase_m: must be > 0, got {wheelbase_m}')
+        if not (window_back_m >= 0.0 and window_ahead_m > 0.0):
+            raise PathError('window_back_m must be >= 0 and window_ahead_m > 0')
+        self._geo = geometry
+        self._prof = profile
+        self.wheelbase_m = float(wheelbase_m)
+        self.length_m = float(geometry.length)
+        self.t_start_s = float(profile.t_start)
+        self.t_end_s = float(profile.t_end)
+        self.stamped = stamped
+        self.warnings = tuple(warnings)
+        self.window_back_m = float(window_back_m)
+        self.window_ahead_m = float(window_ahead_m)
+
+    def __repr__(self) -> str:
+        return (f'ReferencePath(length_m={self.length_m:.3f}, t=[{self.t_start_s:.3f}, '
+                f'{self.t_end_s:.3f}] s, stamped={self.stamped}, '
+                f'{type(self._geo).__name__})')
+
+    @property
+    def geometry(self) -> Geometry:
+        """The geometry over arc length (read only)."""
+        return self._geo
+
+    def _make(self, t: float, s: float, v: float) -> ReferenceSample:
+        x, y, th, k, dk = self._geo.eval(s)
+        lk = self.wheelbase_m * k
+        c, sn = math.cos(th), math.sin(th)
+        q = np.array((x, y, th, math.atan(lk)))
+        q_dot = np.array((v * c, v * sn, v * k, self.wheelbase_m * dk * v / (1.0 + lk * lk)))
+        return ReferenceSample(t, s, q, q_dot, v, k)
+
+    def sample(self, t_s: float) -> ReferenceSample:
+        """q_d, q̇_d at time ``t_s`` [s]; at rest on the first/last pose outside the schedule."""
+        if not math.isfinite(t_s):
+            raise ValueError(f't_s: must be finite, got {t_s}')
+        if t_s < self.t_start_s:
+            return self._make(t_s, 0.0, 0.0)
+        if t_s >= self.t_end_s:
+            return self._make(t_s, self.length_m, 0.0)
+        s, v = self._prof.at(t_s)
+        return self._make(t_s, min(max(s, 0.0), self.length_m), v)
+
+    def sample_s(self, s_m: float) -> ReferenceSample:
+        """The reference at arc length ``s_m`` (clamped); ``t_s`` is its arrival time."""
+        if not math.isfinite(s_m):
+            raise ValueError(f's_m: must be finite, got {s_m}')
+        s = min(max(s_m, 0.0), self.length_m)
+        t, v = self._prof.time_of(s)
+        return self._make(t, s, v if s < self.length_m else 0.0)
+
+    def point_s(self, s_m: float) -> tuple[float, float, float, float]:
+        """Geometry only at arc length ``s_m`` (clamped): x [m], y [m], θ [rad], κ [1/m]."""
+        x, y, th, k, _ = self._geo.eval(s_m)
+        return x, y, th, k
+
+    def project(self, x_m: float, y_m: float, theta_rad: float | None = None,
+                s_hint_m: float | None = None) -> Projection:
+        """Closest path point to (x, y); within [hint − back, hint + ahead] when hinted.
+
+        A position that is not finite or farther than ``MAX_COORDINATE_M`` from the origin
+        raises PathError (no projection means anything there, and squares would overflow).
+        """
+        if not (abs(x_m) <= MAX_COORDINATE_M and abs(y_m) <= MAX_COORDINATE_M):
+            raise PathError(f'position ({x_m:.3g}, {y_m:.3g}) m is not finite or out of range')
+        if s_hint_m is None:
+            s_lo, s_hi = 0.0, self.length_m
+        else:
+            s_lo = max(0.0, min(s_hint_m, self.length_m) - self.window_back_m)
+            s_hi = min(self.length_m, max(s_hint_m, 0.0) + self.window_ahead_m)
+        s, _ = self._geo.closest(x_m, y_m, s_lo, s_hi)
+        px, py, th, k, _ = self._geo.eval(s)
+        c, sn = math.cos(th), math.sin(th)
+        cross = -sn * (x_m - px) + c * (y_m - py)
+        he = math.nan if theta_rad is None else _heading_difference(theta_rad, th)
+        return Projection(s, px, py, th, k, cross, he)
+
+    def to_arrays(self, spacing_m: float = 0.05) -> dict[str, NDArray[np.float64]]:
+        """Poses to publish: every piece (segment / interval) split evenly at ≤ ``spacing_m``.
+
+        Keys ``t_s`` (arrival time, absolute), ``x_m``, ``y_m``, ``yaw_rad`` (wrapped) and the
+        additions ``s_m``, ``theta_rad`` (unwrapped). The joins are always poses.
+        """
+        if not (math.isfinite(spacing_m) and spacing_m > 0.0):
+            raise PathError(f'spacing_m: must be > 0, got {spacing_m}')
+        br = self._geo.breaks()
+        ss = [0.0]
+        for a, b in zip(br[:-1], br[1:], strict=True):
+            n = max(1, math.ceil((b - a) / spacing_m - 1e-9))
+            ss.extend(a + (b - a) * j / n for j in range(1, n + 1))
+        s_arr = np.array(ss)
+        pts = np.array([self._geo.eval(s)[:3] for s in ss])
+        # evaluate at the piece's start value at the joins: θ is continuous, only κ jumps
+        t_arr = np.array([self._prof.time_of(s)[0] for s in ss])
+        return {'t_s': t_arr, 'x_m': pts[:, 0], 'y_m': pts[:, 1],
+                'yaw_rad': wrap_angle(pts[:, 2]), 's_m': s_arr, 'theta_rad': pts[:, 2]}
+
+    def curvature_pieces(self) -> list[CurvaturePiece]:
+        """(s_start, s_end, κ) of the constant-curvature pieces [m, m, 1/m]."""
+        return self._geo.pieces()
+
+
+def tracking_errors(q: NDArray[np.float64], ref: ReferenceSample,
+                    proj: Projection) -> NDArray[np.float64]:
+    """(7,) errors in interfaces.TRACKING_ERROR_LABELS order (see the module docstring).
+
+    [e_x, e_y [m], e_θ [rad] (wrapped), e_δ [rad], cross-track [m], along-track [m],
+    heading error [rad]]; a projection made without a heading gets it from ``q``.
+    """
+    qd = ref.q
+    th = float(q[2])
+    e_th = _heading_difference(th, float(qd[2]))
+    he = proj.heading_error_rad
+    if he != he:  # NaN: projection made without a heading
+        he = _heading_difference(th, proj.heading_rad)
+    return np.array((q[0] - qd[0], q[1] - qd[1], e_th, q[3] - qd[3], proj.cross_track_m,
+                     proj.s_m - ref.s_m, he))

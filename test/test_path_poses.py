@@ -1,0 +1,254 @@
+"""Tests of adp_tracker.path.poses / waypoints / feasibility: rebuilds, bad input, files."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from adp_tracker.angles import wrap_angle
+from adp_tracker.path import (
+    PathError,
+    VineyardConfig,
+    check_feasible,
+    load_waypoints,
+    path_from_arrays,
+    path_is_stamped,
+    vineyard_path,
+)
+
+
+@pytest.fixture(scope='module')
+def vineyard():
+    return vineyard_path(VineyardConfig())
+
+
+@pytest.fixture(scope='module')
+def rebuilt(vineyard):
+    return path_from_arrays(vineyard.to_arrays(0.05))
+
+
+def joins(path):
+    return [a for a, _, _ in path.curvature_pieces()[1:]]
+
+
+# ----------------------------------------------------------------------------- rebuild
+
+
+def test_rebuild_from_published_poses_matches_the_analytic_path(vineyard, rebuilt):
+    assert rebuilt.stamped
+    assert rebuilt.length_m == pytest.approx(vineyard.length_m, abs=1e-6)
+    assert rebuilt.t_end_s == pytest.approx(vineyard.t_end_s, abs=1e-9)
+    js = joins(vineyard)
+    for t in np.linspace(-1.0, vineyard.t_end_s + 1.0, 3001):
+        a, b = vineyard.sample(t), rebuilt.sample(t)
+        assert math.hypot(a.q[0] - b.q[0], a.q[1] - b.q[1]) < 1e-3
+        assert abs(a.q[2] - b.q[2]) < 1e-3
+        if min(abs(a.s_m - j) for j in js) > 0.06:
+            assert b.q[3] == pytest.approx(a.q[3], abs=1e-6)
+            np.testing.assert_allclose(b.q_dot, a.q_dot, atol=1e-6)
+
+
+def test_rebuild_with_slow_down_follows_the_stamps():
+    path = vineyard_path(VineyardConfig(n_rows=2, turn_speed_m_s=0.25))
+    rebuilt = path_from_arrays(path.to_arrays(0.05))
+    for t in np.linspace(0.0, path.t_end_s, 500):
+        a, b = path.sample(t), rebuilt.sample(t)
+        assert math.hypot(a.q[0] - b.q[0], a.q[1] - b.q[1]) < 1e-3
+        assert b.speed_m_s == pytest.approx(a.speed_m_s, abs=0.02)
+
+
+def test_unstamped_poses_use_the_speed_profile(vineyard):
+    arrays = vineyard.to_arrays(0.05)
+    arrays['t_s'] = np.zeros_like(arrays['t_s'])
+    path = path_from_arrays(arrays, speed_m_s=0.25)
+    assert not path.stamped
+    assert path.t_end_s == pytest.approx(vineyard.length_m / 0.25)
+    np.testing.assert_allclose(path.sample(40.0).q[:2], [0.0, 10.0], atol=1e-6)
+
+
+def test_stamped_path_is_parameterized_by_its_stamps():
+    arrays = {'t_s': np.array([100.0, 101.0, 105.0]), 'x_m': np.array([0.0, 0.1, 0.3]),
+              'y_m': np.zeros(3), 'yaw_rad': np.zeros(3)}
+    path = path_from_arrays(arrays)
+    assert path.stamped and path.t_start_s == 100.0 and path.t_end_s == 105.0
+    # at every stamp the reference is at its pose
+    for t, x in zip(arrays['t_s'][:-1], arrays['x_m'][:-1], strict=True):
+        assert path.sample(t).q[0] == pytest.approx(x, abs=1e-12)
+    assert path.sample(105.0 - 1e-9).q[0] == pytest.approx(0.3, abs=1e-9)
+    # monotone in between, speed continuous at the middle stamp and between the secants
+    ts = np.linspace(100.0, 105.0 - 1e-6, 2001)
+    xs = np.array([path.sample(t).q[0] for t in ts])
+    assert np.all(np.diff(xs) >= -1e-15)
+    assert path.sample(101.0 - 1e-9).speed_m_s == pytest.approx(path.sample(101.0).speed_m_s)
+    assert 0.05 <= path.sample(101.0).speed_m_s <= 0.1
+
+
+def test_constant_speed_stamps_are_interpolated_exactly():
+    t = np.arange(0.0, 2.01, 0.1)
+    arrays = {'t_s': t + 3.0, 'x_m': 0.5 * t, 'y_m': np.zeros_like(t), 'yaw_rad': np.zeros_like(t)}
+    path = path_from_arrays(arrays)
+    for tq in np.linspace(3.0, 4.99, 77):
+        assert path.sample(tq).q[0] == pytest.approx(0.5 * (tq - 3.0), abs=1e-12)
+        assert path.sample(tq).speed_m_s == pytest.approx(0.5, abs=1e-12)
+
+
+def test_stamped_repeat_is_a_wait():
+    arrays = {'t_s': np.array([1.0, 2.0, 4.0, 5.0]), 'x_m': np.array([0.0, 0.1, 0.1, 0.2]),
+              'y_m': np.zeros(4), 'yaw_rad': np.zeros(4)}
+    path = path_from_arrays(arrays)
+    assert any('repeated' in w for w in path.warnings)
+    assert path.sample(3.0).q[0] == pytest.approx(0.1)
+    assert path.sample(3.0).speed_m_s == 0.0
+    assert 0.1 < path.sample(4.5).q[0] < 0.2
+
+
+def test_sparse_waypoints_are_splined_with_smooth_curvature():
+    radius = 4.0
+    ang = np.linspace(0.0, math.pi, 13)  # ~1 m apart, no headings
+    arrays = {'x_m': radius * np.cos(ang), 'y_m': radius * np.sin(ang)}
+    path = path_from_arrays(arrays)
+    assert path.length_m == pytest.approx(math.pi * radius, rel=2e-3)
+    mid = [path.sample_s(s) for s in np.linspace(1.0, path.length_m - 1.0, 40)]
+    for ref in mid:
+        assert ref.curvature_1_m == pytest.approx(1.0 / radius, rel=0.02)
+        assert math.hypot(ref.q[0], ref.q[1]) == pytest.approx(radius, abs=2e-3)
+        # heading from the tangent: perpendicular to the radius, counter-clockwise
+        assert wrap_angle(ref.q[2] - math.atan2(ref.q[1], ref.q[0]) - math.pi / 2) == \
+            pytest.approx(0.0, abs=5e-3)
+
+
+@pytest.mark.parametrize('t_s,stamped', [
+    (np.zeros(5), False), (np.arange(5.0), True), (np.arange(5.0) + 100.0, True)])
+def test_stamped_by_default_exactly_when_path_is_stamped(t_s, stamped):
+    # one rule for the Path message and the builder: any non-zero stamp
+    assert path_is_stamped(t_s) is stamped
+    assert path_is_stamped(list(t_s)) is stamped
+    arrays = {'t_s': t_s, 'x_m': np.linspace(0.0, 1.0, 5), 'y_m': np.zeros(5)}
+    assert path_from_arrays(arrays).stamped is stamped
+
+
+def test_zero_orientations_fall_back_to_tangents():
+    y = np.arange(0.0, 3.0, 0.05)
+    arrays = {'t_s': np.zeros_like(y), 'x_m': np.zeros_like(y), 'y_m': y,
+              'yaw_rad': np.zeros_like(y)}
+    path = path_from_arrays(arrays)
+    assert any('tangent' in w for w in path.warnings)
+    assert path.sample_s(1.0).q[2] == pytest.approx(math.pi / 2, abs=1e-9)
+
+
+# ----------------------------------------------------------------------------- bad input
+
+
+def line(n=5):
+    return {'t_s': np.zeros(n), 'x_m': np.linspace(0, 1, n), 'y_m': np.zeros(n),
+            'yaw_rad': np.zeros(n)}
+
+
+def test_empty_path():
+    with pytest.raises(PathError, match='empty'):
+        path_from_arrays({'x_m': [], 'y_m': []})
+
+
+def test_one_pose():
+    with pytest.raises(PathError, match='two poses'):
+        path_from_arrays({'x_m': [1.0], 'y_m': [2.0]})
+
+
+def test_nan_pose():
+    arrays = line()
+    arrays['y_m'][2] = math.nan
+    with pytest.raises(PathError, match=r'y_m\[2\] is not finite'):
+        path_from_arrays(arrays)
+
+
+def test_all_poses_coincide():
+    with pytest.raises(PathError, match='distinct'):
+        path_from_arrays({'x_m': [1.0, 1.0, 1.0], 'y_m': [2.0, 2.0, 2.0]})
+
+
+def test_repeated_points_are_dropped_with_a_warning():
+    arrays = line()
+    for key in ('x_m', 'y_m', 'yaw_rad'):
+        arrays[key] = np.insert(arrays[key], 2, arrays[key][2])
+    arrays['t_s'] = np.zeros(6)
+    path = path_from_arrays(arrays)
+    assert path.warnings and 'dropped 1 repeated' in path.warnings[0]
+    assert path.length_m == pytest.approx(1.0)
+
+
+def test_stamps_going_backwards():
+    arrays = line()
+    arrays['t_s'] = np.array([1.0, 2.0, 3.0, 2.5, 4.0])
+    with pytest.raises(PathError, match='backwards at pose 3'):
+        path_from_arrays(arrays)
+
+
+def test_equal_stamps_on_different_positions():
+    arrays = line()
+    arrays['t_s'] = np.array([1.0, 2.0, 2.0, 3.0, 4.0])
+    with pytest.raises(PathError, match='same stamp'):
+        path_from_arrays(arrays)
+
+
+def test_cusp_is_refused():
+    arrays = {'x_m': np.array([0.0, 0.05, 0.1]), 'y_m': np.zeros(3),
+              'yaw_rad': np.array([0.0, 0.0, math.pi])}
+    with pytest.raises(PathError):
+        path_from_arrays(arrays, headings='poses')
+
+
+def test_mismatched_lengths_and_bad_speed():
+    with pytest.raises(PathError, match='entries'):
+        path_from_arrays({'x_m': [0.0, 1.0], 'y_m': [0.0]})
+    with pytest.raises(PathError, match='speed_m_s'):
+        path_from_arrays(line(), speed_m_s=0.0)
+
+
+def test_check_feasible(vineyard, rebuilt):
+    assert check_feasible(vineyard, 0.6) == []
+    warns = check_feasible(vineyard, 0.2)
+    assert len(warns) == 4 and 'radius 2.500' in warns[0] and 'delta' in warns[0]
+    assert len(check_feasible(rebuilt, 0.2)) == 4
+    with pytest.raises(ValueError, match='steer_max_rad'):
+        check_feasible(vineyard, 0.0)
+
+
+# ----------------------------------------------------------------------------- waypoint files
+
+
+def test_load_waypoints_csv_and_yaml(tmp_path):
+    csv = tmp_path / 'w.csv'
+    csv.write_text('x_m,y_m,yaw_rad,t_s\n0.0,0.0,0.0,0.0\n1.0,0.0,0.0,2.0\n2.0,0.0,0.0,4.0\n')
+    arrays = load_waypoints(str(csv))
+    np.testing.assert_allclose(arrays['t_s'], [0.0, 2.0, 4.0])
+    path = path_from_arrays(arrays)
+    assert path.sample(1.0).q[0] == pytest.approx(0.5)
+    yml = tmp_path / 'w.yaml'
+    yml.write_text('waypoints:\n  - {x_m: 0.0, y_m: 0.0}\n  - {x_m: 0.0, y_m: 2.0}\n')
+    arrays = load_waypoints(str(yml))
+    assert set(arrays) == {'x_m', 'y_m'}
+    assert path_from_arrays(arrays).sample_s(1.0).q[2] == pytest.approx(math.pi / 2)
+
+
+def test_load_waypoints_bad_files(tmp_path):
+    with pytest.raises(PathError, match='not found'):
+        load_waypoints(str(tmp_path / 'missing.csv'))
+    bad = tmp_path / 'bad.csv'
+    bad.write_text('x,y\n0,0\n')
+    with pytest.raises(PathError, match='unknown column'):
+        load_waypoints(str(bad))
+    bad.write_text('x_m,y_m\n0,0\n1,abc\n')
+    with pytest.raises(PathError, match='bad y_m'):
+        load_waypoints(str(bad))
+
+
+def test_example_waypoints_file_builds():
+    file = Path(__file__).resolve().parents[1] / 'config' / 'waypoints_example.csv'
+    path = path_from_arrays(load_waypoints(str(file)))
+    assert path.length_m > 5.0
+    assert check_feasible(path, 0.6) == []
+
+
