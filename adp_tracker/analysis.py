@@ -4,7 +4,9 @@
                                        [--no-plots] [--strict]
 
 The batch runner calls :func:`analyze_run` with the `RunData` of its loop; the CLI reads the
-bag with :func:`adp_tracker.bagio.read_run` first. Schema and definitions: docs/analysis.md.
+bag with :func:`adp_tracker.bag.read_run` first. ``--strict`` refuses a bag with a warning of
+a damage code (``adp_tracker.bag.DAMAGE_CODES``: truncated, corrupted chunk, no footer).
+Schema and definitions: docs/analysis.md.
 """
 
 from __future__ import annotations
@@ -171,7 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """CLI entry point; returns the exit status (0 ok, 2 unreadable input)."""
-    from adp_tracker.bagio import BagError, read_run
+    from adp_tracker.bag import BagError, read_run
 
     args = build_parser().parse_args(argv)
     out = Path(args.out) if args.out else Path(str(Path(args.bag)).rstrip('/') + '_analysis')

@@ -1,4 +1,4 @@
-"""`recorder` node: raw (CDR) subscriptions → incremental rosbag2 MCAP bag (bagio.BagWriter).
+"""`recorder` node: raw (CDR) subscriptions → incremental rosbag2 MCAP bag (bag.BagWriter).
 
 Each message is written as received, stamped with the node clock (sim time with
 ``use_sim_time``), into MCAP chunks that are written out when they reach
@@ -9,6 +9,7 @@ bag with its summary and ``metadata.yaml``. ``main()`` closes the bag on SIGINT 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import copy
 from datetime import datetime
 import importlib
@@ -22,8 +23,8 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from adp_tracker import bagio
 from adp_tracker import interfaces as itf
+from adp_tracker.bag import BagError, BagWriter, make_qos
 from adp_tracker.rosutil import LATCHED_QOS, RELIABLE_QOS, Param, declare_params, on_set_validator
 
 DEFAULT_TOPICS = (
@@ -33,7 +34,7 @@ DEFAULT_TOPICS = (
 )
 
 PARAMS = (
-    Param('topics', list(DEFAULT_TOPICS),
+    Param('topics', DEFAULT_TOPICS,
           "topics to record: names from interfaces.MSG_TYPES, or 'name:pkg/msg/Type'",
           read_only=True),
     Param('bag_path', '', "bag directory to create; '' = adp_run_YYYYmmdd_HHMMSS in the cwd",
@@ -52,7 +53,7 @@ PARAMS = (
 )
 
 
-def message_class(msgtype: str) -> Any:
+def message_class(msgtype: str) -> type:
     """The rclpy message class of ``pkg/msg/Type``."""
     parts = msgtype.split('/')
     if len(parts) != 3 or parts[1] != 'msg':
@@ -88,13 +89,13 @@ def resolve_bag_path(bag_path: str, on_existing: str, now: datetime | None = Non
     if not path.exists():
         return path
     if on_existing == 'error':
-        raise bagio.BagError(f'bag_path: {path} exists already; not overwriting it '
+        raise BagError(f'bag_path: {path} exists already; not overwriting it '
                              "(choose another bag_path or set on_existing:=rename)")
     for i in range(1, 10000):
         candidate = path.with_name(f'{path.name}_{i}')
         if not candidate.exists():
             return candidate
-    raise bagio.BagError(f'bag_path: no free name next to {path}')
+    raise BagError(f'bag_path: no free name next to {path}')
 
 
 class RecorderNode(Node):
@@ -102,7 +103,7 @@ class RecorderNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
-        self._writer: bagio.BagWriter | None = None
+        self._writer: BagWriter | None = None
         values = declare_params(self, PARAMS)
         self.add_on_set_parameters_callback(on_set_validator(self, PARAMS))
         topics = parse_topics(list(values['topics']))
@@ -112,7 +113,7 @@ class RecorderNode(Node):
         if requested and str(self.bag_path) != requested:
             self.get_logger().warning(f'bag_path {requested} exists: recording to '
                                       f'{self.bag_path} instead')
-        self._writer = bagio.BagWriter(
+        self._writer = BagWriter(
             self.bag_path, chunk_size_bytes=values['storage_chunk_size_bytes'],
             flush_period_s=values['flush_period_s'])
         self.message_counts: dict[str, int] = {}
@@ -131,7 +132,7 @@ class RecorderNode(Node):
                     self.destroy_subscription(sub)
                     self.get_logger().warning(f'topics: {topic} listed twice; recorded once')
                     continue
-                self._writer.add_topic(resolved, msgtype, bagio.make_qos(
+                self._writer.add_topic(resolved, msgtype, make_qos(
                     reliable=True, transient_local=latched, depth=qos.depth))
                 self._names[topic] = resolved
                 self.message_counts[resolved] = 0
@@ -150,7 +151,7 @@ class RecorderNode(Node):
         """Messages written so far."""
         return sum(self.message_counts.values())
 
-    def _callback_for(self, topic: str) -> Any:
+    def _callback_for(self, topic: str) -> Callable[[bytes], None]:
         def callback(data: bytes) -> None:
             writer = self._writer
             if writer is None or writer.closed:
@@ -158,7 +159,7 @@ class RecorderNode(Node):
             resolved = self._names[topic]
             try:
                 writer.write(resolved, max(0, self.get_clock().now().nanoseconds), data)
-            except (bagio.BagError, OSError) as exc:
+            except (BagError, OSError) as exc:
                 self.dropped += 1
                 if self.dropped == 1:
                     self.get_logger().error(f'cannot write {resolved} to the bag: {exc}')
@@ -212,7 +213,7 @@ def main(args: list[str] | None = None) -> None:
         executor.add_node(node)
         while not stop['signal'] and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
-    except (ValueError, bagio.BagError) as exc:
+    except (ValueError, BagError) as exc:
         print(f'recorder: {exc}')
         raise SystemExit(2) from exc
     except ExternalShutdownException:

@@ -1,6 +1,6 @@
 """`RunData`: one closed-loop run as plain arrays (ROS-free).
 
-Both producers build the same object: the bag reader (:func:`adp_tracker.bagio.read_run`) and
+Both producers build the same object: the bag reader (:func:`adp_tracker.bag.read_run`) and
 the batch runner (directly from its loop). The analysis (:mod:`adp_tracker.metrics`,
 :mod:`adp_tracker.analysis`) only ever sees a `RunData`, so a recorded run and a batch run go
 through one implementation.

@@ -32,7 +32,7 @@ def one_kill(seconds: float, flush_period_s: float) -> tuple[int, int]:
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
 
-    from adp_tracker import bagio
+    from adp_tracker.bag import read_run
     from adp_tracker.msgconv import s_to_sec_nanosec
     from adp_tracker.rosutil import RELIABLE_QOS
 
@@ -79,7 +79,7 @@ def one_kill(seconds: float, flush_period_s: float) -> tuple[int, int]:
             executor.shutdown()
             node.destroy_node()
             rclpy.try_shutdown(context=context)
-        run = bagio.read_run(bag)
+        run = read_run(bag)
         return ticks, int(run.t_s.size)
 
 

@@ -9,10 +9,12 @@ from pathlib import Path
 import subprocess
 import sys
 
+from bag_messages import write_run
 import numpy as np
 import pytest
 
-from adp_tracker import analysis, bagio
+from adp_tracker import analysis
+from adp_tracker.bag import BagWriter, read_run
 from adp_tracker.metrics import METRIC_NAMES
 from adp_tracker.rundata import RunData
 
@@ -61,7 +63,7 @@ def run() -> RunData:
 
 @pytest.fixture(scope='module')
 def bag(run: RunData, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return bagio.write_run(run, tmp_path_factory.mktemp('bags') / 'loop')
+    return write_run(run, tmp_path_factory.mktemp('bags') / 'loop')
 
 
 def finite_tree(tree: object) -> bool:
@@ -105,7 +107,7 @@ def test_cli_on_a_bag_writes_metrics_and_figures(bag: Path, tmp_path: Path,
 
 def test_batch_path_matches_the_bag_path(run: RunData, bag: Path, tmp_path: Path) -> None:
     direct = analysis.analyze_run(run, tmp_path / 'direct', plots=False, quiet=True)
-    via_bag = analysis.analyze_run(bagio.read_run(bag), tmp_path / 'bag', plots=False,
+    via_bag = analysis.analyze_run(read_run(bag), tmp_path / 'bag', plots=False,
                                    quiet=True)
     for name in ('e_x', 'e_y', 'e_theta', 'e_delta'):     # state errors: same q and q_d(t)
         for key in METRIC_NAMES:
@@ -118,7 +120,7 @@ def test_batch_path_matches_the_bag_path(run: RunData, bag: Path, tmp_path: Path
 
 
 def test_compare_overlays_runs(run: RunData, bag: Path, tmp_path: Path) -> None:
-    other = bagio.write_run(closed_loop_run(t_end_s=30.0, slip_m_s=0.3), tmp_path / 'other')
+    other = write_run(closed_loop_run(t_end_s=30.0, slip_m_s=0.3), tmp_path / 'other')
     out = tmp_path / 'cmp'
     assert analysis.main([str(bag), '--out', str(out), '--compare', str(other)]) == 0
     assert (out / 'figures' / 'fig8_compare.png').read_bytes()[:8] == PNG_MAGIC
@@ -127,7 +129,7 @@ def test_compare_overlays_runs(run: RunData, bag: Path, tmp_path: Path) -> None:
 def test_bag_without_path_gives_the_raw_trajectory(tmp_path: Path) -> None:
     base = closed_loop_run(t_end_s=10.0)
     run = RunData(t_s=base.t_s, q=base.q, cmd_t_s=base.cmd_t_s, cmd=base.cmd)
-    bag = bagio.write_run(run, tmp_path / 'nopath')
+    bag = write_run(run, tmp_path / 'nopath')
     out = tmp_path / 'out'
     assert analysis.main([str(bag), '--out', str(out)]) == 0
     metrics = json.loads((out / 'metrics.json').read_text())
@@ -153,7 +155,7 @@ def test_cli_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     assert analysis.main([str(tmp_path / 'missing_bag')]) == 2
     assert 'does not exist' in capsys.readouterr().err
     empty = tmp_path / 'empty'
-    with bagio.BagWriter(empty):
+    with BagWriter(empty):
         pass
     assert analysis.main([str(empty)]) == 2
     assert 'no messages' in capsys.readouterr().err
@@ -174,6 +176,19 @@ def test_truncated_bag_analysed_with_a_warning_or_refused(bag: Path, tmp_path: P
     assert any('truncated' in w or 'footer' in w for w in metrics['warnings'])
     assert 0 < metrics['n_samples'] < 3001
     assert analysis.main([str(cut), '--strict', '--no-plots', '--out', str(out)]) == 2
+
+
+def test_strict_accepts_a_whole_bag_whatever_its_warnings_say(bag: Path, tmp_path: Path,
+                                                             capsys: pytest.CaptureFixture
+                                                             ) -> None:
+    """--strict goes by warning codes: 'truncated' in a warning's text is no reason."""
+    whole = tmp_path / 'truncated_looking'           # a complete file, no metadata.yaml
+    whole.mkdir()
+    (whole / 'x.mcap').write_bytes((bag / 'loop.mcap').read_bytes())
+    out = tmp_path / 'out'
+    assert analysis.main([str(whole), '--strict', '--no-plots', '--out', str(out)]) == 0
+    warnings = json.loads((out / 'metrics.json').read_text())['warnings']
+    assert len(warnings) == 1 and 'truncated_looking' in warnings[0]
 
 
 def test_analysis_runs_without_rclpy(bag: Path, tmp_path: Path) -> None:

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from adp_tracker.bagio import read_run
+from adp_tracker.bag import read_run
 from adp_tracker.batch import evaluate
 from adp_tracker.demo import DemoError, run_demo
 from adp_tracker.scenario import build_scenario

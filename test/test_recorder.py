@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 
+from bag_messages import twist_msg
 from conftest import spin_until
 import numpy as np
 import pytest
@@ -29,8 +30,9 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, String  # noqa: E402
 
-from adp_tracker import bagio  # noqa: E402
 from adp_tracker import interfaces as itf  # noqa: E402
+from adp_tracker.bag import BagError, iter_messages, read_raw, read_run, typestore  # noqa: E402
+from adp_tracker.bag.writer import MESSAGE_RECORD_OVERHEAD_BYTES  # noqa: E402
 from adp_tracker.recorder_node import RecorderNode, parse_topics, resolve_bag_path  # noqa: E402
 from adp_tracker.rosutil import LATCHED_QOS, RELIABLE_QOS, labelled_array  # noqa: E402
 
@@ -131,7 +133,7 @@ def test_round_trip_every_message_type(ros_context, executor, tmp_path: Path) ->
     node.close()
     node.close()                                    # idempotent
     assert (tmp_path / 'all' / 'metadata.yaml').is_file()
-    read = {topic: msg for topic, _, msg in bagio.iter_messages(tmp_path / 'all')}
+    read = {topic: msg for topic, _, msg in iter_messages(tmp_path / 'all')}
     assert set(read) == set(msgs)
     for topic, msg in msgs.items():
         assert read[topic].__msgtype__ == itf.MSG_TYPES[topic]
@@ -149,7 +151,7 @@ def test_latched_path_published_before_the_recorder(ros_context, executor,
     assert spin_until(executor, lambda: node.message_count == 1, 10.0)
     node.destroy_node()                             # closes the bag
     executor.remove_node(node)
-    (topic, _, msg), = list(bagio.iter_messages(tmp_path / 'late'))
+    (topic, _, msg), = list(iter_messages(tmp_path / 'late'))
     assert topic == itf.TOPIC_REFERENCE_PATH and len(msg.poses) == 3
 
 
@@ -172,14 +174,14 @@ def test_log_time_is_the_node_clock(ros_context, executor, tmp_path: Path) -> No
     twist_pub.publish(Twist())
     assert spin_until(executor, lambda: node.message_count == 1, 10.0)
     node.close()
-    (_, t_ns, _), = list(bagio.iter_messages(tmp_path / 'sim'))
+    (_, t_ns, _), = list(iter_messages(tmp_path / 'sim'))
     assert t_ns == sim_ns
 
 
 def test_existing_bag_path_refused_or_renamed(ros_context, tmp_path: Path) -> None:
     taken = tmp_path / 'taken'
     taken.mkdir()
-    with pytest.raises(bagio.BagError, match='exists'):
+    with pytest.raises(BagError, match='exists'):
         recorder(ros_context, taken, topics=[itf.TOPIC_CMD_VEL])
     (tmp_path / 'taken_1').mkdir()
     node = recorder(ros_context, taken, topics=[itf.TOPIC_CMD_VEL], on_existing='rename')
@@ -237,8 +239,8 @@ def start_recorder(ros_context, bag: Path, *params: str) -> subprocess.Popen:
 def on_disk(bag: Path) -> int:
     """cmd_vel messages readable from the bag's files right now."""
     try:
-        raw = bagio.read_raw(bag, [itf.TOPIC_CMD_VEL])
-    except bagio.BagError:
+        raw = read_raw(bag, [itf.TOPIC_CMD_VEL])
+    except BagError:
         return 0
     return len(raw.topics.get(itf.TOPIC_CMD_VEL, []))
 
@@ -291,7 +293,7 @@ def test_subprocess_signal_closes_the_bag(ros_context, executor, tmp_path: Path,
     assert proc.returncode == 0, out
     assert 'closed' in out
     assert (bag / 'metadata.yaml').is_file()
-    run = bagio.read_run(bag)
+    run = read_run(bag)
     assert run.warnings == ()
     np.testing.assert_array_equal(run.cmd[:, 0], np.arange(n))
 
@@ -300,8 +302,8 @@ def test_subprocess_sigkill_leaves_a_readable_bag(ros_context, executor,
                                                   tmp_path: Path) -> None:
     bag = tmp_path / 'killed'
     chunk = 1024
-    record = 1 + 8 + 22 + len(bagio.typestore().serialize_cdr(bagio.twist_msg(0.0, 0.0),
-                                                             'geometry_msgs/msg/Twist'))
+    record = MESSAGE_RECORD_OVERHEAD_BYTES + len(typestore().serialize_cdr(
+        twist_msg(0.0, 0.0), 'geometry_msgs/msg/Twist'))
     per_chunk = chunk // record + 1
     proc = start_recorder(ros_context, bag, f'storage_chunk_size_bytes:={chunk}',
                           'flush_period_s:=60.0')
@@ -318,7 +320,7 @@ def test_subprocess_sigkill_leaves_a_readable_bag(ros_context, executor,
             proc.wait()
     assert proc.returncode == -signal.SIGKILL
     assert not (bag / 'metadata.yaml').exists()
-    run = bagio.read_run(bag)
+    run = read_run(bag)
     assert any('without an MCAP footer' in w for w in run.warnings), run.warnings
     got = run.cmd_t_s.size
     assert n - per_chunk <= got <= n

@@ -1,0 +1,69 @@
+"""adp_tracker.bag.cdr: the fast CDR field extraction equals the rosbags decoder (no rclpy)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import bag_messages as bm
+import numpy as np
+import pytest
+
+from adp_tracker import interfaces as itf
+from adp_tracker.bag import cdr, read_run
+
+
+def serialize(msg: cdr.RosbagsMessage, little_endian: bool = True) -> bytes:
+    return bytes(cdr.typestore().serialize_cdr(msg, msg.__msgtype__,
+                                               little_endian=little_endian))
+
+
+def test_fast_cdr_paths_equal_rosbags() -> None:
+    """read_run's fast field extraction gives exactly what the rosbags decoder gives."""
+    for n in range(0, 10):                         # frame ids of every length mod 8
+        frame = 'f' * n
+        odom = bm.odometry_msg(12.345678901, -3.25, 7.5, 2.9)
+        odom.header.frame_id, odom.child_frame_id = frame, 'c' * (9 - n)
+        assert cdr.odom_from_cdr(serialize(odom)) == cdr.odom_from_msg(odom)
+        joints = bm.JointState(
+            header=bm.header(1.5, frame), name=['w' * n, itf.STEERING_JOINT],
+            position=np.array([0.5, -0.25]), velocity=np.zeros(0), effort=np.zeros(0))
+        assert cdr.joint_from_cdr(serialize(joints)) == cdr.joint_from_msg(joints) \
+            == (1_500_000_000, -0.25)
+        arr = bm.labelled_array_msg(['a' * (n + 1), 'b'], np.arange(float(n)))
+        arr.layout.dim.append(bm.MultiArrayDimension(label='x' * n, size=1, stride=1))
+        fast, slow = cdr.array_from_cdr(serialize(arr)), cdr.array_from_msg(arr)
+        assert fast[0] == slow[0] and np.array_equal(fast[1], slow[1])
+    tw = bm.twist_msg(0.7, -0.9)
+    assert cdr.twist_from_cdr(serialize(tw)) == cdr.twist_from_msg(tw) == (0.7, -0.9)
+    with pytest.raises(ValueError):
+        cdr.array_from_cdr(b'\x00\x01\x00\x00' + b'\xff' * 12)   # absurd length → slow path
+
+
+def test_decoders_fall_back_to_rosbags() -> None:
+    """Big-endian CDR and bytes the fast path refuses give the rosbags result."""
+    cases = [(cdr.ODOMETRY, bm.odometry_msg(3.5, 1.0, -2.0, -3.0)),
+             (cdr.JOINT_STATE, bm.joint_state_msg(2.25, -0.125)),
+             (cdr.ARRAY, bm.labelled_array_msg(itf.SLIP_STATE_LABELS, [1.0, 2.0, 3.0, 4.0, 5.0])),
+             (cdr.TWIST, bm.twist_msg(0.25, 0.5))]
+    for decoder, msg in cases:
+        little, big = serialize(msg), serialize(msg, little_endian=False)
+        assert big[:2] != cdr.CDR_LE
+        fast, slow = decoder.decode(little), decoder.decode(big)
+        assert repr(fast) == repr(slow), decoder.msgtype
+    path = bm.path_msg(0.0, {'t_s': np.array([0.0, 1.0]), 'x_m': np.array([0.0, 1.0]),
+                             'y_m': np.zeros(2), 'yaw_rad': np.zeros(2)})
+    assert len(cdr.PATH.decode(serialize(path)).poses) == 2
+    with pytest.raises(Exception):  # noqa: B017 - whatever rosbags raises on garbage
+        cdr.TWIST.decode(b'\x00\x01\x00\x00' + b'\x00' * 8)
+
+
+def test_read_run_fast_and_slow_paths_agree(tmp_path: Path,
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    bag = bm.write_run(bm.synthetic_run(n=300), tmp_path / 'both')
+    fast = read_run(bag)
+    monkeypatch.setattr(cdr, 'CDR_LE', b'no')    # every message through rosbags
+    slow = read_run(bag)
+    for name in ('t_s', 'q', 'slip_t_s', 'slip_active', 'weights_t_s', 'weights', 'cmd_t_s',
+                 'cmd'):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
+    assert fast.weight_labels == slow.weight_labels == bm.WEIGHT_LABELS
