@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from adp_tracker.control import make_controller
+from adp_tracker.controllers import make_controller
 from adp_tracker.metrics import compute_metrics, run_errors
 from adp_tracker.msgconv import ns_to_s, s_to_sec_nanosec
 from adp_tracker.path import ReferencePath, path_from_arrays, vineyard_path
@@ -41,7 +41,7 @@ LOST_CROSS_TRACK_M = 1.0
 
 def reference_arrays(scenario: Scenario) -> dict[str, np.ndarray]:
     """The poses the reference node publishes for ``scenario`` (stamped, every spacing_m)."""
-    path = vineyard_path(scenario.vineyard_config(), scenario.controller['wheelbase_m'])
+    path = vineyard_path(scenario.vineyard_config(), scenario.controller['model.wheelbase_m'])
     arrays = path.to_arrays(scenario.path['spacing_m'])
     return {key: arrays[key] for key in ('t_s', 'x_m', 'y_m', 'yaw_rad')}
 
@@ -68,7 +68,7 @@ def _stamp_roundtrip(t: float) -> float:
 def reference_path(scenario: Scenario) -> ReferencePath:
     """The reference as the controller node builds it from the published Path."""
     return path_from_arrays(as_received(reference_arrays(scenario)),
-                            wheelbase_m=scenario.controller['wheelbase_m'],
+                            wheelbase_m=scenario.controller['model.wheelbase_m'],
                             speed_m_s=scenario.path['speed_m_s'])
 
 

@@ -10,11 +10,18 @@ latched, published when it changes).
 (sim time with use_sim_time) using the latest odometry; ``odometry`` runs it once per odometry
 stamp, as soon as the steering angle of the same stamp is in, which with the simulator's
 lockstep mode makes a ROS run reproduce the batch runner exactly.
+
+The controller configuration is one parameter per dotted setting of
+:class:`~adp_tracker.controllers.ControllerConfig` (``critic.eta``, ``model.wheelbase_m``, ...;
+nested mappings in a params file become these names), each with its unit, range and choices
+in ``ros2 param describe``. The old flat names (``eta``, ``wheelbase_m``, ...) are accepted for
+one release: a warning, and the value is applied to the dotted name. A bad value is refused
+with the reason, at start-up and at runtime.
 """
 
 from __future__ import annotations
 
-from dataclasses import fields
+from collections.abc import Mapping
 import math
 from typing import Any
 
@@ -22,19 +29,26 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry, Path
 import numpy as np
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 
 from adp_tracker import interfaces as itf
-from adp_tracker.control import CONTROLLERS, ControllerConfig, make_controller
-from adp_tracker.control_api import (
+from adp_tracker.controllers import (
+    DEPRECATED_NAMES,
+    PARAMETER_SPECS,
+    SETTING_DEFAULTS,
     STATUS_NO_PATH,
     STATUS_STALE_ODOMETRY,
+    ControllerConfig,
     ControlOutput,
+    TrackingController,
+    make_controller,
 )
+from adp_tracker.controllers.settings import SettingValue, coerce
 from adp_tracker.msgconv import path_to_arrays, quaternion_to_yaw, stamp_to_s
-from adp_tracker.path import PathError, path_from_arrays
+from adp_tracker.path import PathError, ReferencePath, path_from_arrays
 from adp_tracker.rosutil import (
     LATCHED_QOS,
     RELIABLE_QOS,
@@ -45,46 +59,21 @@ from adp_tracker.rosutil import (
     spin_node,
 )
 
+__all__ = ['CONTROLLER_PARAMS', 'DEPRECATED_PARAMS', 'NODE_PARAMS', 'TIME_JUMP_BACK_S',
+           'TRIGGERS', 'ControllerNode', 'main']
+
 TRIGGERS = ('timer', 'odometry')
 #: odometry older than the last one by more than this [s] means time restarted
 TIME_JUMP_BACK_S = 1.0
-#: descriptions of the ControllerConfig fields, which are declared one to one as parameters
-_DESCRIPTIONS = {
-    'controller': ('which controller runs', ''),
-    'wheelbase_m': ('wheelbase L of the controller model', 'm'),
-    'steer_max_rad': ('steering angle limit |δ| (.inf = none)', 'rad'),
-    'steer_rate_max_rad_s': ('steering rate limit |δ̇| (.inf = none)', 'rad/s'),
-    'speed_min_m_s': ('lowest commanded speed', 'm/s'),
-    'speed_max_m_s': ('highest commanded speed', 'm/s'),
-    'paper_adp_limits': ('apply the actuator limits to paper_adp too', ''),
-    'q_diag': ('state weights Q (diagonal, 4 entries; [] = formulation default)', ''),
-    'r_diag': ('input weights R (diagonal, 2 entries; [] = formulation default)', ''),
-    'gamma': ('discount rate γ of the value function (Eq. 6, 16)', '1/s'),
-    'attenuation': ('H∞ attenuation level of the worst-case disturbance (Eq. 11/15)', ''),
-    'eta': ('forgetting rate η of the filtered regressors E, O (Eq. 19-20)', '1/s'),
-    'xi': ('learning gain ξ of the weight law (Eq. 24)', ''),
-    'w0': ('initial critic weights Ŵ(0), 10 entries ([] = formulation default)', ''),
-    'weight_norm_max': ('critic weights above this norm are reset to the warm start', ''),
-    'adaptation_enabled': ('learn online (false = frozen critic)', ''),
-    'design_speed_m_s': ('speed of the linearization used for the Riccati warm start', 'm/s'),
-    'slip_compensation': ('online slip estimate feeding the crab angle and speed', ''),
-    'lookahead_m': ('pure pursuit lookahead distance', 'm'),
-    'stanley_gain': ('Stanley cross-track gain', ''),
-}
-
-
-def _controller_params() -> tuple[Param, ...]:
-    params = []
-    for f in fields(ControllerConfig):
-        default = f.default
-        description, unit = _DESCRIPTIONS.get(f.name, (f.name.replace('_', ' '), ''))
-        choices = CONTROLLERS if f.name == 'controller' else ()
-        params.append(Param(f.name, list(default) if isinstance(default, tuple) else default,
-                            description, choices=choices, unit=unit))
-    return tuple(params)
-
-
-CONTROLLER_PARAMS = _controller_params()
+#: the controller configuration, one parameter per dotted setting (``critic.eta``, ...)
+CONTROLLER_PARAMS = tuple(
+    Param(spec.name, spec.default, spec.summary, spec.from_value, spec.to_value, spec.choices,
+          unit=spec.unit)
+    for spec in PARAMETER_SPECS.values())
+#: the old flat names, accepted for one release: a value set is applied to the dotted name
+DEPRECATED_PARAMS = tuple(
+    Param(old, (), f'deprecated (accepted for one release): use {new}')
+    for old, new in DEPRECATED_NAMES.items())
 NODE_PARAMS = (
     Param('control_rate_hz', 50.0, 'control loop rate (timer trigger)', 1.0, 2000.0, unit='Hz'),
     Param('control_trigger', 'timer', 'timer: fixed rate on the node clock; odometry: once '
@@ -94,11 +83,21 @@ NODE_PARAMS = (
     Param('reference_speed_m_s', 0.5, 'speed profile for an unstamped reference path', 0.01,
           10.0, unit='m/s'),
 )
-_CONFIG_NAMES = tuple(f.name for f in fields(ControllerConfig))
+_ALL_PARAMS = CONTROLLER_PARAMS + NODE_PARAMS + DEPRECATED_PARAMS
 
 
-def _finite(values: Any) -> bool:
-    return bool(np.all(np.isfinite(values)))
+def _finite(values: object) -> bool:
+    return bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
+
+
+def _deprecated_value(old: str, value: object) -> tuple[str, SettingValue]:
+    """(dotted name, value as its type) of the old flat parameter ``old`` set to ``value``."""
+    new = DEPRECATED_NAMES[old]
+    return new, coerce(f'{new} (given as {old})', value, SETTING_DEFAULTS[new])
+
+
+def _as_parameter(name: str, value: SettingValue) -> Parameter:
+    return Parameter(name, value=list(value) if isinstance(value, tuple) else value)
 
 
 class ControllerNode(Node):
@@ -106,10 +105,11 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('controller', **kwargs)
-        self._values = declare_params(self, CONTROLLER_PARAMS + NODE_PARAMS)
+        self._values = declare_params(self, _ALL_PARAMS)
+        self._apply_deprecated_at_start()
         self.config = self._make_config(self._values)
-        self.controller = make_controller(self.config)
-        self.path = None
+        self.controller: TrackingController = make_controller(self.config)
+        self.path: ReferencePath | None = None
         self._odom: tuple[float, np.ndarray] | None = None  # (stamp, [x, y, θ])
         self._steer: dict[float, float] = {}  # stamp -> δ (the last few)
         self._steer_latest: tuple[float, float] | None = None
@@ -118,8 +118,9 @@ class ControllerNode(Node):
         self._last_output: ControlOutput | None = None
         self._last_status = ''
         self._weight_resets = 0
+        self.add_pre_set_parameters_callback(self._mirror_deprecated)
         self.add_on_set_parameters_callback(
-            on_set_validator(self, CONTROLLER_PARAMS + NODE_PARAMS, self._validate))
+            on_set_validator(self, _ALL_PARAMS, self._validate))
         self.add_post_set_parameters_callback(self._after_set)
 
         self.cmd_pub = self.create_publisher(Twist, itf.TOPIC_CMD_VEL, RELIABLE_QOS)
@@ -148,16 +149,51 @@ class ControllerNode(Node):
 
     # -- parameters -------------------------------------------------------------------------
     @staticmethod
-    def _make_config(values: dict[str, Any]) -> ControllerConfig:
-        return ControllerConfig.from_mapping({name: values[name] for name in _CONFIG_NAMES})
+    def _make_config(values: Mapping[str, object]) -> ControllerConfig:
+        return ControllerConfig.from_mapping({name: values[name] for name in PARAMETER_SPECS})
+
+    def _warn_deprecated(self, old: str) -> None:
+        self.get_logger().warning(
+            f'parameter {old!r} is deprecated (accepted for one release): its value is '
+            f'applied to {DEPRECATED_NAMES[old]!r}, use that name')
+
+    def _apply_deprecated_at_start(self) -> None:
+        """Old flat names given at start-up: their values set on the dotted parameters."""
+        mirrored = []
+        for old in DEPRECATED_NAMES:
+            if self._values[old] == ():
+                continue
+            self._warn_deprecated(old)
+            new, value = _deprecated_value(old, self._values[old])
+            mirrored.append(_as_parameter(new, value))
+            self._values[new] = value
+        for result, param in zip(self.set_parameters(mirrored), mirrored, strict=True):
+            if not result.successful:
+                raise ValueError(f'{param.name}: {result.reason}')
+
+    def _mirror_deprecated(self, changes: list[Parameter]) -> list[Parameter]:
+        """Pre-set callback: an old flat name being set also sets its dotted name."""
+        out = list(changes)
+        for change in changes:
+            if change.name in DEPRECATED_NAMES and change.value is not None:
+                self._warn_deprecated(change.name)
+                try:
+                    new, value = _deprecated_value(change.name, change.value)
+                except ValueError:
+                    continue  # refused with the reason by _validate
+                out.append(_as_parameter(new, value))
+        return out
 
     def _validate(self, values: dict[str, Any]) -> None:
         for name in ('control_trigger', 'control_rate_hz'):
             if values[name] != self._values[name]:
                 raise ValueError(f'{name}: cannot change while running (restart the node)')
+        for old in DEPRECATED_NAMES:
+            if values[old] != () and values[old] != self._values[old]:
+                _deprecated_value(old, values[old])
         self._make_config(values)
 
-    def _after_set(self, changes: list) -> None:
+    def _after_set(self, changes: list[Parameter]) -> None:
         for change in changes:
             if change.name in self._values:
                 self._values[change.name] = change.value if change.value is not None else ()
@@ -176,7 +212,8 @@ class ControllerNode(Node):
     # -- inputs -----------------------------------------------------------------------------
     def _on_path(self, msg: Path) -> None:
         try:
-            path = path_from_arrays(path_to_arrays(msg), wheelbase_m=self.config.wheelbase_m,
+            path = path_from_arrays(path_to_arrays(msg),
+                                    wheelbase_m=self.config.model.wheelbase_m,
                                     speed_m_s=self._values['reference_speed_m_s'])
         except PathError as exc:
             self.get_logger().error(f'reference path refused, keeping the last one: {exc}')
@@ -279,20 +316,19 @@ class ControllerNode(Node):
             return
         self._last_step_t = clock_t
         self._last_output = out
-        resets = getattr(self.controller, 'n_weight_resets', 0)
+        resets = self.controller.n_weight_resets
         if resets > self._weight_resets:
             self._weight_resets = resets
             self.get_logger().warning(
                 f'critic weights reset to the warm start ({resets} so far): '
-                f'{getattr(self.controller, "last_reset_reason", "")}')
+                f'{self.controller.last_reset_reason}')
         self._publish(out)
 
     def _hold(self, status: str, why: str) -> None:
         self.get_logger().warning(why, throttle_duration_sec=2.0)
         self.cmd_pub.publish(Twist())
-        applied = getattr(self.controller, 'command_applied', None)
-        if applied is not None:  # the slip observer must not read the zero as slip
-            applied(0.0, 0.0)
+        # the slip observer must not read the zero as slip
+        self.controller.command_applied(0.0, 0.0)
         self._publish_status(status)
 
     def _publish(self, out: ControlOutput) -> None:
@@ -301,10 +337,11 @@ class ControllerNode(Node):
         cmd.angular.z = float(out.steer_rate_rad_s)
         self.cmd_pub.publish(cmd)
         if out.weights is not None and _finite(out.weights):
-            self.weights_pub.publish(labelled_array(self.controller.weight_labels, out.weights))
+            self.weights_pub.publish(labelled_array(self.controller.weight_labels,
+                                                    out.weights.tolist()))
         errors = np.asarray(out.errors, dtype=float)
         if _finite(errors[:6]):
-            self.error_pub.publish(labelled_array(itf.TRACKING_ERROR_LABELS, errors))
+            self.error_pub.publish(labelled_array(itf.TRACKING_ERROR_LABELS, errors.tolist()))
             self.cross_pub.publish(Float64(data=float(errors[4])))
         self._publish_status(out.status)
 
@@ -319,14 +356,16 @@ class ControllerNode(Node):
         self.status_pub.publish(String(data=status))
 
     # -- services ---------------------------------------------------------------------------
-    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Any:
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
         self.controller.reset()
         response.success = True
         response.message = f'{self.config.controller}: critic reset to its warm start'
         self.get_logger().info(response.message)
         return response
 
-    def _on_set_adaptation(self, request: SetBool.Request, response: SetBool.Response) -> Any:
+    def _on_set_adaptation(self, request: SetBool.Request, response: SetBool.Response
+                           ) -> SetBool.Response:
         self.controller.set_adaptation(bool(request.data))
         response.success = True
         response.message = 'adaptation ' + ('resumed' if request.data else 'frozen')

@@ -86,7 +86,8 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
                 reference_speed_m_s=scenario.path['speed_m_s'], **sim_time))
             nodes.append(controller)
             reference = ReferenceNode(context=context, parameter_overrides=_overrides(
-                dict(scenario.path), wheelbase_m=scenario.controller['wheelbase_m'], **sim_time))
+                dict(scenario.path), wheelbase_m=scenario.controller['model.wheelbase_m'],
+                **sim_time))
             nodes.append(reference)
             recorder = RecorderNode(context=context, parameter_overrides=_overrides(
                 {}, bag_path=str(bag_path), **sim_time))
@@ -159,7 +160,7 @@ def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
              domain_id: int | None = None) -> dict[str, Any]:
     """Run, record, analyse. Returns the metrics dict (also written to ``out_dir``)."""
     from adp_tracker.analysis import analyze_run
-    from adp_tracker.bagio import read_run
+    from adp_tracker.bag import read_run
 
     out = Path(out_dir)
     bag = out / 'bag'
@@ -170,7 +171,7 @@ def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
     counts = run_ros(scenario, bag, real_time=real_time, context=context, progress=progress,
                      domain_id=domain_id)
     wall_run = time.perf_counter() - wall0
-    run = read_run(bag, wheelbase_m=scenario.controller['wheelbase_m'],
+    run = read_run(bag, wheelbase_m=scenario.controller['model.wheelbase_m'],
                    speed_m_s=scenario.path['speed_m_s'])
     metrics = analyze_run(run, out, windows=scenario.windows, plots=plots,
                           quiet=not progress, label=scenario.name)

@@ -10,7 +10,7 @@ are the `vineyard.yaml` values)::
       control_rate_hz: 50.0        # control and odometry rate
       path:        {<VineyardConfig fields>, spacing_m: 0.05}
       sim:         {<sim node parameters: slip_*, noise_*, limits, initial_*>}
-      controller:  {<ControllerConfig fields = controller node parameters>}
+      controller:  {<ControllerConfig settings, nested or dotted = controller node params>}
       analysis:    {windows: {name: [t0_s, t1_s]}}
 
 Unknown keys, wrong types and bad values raise :class:`ScenarioError` naming the field
@@ -27,7 +27,7 @@ from typing import Any
 
 import yaml
 
-from adp_tracker.control import ControllerConfig
+from adp_tracker.controllers import SETTING_DEFAULTS, ControllerConfig, dotted_parameters
 from adp_tracker.path import VineyardConfig
 from sim_node.model import SIM_PARAMETER_DEFAULTS, SimConfig, sim_config_from_params
 
@@ -49,7 +49,7 @@ def section_defaults() -> dict[str, dict[str, Any]]:
     return {
         'path': {**_defaults_of(VineyardConfig), **PATH_EXTRA_DEFAULTS},
         'sim': dict(SIM_PARAMETER_DEFAULTS),
-        'controller': _defaults_of(ControllerConfig),
+        'controller': dict(SETTING_DEFAULTS),
     }
 
 
@@ -193,6 +193,8 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
         given = data.get(name) or {}
         if not isinstance(given, Mapping):
             raise ScenarioError(f'{name}: must be a mapping, got {given!r}')
+        if name == 'controller':  # nested, dotted or old flat (deprecated) names → dotted
+            given = dotted_parameters(given)
         unknown = sorted(set(given) - set(defaults))
         if unknown:
             raise ScenarioError(f'{name}.{unknown[0]}: unknown key in section {name} '

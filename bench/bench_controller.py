@@ -20,9 +20,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from adp_tracker.control import ControllerConfig, make_controller  # noqa: E402
-from adp_tracker.control_api import ActuatorLimits  # noqa: E402
+from adp_tracker.controllers import ControllerConfig, make_controller  # noqa: E402
+from adp_tracker.controllers.config import PaperSettings  # noqa: E402
 from adp_tracker.path import VineyardConfig, tracking_errors, vineyard_path  # noqa: E402
+from adp_tracker.vehicle import ActuatorLimits  # noqa: E402
 from sim_node.model import SimConfig, Simulator, SlipConfig  # noqa: E402
 
 PAPER_FINAL_W = (18.5, -1.3, -5.0, -5.9, 9.8, -16.3, 29.7, 51.3, 9.1, 93.0)
@@ -46,7 +47,7 @@ def _euler_plant(q: np.ndarray, v: float, rate: float, dt: float, wheelbase: flo
 
 def step_cost(name: str, n_steps: int = 20000, dt: float = 0.02) -> None:
     """p50/p99 of one ``step`` (error + command + critic update) in µs, on the vineyard."""
-    cfg = ControllerConfig(controller=name, paper_adp_limits=True)
+    cfg = ControllerConfig(controller=name, paper=PaperSettings(apply_limits=True))
     ctrl = make_controller(cfg)
     path = vineyard_path(VineyardConfig())
     ctrl.set_path(path)
@@ -81,8 +82,8 @@ def critic_cost(n: int = 20000) -> None:
     g[3, 1] = 1.0
     for label, fn in (('critic.control', lambda: critic.control(e, g)),
                       ('critic.update', lambda: critic.update(e, e_dot, u, 0.02)),
-                      ('path.sample+project', lambda: (ctrl._path.sample(5.0),
-                                                       ctrl._path.project(0.01, 2.5, 1.57, 2.5)))):
+                      ('path.sample+project', lambda: (ctrl.path.sample(5.0),
+                                                       ctrl.path.project(0.01, 2.5, 1.57, 2.5)))):
         if label.startswith('path'):
             ctrl.set_path(vineyard_path(VineyardConfig()))
         cost = np.empty(n)
@@ -96,7 +97,8 @@ def critic_cost(n: int = 20000) -> None:
 
 def memory_run(name: str, sim_hours: float = 1.0, dt: float = 0.02) -> None:
     """Tracemalloc + RSS before/after ``sim_hours`` of control steps (path restarted)."""
-    ctrl = make_controller(ControllerConfig(controller=name, paper_adp_limits=True))
+    ctrl = make_controller(ControllerConfig(controller=name,
+                                            paper=PaperSettings(apply_limits=True)))
     path = vineyard_path(VineyardConfig())
     ctrl.set_path(path)
     q = np.array([0.0, 0.0, math.pi / 2, 0.0])
@@ -129,7 +131,7 @@ def run_scenario(cfg: ControllerConfig, slip: SlipConfig, limits: ActuatorLimits
                  t_end_s: float = 140.0, noise: tuple[float, float] = (0.0, 0.0),
                  seed: int = 1) -> dict:
     """Closed loop on the paper's vineyard with the Simulator; errors from the true state."""
-    path = vineyard_path(VineyardConfig(), cfg.wheelbase_m)
+    path = vineyard_path(VineyardConfig(), cfg.model.wheelbase_m)
     sim = Simulator(SimConfig(physics_dt_s=min(dt, 1e-3), limits=limits, slip=slip,
                               noise_position_m=noise[0], noise_heading_rad=noise[1],
                               noise_seed=seed))
@@ -195,9 +197,9 @@ def paper_reproduction(dts: tuple[float, ...], t_end_s: float) -> None:
           f'{PAPER_TABLE1_RMSE}')
     for dt in dts:
         for label, kw in (('Eq. 29 start', {}),
-                          ('start = paper final W', {'w0': PAPER_FINAL_W})):
-            r = run_scenario(ControllerConfig(controller='paper_adp', **kw), slip,
-                             ActuatorLimits(), dt, t_end_s)
+                          ('start = paper final W', {'critic.w0': PAPER_FINAL_W})):
+            cfg = ControllerConfig.from_mapping({'controller': 'paper_adp', **kw})
+            r = run_scenario(cfg, slip, ActuatorLimits(), dt, t_end_s)
             e, t = r['e'], r['t']
             status = f'diverged at {r["diverged_s"]:.3f} s' if r['diverged_s'] is not None \
                 else 'ran to the end'
@@ -216,11 +218,13 @@ def robust_on_paper_scenario() -> None:
     print('\nrobust/frozen on the paper scenario (paper slip 0.5 + 1 rad/s steering term, 50 Hz, '
           'exact odometry)')
     for lim_label, limits, kw in (
-            ('no limits', ActuatorLimits(), {'steer_max_rad': inf, 'steer_rate_max_rad_s': inf,
-                                             'speed_min_m_s': -inf, 'speed_max_m_s': inf}),
+            ('no limits', ActuatorLimits(), {'model.limits': {
+                'steer_max_rad': inf, 'steer_rate_max_rad_s': inf, 'speed_min_m_s': -inf,
+                'speed_max_m_s': inf}}),
             ('default limits', ActuatorLimits(0.6, 1.0, 0.0, 1.0), {})):
         for name in ('robust_adp', 'frozen_adp'):
-            r = run_scenario(ControllerConfig(controller=name, **kw), slip, limits, 0.02)
+            r = run_scenario(ControllerConfig.from_mapping({'controller': name, **kw}), slip,
+                             limits, 0.02)
             e, t = r['e'], r['t']
             m = t >= 20.0
             status = f'diverged at {r["diverged_s"]:.2f} s' if r['diverged_s'] is not None \

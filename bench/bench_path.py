@@ -23,13 +23,22 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from adp_tracker.baselines import make_baseline  # noqa: E402
+from adp_tracker.controllers import (  # noqa: E402
+    ControllerConfig,
+    TrackingController,
+    make_controller,
+)
 from adp_tracker.path import (  # noqa: E402
     ReferencePath,
     VineyardConfig,
     path_from_arrays,
     vineyard_path,
 )
+
+
+def make_baseline(name: str) -> TrackingController:
+    """The baseline ``name`` (pure_pursuit, stanley) with its default gains."""
+    return make_controller(ControllerConfig(controller=name))
 
 
 def loop(path: ReferencePath, n_steps: int,

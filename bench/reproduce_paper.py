@@ -42,8 +42,8 @@ RUNS = {
                         'sim.physics_dt_s': 0.0002},
     # the robust formulation with its own Q, R (paper.yaml sets the paper's Q = I, R = 0.01 I)
     # at its design rate of 50 Hz (same plant: 1 ms RK4, the paper's slip, no limits)
-    'robust_adp': {'controller.controller': 'robust_adp', 'controller.q_diag': [],
-                   'controller.r_diag': [], 'control_rate_hz': 50.0},
+    'robust_adp': {'controller.controller': 'robust_adp', 'controller.critic.q_diag': [],
+                   'controller.critic.r_diag': [], 'control_rate_hz': 50.0},
 }
 GRID = [round(0.1 * i, 1) for i in range(11)]  # amplitudes for the tracked/lost grid
 FIG8_RUNS = ('paper_adp 5 kHz', 'robust_adp')

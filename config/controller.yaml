@@ -1,5 +1,8 @@
 # `ros2 run adp_tracker controller --ros-args --params-file config/controller.yaml`
 # Defaults are the vineyard.yaml scenario: the robust critic with a field robot's limits.
+# Nested mappings become the dotted parameter names (critic.eta, model.limits.steer_max_rad);
+# `ros2 param describe controller <name>` gives each one's unit and range. The old flat names
+# (eta, wheelbase_m, ...) are accepted for one release, with a warning.
 controller:
   ros__parameters:
     use_sim_time: true
@@ -8,14 +11,17 @@ controller:
     control_trigger: timer     # timer | odometry (deterministic with the sim in lockstep)
     odom_timeout_s: 0.5
     reference_speed_m_s: 0.5   # for an unstamped reference path
-    wheelbase_m: 0.8
-    steer_max_rad: 0.6
-    steer_rate_max_rad_s: 1.0
-    speed_min_m_s: 0.0
-    speed_max_m_s: 1.0
-    gamma: 0.5                 # discount rate (Eq. 6)
-    eta: 100.0                 # regressor forgetting rate (Eq. 19-20)
-    xi: 50.0                   # learning gain (Eq. 24)
-    adaptation_enabled: true
-    weight_norm_max: 10000.0
-    # q_diag, r_diag, w0: unset = the formulation's defaults (see docs/controller.md)
+    model:                     # the controller's model of the robot
+      wheelbase_m: 0.8
+      limits:
+        steer_max_rad: 0.6
+        steer_rate_max_rad_s: 1.0
+        speed_min_m_s: 0.0
+        speed_max_m_s: 1.0
+    critic:
+      gamma: 0.5               # discount rate (Eq. 6) [1/s]
+      eta: 100.0               # regressor forgetting rate (Eq. 19-20) [1/s]
+      xi: 50.0                 # learning gain (Eq. 24)
+      adaptation_enabled: true
+      weight_norm_max: 10000.0
+      # q_diag, r_diag, w0: unset = the formulation's defaults (see docs/controller.md)

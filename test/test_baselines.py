@@ -3,29 +3,35 @@
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from adp_tracker.baselines import (
-    PurePursuitConfig,
-    PurePursuitController,
-    StanleyConfig,
-    StanleyController,
-    make_baseline,
-)
-from adp_tracker.control_api import (
+from adp_tracker.controllers import (
     STATUS_FINISHED,
     STATUS_NO_PATH,
-    ActuatorLimits,
+    ControllerConfig,
+    PurePursuitController,
+    StanleyController,
+    make_controller,
+)
+from adp_tracker.controllers.config import (
+    GeometricSettings,
+    PurePursuitSettings,
+    StanleySettings,
 )
 from adp_tracker.path import VineyardConfig, tracking_errors, vineyard_path
+from adp_tracker.vehicle import ActuatorLimits
 
 NAMES = ('pure_pursuit', 'stanley')
 LIMITS = ActuatorLimits(0.6, 1.0, 0.0, 1.0)
 WHEELBASE = 0.8
 Q0_SCENARIO = (-0.8, -1.2, 4.0 * math.pi / 9.0, 0.0)
+
+
+def make_baseline(name, **dotted):
+    """The baseline ``name`` with its defaults, or with the dotted settings given."""
+    return make_controller(ControllerConfig.from_mapping({'controller': name, **dotted}))
 
 
 def rhs(q: np.ndarray, v: float, rate: float, slip_m_s: float) -> np.ndarray:
@@ -161,28 +167,30 @@ def test_errors_follow_the_contract_and_finish_stops(name):
         STATUS_FINISHED
 
 
-def test_make_baseline_by_name_and_from_a_config_object():
-    pp = make_baseline('pure_pursuit', lookahead_m=1.2)
-    assert isinstance(pp, PurePursuitController) and pp.config.lookahead_m == 1.2
-    cfg = SimpleNamespace(controller='stanley', wheelbase_m=0.8, steer_max_rad=0.5,
-                          steer_rate_max_rad_s=2.0, speed_min_m_s=0.0, speed_max_m_s=1.5,
-                          stanley_gain=3.0, lookahead_m=9.0, unrelated=1)
-    st = make_baseline(cfg)
+def test_make_controller_by_name_and_from_nested_settings():
+    pp = make_baseline('pure_pursuit', **{'pure_pursuit.lookahead_m': 1.2})
+    assert isinstance(pp, PurePursuitController) and pp.config.pure_pursuit.lookahead_m == 1.2
+    cfg = ControllerConfig.from_mapping({
+        'controller': 'stanley', 'model': {'wheelbase_m': 0.8, 'limits': {
+            'steer_max_rad': 0.5, 'steer_rate_max_rad_s': 2.0, 'speed_min_m_s': 0.0,
+            'speed_max_m_s': 1.5}},
+        'stanley': {'cross_track_gain_1_s': 3.0}, 'pure_pursuit': {'lookahead_m': 9.0}})
+    st = make_controller(cfg)
     assert isinstance(st, StanleyController)
-    assert st.config.stanley_gain == 3.0
-    assert st.config.limits == ActuatorLimits(0.5, 2.0, 0.0, 1.5)
-    with pytest.raises(ValueError, match='not a baseline'):
-        make_baseline('robust_adp')
-    with pytest.raises(ValueError, match='unknown field'):
-        make_baseline('stanley', lookahead_m=1.0)
+    assert st.config.stanley.cross_track_gain_1_s == 3.0
+    assert st.config.model.limits == ActuatorLimits(0.5, 2.0, 0.0, 1.5)
+    with pytest.raises(ValueError, match='controller'):
+        make_baseline('mpc')
+    with pytest.raises(ValueError, match='unknown controller parameter.*stanley.lookahead_m'):
+        make_baseline('stanley', **{'stanley.lookahead_m': 1.0})
 
 
 def test_configs_validate():
     with pytest.raises(ValueError, match='lookahead_m'):
-        PurePursuitConfig(lookahead_m=0.0)
-    with pytest.raises(ValueError, match='stanley_gain'):
-        StanleyConfig(stanley_gain=-1.0)
+        PurePursuitSettings(lookahead_m=0.0)
+    with pytest.raises(ValueError, match='cross_track_gain_1_s'):
+        StanleySettings(cross_track_gain_1_s=-1.0)
     with pytest.raises(ValueError, match='steer_gain_1_s'):
-        StanleyConfig(steer_gain_1_s=math.nan)
-    with pytest.raises(ValueError, match='limits'):
-        PurePursuitConfig(limits=(0.6, 1.0))
+        GeometricSettings(steer_gain_1_s=math.nan)
+    with pytest.raises(ValueError, match='model'):
+        ControllerConfig(model=(0.6, 1.0))

@@ -3,21 +3,30 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
 
-from adp_tracker.control import (
+from adp_tracker.controllers import (
+    DEPRECATED_NAMES,
     PAPER_W0,
+    PARAMETER_SPECS,
+    STATUS_FINISHED,
+    STATUS_NO_PATH,
+    STATUS_SATURATED,
     ControllerConfig,
+    CriticSettings,
     PaperAdpController,
     RobustAdpController,
+    RobustSettings,
     make_controller,
     riccati_warm_start,
 )
-from adp_tracker.control_api import STATUS_FINISHED, STATUS_NO_PATH, STATUS_SATURATED
-from adp_tracker.critic import quadratic_form_from_weights
+from adp_tracker.controllers.critic import BOUND_MODES, quadratic_form_from_weights
 from adp_tracker.path import VineyardConfig, vineyard_path
+from adp_tracker.scenario import ScenarioError, build_scenario, parse_set
+from adp_tracker.vehicle import ActuatorLimits, VehicleConfig
 from sim_node.model import SimConfig, Simulator, SlipConfig
 
 DT = 0.02
@@ -27,7 +36,8 @@ def _closed_loop(config, n_rows, t_end_s, slip=None,
                  q0=(0.3, -0.5, math.pi / 2 + 0.2, 0.0)):
     """Run ``config`` on a vineyard of ``n_rows`` rows; returns (t, errors, outputs, ctrl)."""
     path = vineyard_path(VineyardConfig(n_rows=n_rows))
-    sim = Simulator(SimConfig(limits=config.limits, slip=slip or SlipConfig(), initial_state=q0))
+    sim = Simulator(SimConfig(limits=config.model.limits, slip=slip or SlipConfig(),
+                              initial_state=q0))
     ctrl = make_controller(config)
     ctrl.set_path(path)
     times, errors, outputs = [], [], []
@@ -48,7 +58,8 @@ def _straight_path():
 # ------------------------------------------------------------------------ command by hand
 def test_paper_command_equals_eq28_by_hand():
     ctrl = PaperAdpController(ControllerConfig(
-        controller='paper_adp', w0=tuple(np.arange(1.0, 11.0)), adaptation_enabled=False))
+        controller='paper_adp',
+        critic=CriticSettings(w0=tuple(np.arange(1.0, 11.0)), adaptation_enabled=False)))
     ctrl.set_path(_straight_path())
     # at t = 2 s the reference is q_d = [0, 1, π/2, 0]; e = [0.1, −0.2, 0.05, 0.02]
     q = np.array([0.1, 0.8, math.pi / 2 + 0.05, 0.02])
@@ -121,7 +132,8 @@ def test_slip_observer_removes_the_cross_track_offset():
     slip = SlipConfig(model='lateral', amplitude=0.2, start_s=5.0)
     results = {}
     for mode in ('observer', 'none'):
-        t, err, _, ctrl = _closed_loop(ControllerConfig(slip_compensation=mode), 1, 19.0, slip)
+        cfg = ControllerConfig(robust=RobustSettings(slip_compensation=mode))
+        t, err, _, ctrl = _closed_loop(cfg, 1, 19.0, slip)
         results[mode] = err[t > 15.0, 4]
         if mode == 'observer':
             assert ctrl.slip_left_m_s == pytest.approx(-0.2, abs=0.01)
@@ -158,8 +170,8 @@ def test_adaptation_beats_the_frozen_critic_from_a_poor_warm_start():
     path = vineyard_path(VineyardConfig())
     rms, peak = {}, {}
     for name in ('robust_adp', 'frozen_adp'):
-        cfg = ControllerConfig(controller=name, w0=w0)
-        sim = Simulator(SimConfig(limits=cfg.limits, slip=slip, noise_position_m=0.01,
+        cfg = ControllerConfig(controller=name, critic=CriticSettings(w0=w0))
+        sim = Simulator(SimConfig(limits=cfg.model.limits, slip=slip, noise_position_m=0.01,
                                   noise_heading_rad=math.radians(0.2), noise_seed=1))
         ctrl = make_controller(cfg)
         ctrl.set_path(path)
@@ -192,8 +204,8 @@ def test_runaway_weights_are_reset_to_the_warm_start():
     w0 = riccati_warm_start(ControllerConfig())
     bound = 1.001 * np.linalg.norm(w0)
     # a huge uncertainty-bound term γ_z² drives Ŵ far from the warm start
-    ctrl = RobustAdpController(ControllerConfig(weight_norm_max=10.0 * bound,
-                                                bound_mode='constant', bound_coeff=1e9))
+    ctrl = RobustAdpController(ControllerConfig(critic=CriticSettings(
+        weight_norm_max=10.0 * bound, bound_mode='constant', bound_coeff=1e9)))
     ctrl.set_path(_straight_path())
     for k in range(20):   # reference at y = 0.5 t; small unsaturated errors
         t = 1.0 + k * DT
@@ -238,37 +250,151 @@ def test_reset_and_set_adaptation():
 
 
 # ------------------------------------------------------------------------ config
-@pytest.mark.parametrize('kwargs, field', [
-    ({'controller': 'mpc'}, 'controller'), ({'wheelbase_m': 0.0}, 'wheelbase_m'),
-    ({'q_diag': (1.0, 2.0)}, 'q_diag'), ({'r_diag': (1.0, 0.0)}, 'r_diag'),
-    ({'w0': (1.0,) * 9}, 'w0'), ({'eta': -1.0}, 'eta'), ({'gamma': math.nan}, 'gamma'),
-    ({'slip_compensation': 'magic'}, 'slip_compensation'),
-    ({'filter_init': 'ones'}, 'filter_init'), ({'bound_mode': 'cubic'}, 'bound_mode'),
-    ({'adaptation_enabled': 1}, 'adaptation_enabled'),
-    ({'speed_min_m_s': 2.0}, 'speed_min_m_s'), ({'steer_max_rad': 2.0}, 'steer_max_rad'),
+@pytest.mark.parametrize('values, field', [
+    ({'controller': 'mpc'}, 'controller'), ({'model.wheelbase_m': 0.0}, 'model.wheelbase_m'),
+    ({'critic.q_diag': (1.0, 2.0)}, 'critic.q_diag'),
+    ({'critic.r_diag': (1.0, 0.0)}, 'critic.r_diag'),
+    ({'critic.w0': (1.0,) * 9}, 'critic.w0'), ({'critic.eta': -1.0}, 'critic.eta'),
+    ({'critic.gamma': math.nan}, 'critic.gamma'),
+    ({'robust.slip_compensation': 'magic'}, 'robust.slip_compensation'),
+    ({'critic.filter_init': 'ones'}, 'critic.filter_init'),
+    ({'critic.bound_mode': 'cubic'}, 'critic.bound_mode'),
+    ({'critic.adaptation_enabled': 1}, 'critic.adaptation_enabled'),
+    ({'model.limits.speed_min_m_s': 2.0}, 'model.limits.speed_min_m_s'),
+    ({'model.limits.steer_max_rad': 2.0}, 'model.limits.steer_max_rad'),
+    ({'critic.eta': 'fast'}, 'critic.eta'), ({'robust.turn_steer_margin': 1.5},
+                                             'robust.turn_steer_margin'),
+    ({'stanley.softening_m_s': 0.0}, 'stanley.softening_m_s'),
+    ({'critic': {'w0': (1.0,) * 10, 'weight_norm_max': 1.0}}, 'critic.w0'),
 ])
-def test_config_errors_name_the_field(kwargs, field):
-    with pytest.raises(ValueError, match=field):
-        ControllerConfig(**kwargs)
+def test_config_errors_start_with_the_dotted_name(values, field):
+    with pytest.raises(ValueError, match='^' + re.escape(field) + ':'):
+        ControllerConfig.from_mapping(values)
+
+
+def test_sections_validate_on_construction():
+    with pytest.raises(ValueError, match='^eta:'):
+        CriticSettings(eta=-1.0)
+    with pytest.raises(ValueError, match='^slip_compensation:'):
+        RobustSettings(slip_compensation='magic')
+    with pytest.raises(ValueError, match='^critic:'):
+        ControllerConfig(critic=RobustSettings())
 
 
 def test_from_mapping_converts_and_rejects_unknown_keys():
-    cfg = ControllerConfig.from_mapping({'controller': 'frozen_adp', 'q_diag': [1, 2, 3, 4],
-                                         'gamma': 1, 'w0': []})
-    assert cfg.q_diag == (1.0, 2.0, 3.0, 4.0) and cfg.gamma == 1.0 and cfg.w0 == ()
-    assert isinstance(cfg.gamma, float)
+    cfg = ControllerConfig.from_mapping({'controller': 'frozen_adp', 'critic': {
+        'q_diag': [1, 2, 3, 4], 'gamma': 1}, 'critic.w0': []})
+    assert cfg.critic.q_diag == (1.0, 2.0, 3.0, 4.0) and cfg.critic.gamma == 1.0
+    assert cfg.critic.w0 == () and isinstance(cfg.critic.gamma, float)
     with pytest.raises(ValueError, match='bogus_gain, wheel_base'):
         ControllerConfig.from_mapping({'bogus_gain': 1.0, 'wheel_base': 0.8})
+    with pytest.raises(ValueError, match='critic.etaa'):
+        ControllerConfig.from_mapping({'critic': {'etaa': 1.0}})
+    with pytest.raises(ValueError, match=r'critic\.eta\.x'):   # a setting is not a section
+        ControllerConfig.from_mapping({'critic': {'eta': {'x': 1.0}}})
+
+
+def test_nested_dotted_and_flat_deprecated_names_give_the_same_config():
+    nested = {'controller': 'stanley', 'model': {'wheelbase_m': 1.1, 'limits': {
+        'steer_max_rad': 0.5}}, 'critic': {'eta': 20.0, 'q_diag': [1, 2, 3, 4]},
+        'paper': {'apply_limits': True}, 'stanley': {'cross_track_gain_1_s': 3.0}}
+    dotted = {'controller': 'stanley', 'model.wheelbase_m': 1.1,
+              'model.limits.steer_max_rad': 0.5, 'critic.eta': 20, 'critic.q_diag': (1, 2, 3, 4),
+              'paper.apply_limits': True, 'stanley.cross_track_gain_1_s': 3.0}
+    mixed = {'controller': 'stanley', 'model': {'wheelbase_m': 1.1, 'limits.steer_max_rad': 0.5},
+             'critic.eta': 20.0, 'critic': {'q_diag': np.array([1.0, 2.0, 3.0, 4.0])},
+             'paper.apply_limits': True, 'stanley': {'cross_track_gain_1_s': 3.0}}
+    flat = {'controller': 'stanley', 'wheelbase_m': 1.1, 'steer_max_rad': 0.5, 'eta': 20.0,
+            'q_diag': [1, 2, 3, 4], 'paper_adp_limits': True, 'stanley_gain': 3.0}
+    configs = [ControllerConfig.from_mapping(v, on_deprecated=lambda _: None)
+               for v in (nested, dotted, mixed, flat)]
+    assert configs[0] == configs[1] == configs[2] == configs[3]
+    assert configs[0].model.limits.steer_max_rad == 0.5 and configs[0].critic.eta == 20.0
+    assert configs[0].model.limits.speed_max_m_s == 1.0     # untouched: the default
+    assert configs[0] != ControllerConfig()
+
+
+def test_deprecated_flat_name_warns_once_each():
+    with pytest.warns(DeprecationWarning, match="'eta' is deprecated.*'critic.eta'"):
+        cfg = ControllerConfig.from_mapping({'eta': 20.0})
+    assert cfg.critic.eta == 20.0
+    messages = []
+    cfg = ControllerConfig.from_mapping({'wheelbase_m': 1.0, 'xi': 5.0, 'controller': 'paper_adp',
+                                         'critic': {'gamma': 0.3}}, on_deprecated=messages.append)
+    assert len(messages) == 2 and "'model.wheelbase_m'" in messages[0]
+    assert "'critic.xi'" in messages[1] and cfg.critic.xi == 5.0
+    # the later spelling of the same setting wins (a second file or --set over a first one)
+    assert ControllerConfig.from_mapping({'critic.eta': 1.0, 'eta': 2.0},
+                                         on_deprecated=messages.append).critic.eta == 2.0
+    assert ControllerConfig.from_mapping({'eta': 2.0, 'critic': {'eta': 1.0}},
+                                         on_deprecated=messages.append).critic.eta == 1.0
+
+
+def test_every_old_flat_name_maps_to_a_setting():
+    parameters = ControllerConfig().to_parameters()
+    assert len(DEPRECATED_NAMES) == len(parameters) - 1       # every one but 'controller'
+    assert set(DEPRECATED_NAMES.values()) == set(parameters) - {'controller'}
+
+
+def test_to_parameters_round_trips_through_from_mapping():
+    cfg = ControllerConfig.from_mapping({
+        'controller': 'paper_adp', 'model.limits.steer_max_rad': math.inf,
+        'model.limits.speed_min_m_s': -math.inf, 'critic.w0': tuple(range(1, 11)),
+        'critic.r_diag': [0.1, 0.2], 'critic.filter_init': 'zero', 'robust.slip_max_m_s': 0.5,
+        'stanley.curvature_feedforward': False})
+    params = cfg.to_parameters()
+    assert params['critic.w0'] == [float(v) for v in range(1, 11)]
+    assert isinstance(params['critic.r_diag'], list) and params['controller'] == 'paper_adp'
+    assert all(isinstance(v, bool | float | str | list) for v in params.values())
+    assert ControllerConfig.from_mapping(params) == cfg
+    assert ControllerConfig.from_mapping(ControllerConfig().to_parameters()) == ControllerConfig()
+
+
+def test_parameter_specs_describe_every_setting():
+    params = ControllerConfig().to_parameters()
+    assert list(PARAMETER_SPECS) == list(params)
+    for name, spec in PARAMETER_SPECS.items():
+        assert spec.name == name and spec.default == params[name] and spec.summary
+        if isinstance(spec.default, float):
+            assert spec.unit and spec.description.endswith(f'[{spec.unit}]'), name
+    assert PARAMETER_SPECS['critic.eta'].description.endswith('[1/s]')
+    assert PARAMETER_SPECS['critic.eta'].from_value == 0.0
+    assert PARAMETER_SPECS['robust.turn_steer_margin'].to_value == 1.0
+    assert PARAMETER_SPECS['model.limits.speed_min_m_s'].from_value is None
+    assert 'stanley' in PARAMETER_SPECS['controller'].choices
+    assert PARAMETER_SPECS['critic.bound_mode'].choices == BOUND_MODES  # one BOUND_MODES
+    assert PARAMETER_SPECS['critic.filter_init'].choices == ('default', 'paper', 'zero')
+    assert PARAMETER_SPECS['critic.q_diag'].from_value is None      # lists have no ROS range
+
+
+def test_scenario_controller_section_takes_nested_dotted_and_flat_keys():
+    nested = build_scenario({'controller': {'critic': {'eta': 20.0},
+                                            'model': {'wheelbase_m': 1.0}}})
+    with pytest.warns(DeprecationWarning) as record:
+        flat = build_scenario({'controller': {'eta': 20.0, 'wheelbase_m': 1.0}})
+    assert ["'eta'" in str(w.message) for w in record] == [True, False]
+    dotted = build_scenario({}).with_overrides(
+        parse_set(['controller.critic.eta=20', 'controller.model.wheelbase_m=1.0']))
+    assert nested.controller_config() == flat.controller_config() == dotted.controller_config()
+    assert nested.controller['model.wheelbase_m'] == 1.0
+    assert nested.controller_config().critic.eta == 20.0
+    # an override wins over the file whatever its spelling
+    with pytest.warns(DeprecationWarning, match="'eta'"):
+        later = nested.with_overrides({'controller.eta': 5.0})
+    assert later.controller_config().critic.eta == 5.0
+    assert later.with_overrides({'controller.critic.eta': 7.0}).controller_config().critic.eta \
+        == 7.0
+    with pytest.raises(ScenarioError, match=r'controller\.critic\.q_diag'):
+        build_scenario({'controller': {'critic': {'q_diag': [1.0, 2.0]}}})
 
 
 def test_positive_definite_guard_rejects_indefinite_updates():
     # unlimited actuators, large initial errors: unguarded learning made V̂ indefinite and the
     # loop diverged at 14 s on the paper scenario; the guard skips such updates
-    inf = math.inf
-    common = {'steer_max_rad': inf, 'steer_rate_max_rad_s': inf, 'speed_min_m_s': -inf,
-              'speed_max_m_s': inf}
+    unlimited = VehicleConfig(limits=ActuatorLimits())
     for guard in (True, False):
-        ctrl = make_controller(ControllerConfig(require_positive_definite=guard, **common))
+        ctrl = make_controller(ControllerConfig(
+            model=unlimited, critic=CriticSettings(require_positive_definite=guard)))
         ctrl.set_path(_straight_path())
         for k in range(25):
             t = k * DT

@@ -1,6 +1,7 @@
 """The `controller` node in-process with the simulator: closed loop, missing path, bad input."""
 
 import math
+import pathlib
 
 from conftest import spin_until
 from geometry_msgs.msg import PoseStamped, Twist
@@ -14,6 +15,7 @@ from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import SetBool
 
 from adp_tracker.controller_node import ControllerNode
+from adp_tracker.controllers import ControllerConfig
 from adp_tracker.msgconv import s_to_sec_nanosec, yaw_to_quaternion
 from adp_tracker.path import VineyardConfig, vineyard_path
 from adp_tracker.rosutil import LATCHED_QOS, RELIABLE_QOS
@@ -155,12 +157,59 @@ def test_nan_odometry_is_ignored_and_no_nan_published(ros_context, executor):
 def test_bad_gain_is_refused_and_good_one_applied(ros_context, executor):
     controller = ControllerNode(context=ros_context)
     executor.add_node(controller)
-    result = controller.set_parameters([Parameter('q_diag', value=[1.0, 2.0, 3.0])])[0]
-    assert not result.successful and 'q_diag' in result.reason
+    result = controller.set_parameters([Parameter('critic.q_diag', value=[1.0, 2.0, 3.0])])[0]
+    assert not result.successful and 'critic.q_diag' in result.reason
     result = controller.set_parameters([Parameter('controller', value='mpc')])[0]
     assert not result.successful
-    assert controller.set_parameters([Parameter('xi', value=10.0)])[0].successful
-    assert controller.config.xi == 10.0
+    assert controller.set_parameters([Parameter('critic.xi', value=10.0)])[0].successful
+    assert controller.config.critic.xi == 10.0
+
+
+def test_parameters_are_dotted_and_described(ros_context):
+    controller = ControllerNode(context=ros_context)
+    try:
+        eta = controller.describe_parameter('critic.eta')
+        assert eta.description.endswith('[1/s]')
+        assert eta.floating_point_range[0].from_value == 0.0
+        assert 'stanley' in controller.describe_parameter('controller').additional_constraints
+        assert controller.get_parameter('model.limits.steer_max_rad').value == 0.6
+        assert 'use critic.eta' in controller.describe_parameter('eta').description
+    finally:
+        controller.destroy_node()
+
+
+def test_deprecated_flat_names_are_applied_to_the_dotted_ones(ros_context):
+    controller = ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter('eta', value=20), Parameter('wheelbase_m', value=1.1)])
+    try:
+        # at start-up: the value is applied to (and shown on) the dotted name
+        assert controller.config.critic.eta == 20.0 and controller.config.model.wheelbase_m == 1.1
+        assert controller.get_parameter('critic.eta').value == 20.0
+        # at runtime, the same
+        assert controller.set_parameters([Parameter('xi', value=10.0)])[0].successful
+        assert controller.config.critic.xi == 10.0
+        assert controller.get_parameter('critic.xi').value == 10.0
+        assert controller.set_parameters([Parameter('critic.xi', value=20.0)])[0].successful
+        assert controller.config.critic.xi == 20.0   # the dotted name is the one that counts
+        result = controller.set_parameters([Parameter('q_diag', value=[1.0, 2.0, 3.0])])[0]
+        assert not result.successful and 'q_diag' in result.reason
+        result = controller.set_parameters([Parameter('eta', value='fast')])[0]
+        assert not result.successful and 'eta' in result.reason
+        assert controller.config.critic.eta == 20.0
+    finally:
+        controller.destroy_node()
+
+
+@pytest.mark.parametrize('name, value, match', [
+    ('critic.w0', [1.0, 2.0], r'critic\.w0'),
+    ('w0', [1.0, 2.0], r'critic\.w0'),
+    ('model.limits.speed_min_m_s', 5.0, r'model\.limits\.speed_min_m_s'),
+    ('stanley_softening_m_s', 'soft',
+     r'stanley\.softening_m_s \(given as stanley_softening_m_s\)'),
+])
+def test_bad_value_at_start_up_is_refused_with_the_reason(ros_context, name, value, match):
+    with pytest.raises(ValueError, match=match):
+        ControllerNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
 
 
 def test_freeze_service_stops_the_weights(ros_context, executor):
@@ -221,3 +270,24 @@ def test_reset_critic_service_restores_the_warm_start(ros_context, executor):
     future = client.call_async(Trigger.Request())
     assert spin_until(executor, future.done, 10.0) and future.result().success
     np.testing.assert_allclose(controller.controller.weights, warm, rtol=1e-6)
+
+
+def test_nested_params_file_gives_the_dotted_parameters(ros_context, tmp_path):
+    shipped = pathlib.Path(__file__).resolve().parents[1] / 'config' / 'controller.yaml'
+    controller = ControllerNode(context=ros_context, cli_args=[
+        '--ros-args', '--params-file', str(shipped), '-p', 'use_sim_time:=false'])
+    try:
+        assert controller.get_parameter('critic.eta').value == 100.0
+        assert controller.get_parameter('model.limits.steer_max_rad').value == 0.6
+        assert controller.config == ControllerConfig()   # the file holds the defaults
+    finally:
+        controller.destroy_node()
+    old = tmp_path / 'old.yaml'   # a params file with the old flat names still works
+    old.write_text('controller:\n  ros__parameters:\n    eta: 30.0\n    steer_max_rad: 0.5\n')
+    controller = ControllerNode(context=ros_context,
+                                cli_args=['--ros-args', '--params-file', str(old)])
+    try:
+        assert controller.config.critic.eta == 30.0
+        assert controller.config.model.limits.steer_max_rad == 0.5
+    finally:
+        controller.destroy_node()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from adp_tracker.critic import (
+from adp_tracker.controllers.critic import (
     Critic,
     CriticConfig,
     quadratic_basis,

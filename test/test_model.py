@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from adp_tracker.control_api import ActuatorLimits
+from adp_tracker.vehicle import ActuatorLimits
 from sim_node.model import SimConfig, Simulator, SlipConfig, input_matrix, state_derivative
 
 L = 0.8

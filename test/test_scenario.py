@@ -62,7 +62,7 @@ def test_overrides_second_file_and_set(tmp_path):
     ('scenario:\n  controller:\n    controller: mpc\n', r'controller\.controller'),
     ('scenario:\n  sim:\n    slip_model: mud\n', r'sim\.slip_model'),
     ('scenario:\n  duration: 3\n', r'unknown key\(s\) duration'),
-    ('scenario:\n  controller:\n    q_diag: [1.0, 2.0]\n', r'controller\.q_diag'),
+    ('scenario:\n  controller:\n    q_diag: [1.0, 2.0]\n', r'controller\.critic\.q_diag'),
     ('scenario:\n  sim:\n    physics_dt_s: 0.003\n', r'sim\.physics_dt_s'),
     ('scenario:\n  analysis:\n    windows:\n      late: [30.0, 10.0]\n',
      r'analysis\.windows\.late'),

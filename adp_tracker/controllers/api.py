@@ -10,17 +10,26 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
-
-from adp_tracker.vehicle import ActuatorLimits  # noqa: F401 (re-exported)
+from numpy.typing import NDArray
 
 if TYPE_CHECKING:
     from adp_tracker.path import ReferencePath
+
+__all__ = ['STATUSES', 'STATUS_FINISHED', 'STATUS_NO_PATH', 'STATUS_SATURATED',
+           'STATUS_STALE_ODOMETRY', 'STATUS_TRACKING', 'ControlOutput', 'FloatArray',
+           'TrackingController']
+
+#: a float64 numpy array (states, errors, weights)
+FloatArray = NDArray[np.float64]
 
 STATUS_TRACKING = 'tracking'
 STATUS_NO_PATH = 'no_path'
 STATUS_STALE_ODOMETRY = 'stale_odometry'
 STATUS_SATURATED = 'saturated'
 STATUS_FINISHED = 'finished'
+#: every value of ``ControlOutput.status`` (and of the node's ``controller_status`` topic)
+STATUSES = (STATUS_TRACKING, STATUS_NO_PATH, STATUS_STALE_ODOMETRY, STATUS_SATURATED,
+            STATUS_FINISHED)
 
 
 @dataclass(frozen=True)
@@ -36,9 +45,9 @@ class ControlOutput:
     speed_m_s: float
     steer_rate_rad_s: float
     status: str
-    errors: np.ndarray
+    errors: FloatArray
     saturated: bool = False
-    weights: np.ndarray | None = None
+    weights: FloatArray | None = None
 
 
 class TrackingController(Protocol):
@@ -56,8 +65,22 @@ class TrackingController(Protocol):
     def set_adaptation(self, enabled: bool) -> None:
         """Freeze (False) or resume (True) online learning; a no-op without a critic."""
 
-    def step(self, t_s: float, q: np.ndarray, dt_s: float) -> ControlOutput:
+    def step(self, t_s: float, q: FloatArray, dt_s: float) -> ControlOutput:
         """Command for state ``q`` = [x, y, θ, δ] measured at time ``t_s`` [s].
 
         ``dt_s`` is the time since the previous step (the control period) [s].
         """
+
+    def command_applied(self, speed_m_s: float, steer_rate_rad_s: float) -> None:
+        """The command actually sent when it is not the last output (e.g. zero when stale).
+
+        Estimators that integrate the command (the slip observer) use it; others ignore it.
+        """
+
+    @property
+    def n_weight_resets(self) -> int:
+        """Safety resets of the critic weights so far (0 without a critic)."""
+
+    @property
+    def last_reset_reason(self) -> str:
+        """Why the critic weights were last reset ('' if never or without a critic)."""

@@ -21,10 +21,20 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.linalg import lapack
 
+from adp_tracker.controllers.api import FloatArray
+
+__all__ = ['BOUND_MODES', 'NORMALIZATIONS', 'Critic', 'CriticConfig', 'basis_pairs',
+           'basis_size', 'quadratic_basis', 'quadratic_basis_jacobian',
+           'quadratic_form_from_weights', 'weight_labels', 'weights_from_quadratic_form']
+
+#: the uncertainty-bound term γ_z²(e) of Eq. 17: 0, a constant, or coeff·‖e‖²
 BOUND_MODES = ('zero', 'constant', 'quadratic')
 NORMALIZATIONS = ('none', 'error_norm')
+
+IndexArray = NDArray[np.intp]
 
 
 def basis_size(n_states: int) -> int:
@@ -32,7 +42,7 @@ def basis_size(n_states: int) -> int:
     return n_states * (n_states + 1) // 2
 
 
-def basis_pairs(n_states: int) -> tuple[np.ndarray, np.ndarray]:
+def basis_pairs(n_states: int) -> tuple[IndexArray, IndexArray]:
     """Index arrays (i, j), i ≤ j, of the basis terms in Eq. 30 order (row-major triangle)."""
     i_idx, j_idx = np.triu_indices(n_states)
     return i_idx.astype(np.intp), j_idx.astype(np.intp)
@@ -44,14 +54,14 @@ def weight_labels(n_states: int, prefix: str = 'e') -> tuple[str, ...]:
     return tuple(f'w_{prefix}{i + 1}{prefix}{j + 1}' for i, j in zip(i_idx, j_idx, strict=True))
 
 
-def quadratic_basis(e: np.ndarray) -> np.ndarray:
+def quadratic_basis(e: FloatArray) -> FloatArray:
     """φ(e): (k,) quadratic monomials of the error vector ``e`` (n,), Eq. 30 order."""
     e = np.asarray(e, dtype=float)
     i_idx, j_idx = basis_pairs(e.shape[0])
     return e[i_idx] * e[j_idx]
 
 
-def quadratic_basis_jacobian(e: np.ndarray) -> np.ndarray:
+def quadratic_basis_jacobian(e: FloatArray) -> FloatArray:
     """∇φ(e): (k, n) Jacobian, row r = ∂(e_i e_j)/∂e."""
     e = np.asarray(e, dtype=float)
     n = e.shape[0]
@@ -63,7 +73,7 @@ def quadratic_basis_jacobian(e: np.ndarray) -> np.ndarray:
     return jac
 
 
-def weights_from_quadratic_form(p: np.ndarray) -> np.ndarray:
+def weights_from_quadratic_form(p: FloatArray) -> FloatArray:
     """Weights W with Wᵀφ(e) = eᵀPe: W_ii = P_ii, W_ij = P_ij + P_ji (= 2P_ij if symmetric)."""
     p = np.asarray(p, dtype=float)
     i_idx, j_idx = basis_pairs(p.shape[0])
@@ -73,7 +83,7 @@ def weights_from_quadratic_form(p: np.ndarray) -> np.ndarray:
     return w
 
 
-def quadratic_form_from_weights(w: np.ndarray, n_states: int) -> np.ndarray:
+def quadratic_form_from_weights(w: FloatArray, n_states: int) -> FloatArray:
     """Symmetric P with eᵀPe = Wᵀφ(e)."""
     i_idx, j_idx = basis_pairs(n_states)
     p = np.zeros((n_states, n_states))
@@ -162,8 +172,8 @@ class Critic:
     ``last_reset_reason`` ('' or why).
     """
 
-    def __init__(self, config: CriticConfig, w0: np.ndarray, e0: np.ndarray | None = None,
-                 o0: np.ndarray | None = None) -> None:
+    def __init__(self, config: CriticConfig, w0: FloatArray, e0: FloatArray | None = None,
+                 o0: FloatArray | None = None) -> None:
         self.config = config
         n, k = config.n_states, config.n_weights
         self._w0 = self._checked(w0, (k,), 'w0')
@@ -186,7 +196,7 @@ class Critic:
         self.reset()
 
     @staticmethod
-    def _checked(value: np.ndarray, shape: tuple[int, ...], name: str) -> np.ndarray:
+    def _checked(value: FloatArray, shape: tuple[int, ...], name: str) -> FloatArray:
         arr = np.array(value, dtype=float)
         if arr.shape != shape:
             raise ValueError(f'{name}: expected shape {shape}, got {arr.shape}')
@@ -203,13 +213,13 @@ class Critic:
         self._grad_matrix = np.zeros((self.config.n_states, self.config.n_states))
         self._refresh_grad_matrix()
 
-    def set_weights(self, w: np.ndarray) -> None:
+    def set_weights(self, w: FloatArray) -> None:
         """Overwrite the current weights (k,) (e.g. for a hand-checked test)."""
         self.weights = self._checked(w, (self.config.n_weights,), 'weights')
         self._refresh_grad_matrix()
 
     @property
-    def warm_start(self) -> np.ndarray:
+    def warm_start(self) -> FloatArray:
         """Copy of the warm-start weights."""
         return self._w0.copy()
 
@@ -222,37 +232,37 @@ class Critic:
         flat[self._flat_ji] += self.weights
 
     # ----------------------------------------------------------------- evaluation
-    def phi(self, e: np.ndarray) -> np.ndarray:
+    def phi(self, e: FloatArray) -> FloatArray:
         """φ(e) (k,)."""
         return e[self._i_idx] * e[self._j_idx]
 
-    def jacobian(self, e: np.ndarray) -> np.ndarray:
+    def jacobian(self, e: FloatArray) -> FloatArray:
         """∇φ(e) (k, n)."""
         return quadratic_basis_jacobian(e)
 
-    def value(self, e: np.ndarray) -> float:
+    def value(self, e: FloatArray) -> float:
         """V̂(e) = Ŵᵀφ(e) (Eq. 13)."""
         return float(self.weights @ self.phi(e))
 
-    def value_gradient(self, e: np.ndarray) -> np.ndarray:
+    def value_gradient(self, e: FloatArray) -> FloatArray:
         """∇φ(e)ᵀŴ (n,) = dV̂/de."""
         return self._grad_matrix @ e
 
-    def control(self, e: np.ndarray, g: np.ndarray) -> np.ndarray:
+    def control(self, e: FloatArray, g: FloatArray) -> FloatArray:
         """Û = −½R⁻¹g(e)ᵀ∇φ(e)ᵀŴ (Eq. 14/28); ``g`` is (n, m)."""
         return -self._r_inv_half * (g.T @ (self._grad_matrix @ e))
 
-    def disturbance(self, e: np.ndarray, h: np.ndarray) -> np.ndarray:
+    def disturbance(self, e: FloatArray, h: FloatArray) -> FloatArray:
         """Worst-case ẑ = 1/(2·att²)·h(e)ᵀ∇φ(e)ᵀŴ (Eq. 15); ``h`` is (n, p)."""
         att = self.config.attenuation_level
         return (0.5 / (att * att)) * (h.T @ (self._grad_matrix @ e))
 
-    def regressor(self, e: np.ndarray, e_dot: np.ndarray) -> np.ndarray:
+    def regressor(self, e: FloatArray, e_dot: FloatArray) -> FloatArray:
         """A = −γφ(e) + ∇φ(e)·ė (Eq. 16) with ė = f + g u the model error rate (n,)."""
         i, j = self._i_idx, self._j_idx
         return -self.config.gamma * (e[i] * e[j]) + e[i] * e_dot[j] + e[j] * e_dot[i]
 
-    def target(self, e: np.ndarray, u: np.ndarray) -> float:
+    def target(self, e: FloatArray, u: FloatArray) -> float:
         """B = γ_z²(e) + eᵀQe + uᵀRu (Eq. 17)."""
         cost = float(np.dot(self._q * e, e) + np.dot(self._r * u, u))
         mode = self.config.bound_mode
@@ -263,7 +273,7 @@ class Critic:
         return cost
 
     # ----------------------------------------------------------------- learning
-    def update_ab(self, a: np.ndarray, b: float, dt_s: float) -> bool:
+    def update_ab(self, a: FloatArray, b: float, dt_s: float) -> bool:
         """One step of the law with regressor ``a`` (k,) and target ``b`` held over ``dt_s``.
 
         Returns True if the weights were reset (non-finite or norm above the bound).
@@ -311,7 +321,7 @@ class Critic:
         self._refresh_grad_matrix()
         return False
 
-    def update(self, e: np.ndarray, e_dot: np.ndarray, u: np.ndarray, dt_s: float) -> bool:
+    def update(self, e: FloatArray, e_dot: FloatArray, u: FloatArray, dt_s: float) -> bool:
         """One step of the adaptive law from error ``e``, model rate ``e_dot``, control ``u``.
 
         Returns True if the weights were reset.

@@ -1,0 +1,53 @@
+"""Tracking controllers behind one protocol, and their nested configuration (ROS-free).
+
+- ``robust_adp`` (default), ``frozen_adp``: :mod:`~adp_tracker.controllers.robust_adp`
+- ``paper_adp``: :mod:`~adp_tracker.controllers.paper_adp`
+- ``pure_pursuit``, ``stanley``: :mod:`~adp_tracker.controllers.pure_pursuit`,
+  :mod:`~adp_tracker.controllers.stanley`
+
+``make_controller(ControllerConfig.from_mapping({...}))`` builds any of them; every controller
+implements :class:`TrackingController`. See docs/controller.md.
+"""
+
+from adp_tracker.controllers.api import (
+    STATUS_FINISHED,
+    STATUS_NO_PATH,
+    STATUS_SATURATED,
+    STATUS_STALE_ODOMETRY,
+    STATUS_TRACKING,
+    STATUSES,
+    ControlOutput,
+    TrackingController,
+)
+from adp_tracker.controllers.config import (
+    ADP_CONTROLLERS,
+    CONTROLLERS,
+    DEPRECATED_NAMES,
+    PARAMETER_SPECS,
+    SETTING_DEFAULTS,
+    ControllerConfig,
+    CriticSettings,
+    FinishSettings,
+    GeometricSettings,
+    PaperSettings,
+    ParameterSpec,
+    ParameterValue,
+    PurePursuitSettings,
+    RobustSettings,
+    StanleySettings,
+    dotted_parameters,
+)
+from adp_tracker.controllers.factory import make_controller
+from adp_tracker.controllers.paper_adp import PAPER_W0, PaperAdpController
+from adp_tracker.controllers.pure_pursuit import PurePursuitController
+from adp_tracker.controllers.robust_adp import RobustAdpController, riccati_warm_start
+from adp_tracker.controllers.stanley import StanleyController
+
+__all__ = ['ADP_CONTROLLERS', 'CONTROLLERS', 'DEPRECATED_NAMES', 'PAPER_W0', 'PARAMETER_SPECS',
+           'SETTING_DEFAULTS', 'STATUSES', 'STATUS_FINISHED', 'STATUS_NO_PATH', 'STATUS_SATURATED',
+           'STATUS_STALE_ODOMETRY', 'STATUS_TRACKING', 'ControlOutput', 'ControllerConfig',
+           'CriticSettings', 'FinishSettings', 'GeometricSettings', 'PaperAdpController',
+           'PaperSettings', 'ParameterSpec', 'ParameterValue', 'PurePursuitController',
+           'PurePursuitSettings', 'RobustAdpController', 'RobustSettings', 'StanleyController',
+           'StanleySettings', 'TrackingController', 'dotted_parameters', 'make_controller',
+           'riccati_warm_start']

@@ -1,0 +1,344 @@
+"""The controllers' configuration: one frozen, validated tree of sections (ROS-free).
+
+Dotted names address every setting (``critic.eta``, ``model.limits.steer_max_rad``); they are
+the controller node's parameter names and the keys of a scenario's ``controller:`` section.
+:meth:`ControllerConfig.from_mapping` reads nested mappings, dotted keys or a mix, and for
+one release the old flat names (``eta``, ``wheelbase_m``, ``paper_adp_limits``, ... see
+:data:`DEPRECATED_NAMES`) with a deprecation warning; :meth:`ControllerConfig.to_parameters`
+gives the dotted names back. :data:`PARAMETER_SPECS` describes each (unit, range, choices).
+
+Empty lists / 'default' mean "the formulation's default" (paper: Eq. 29; robust: see
+``robust_adp.ROBUST_Q_DIAG`` / ``ROBUST_R_DIAG`` and the Riccati warm start).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+import math
+from types import MappingProxyType
+import warnings
+
+import numpy as np
+
+from adp_tracker.controllers.critic import BOUND_MODES, NORMALIZATIONS
+from adp_tracker.controllers.settings import (
+    SPEC_KEY,
+    CheckedSection,
+    FieldSpec,
+    SettingValue,
+    check_fields,
+    coerce,
+    dotted_items,
+    flatten,
+    leaf_fields,
+    rebuild,
+    setting,
+)
+from adp_tracker.vehicle import VehicleConfig
+
+__all__ = ['ADP_CONTROLLERS', 'CONTROLLERS', 'DEPRECATED_NAMES', 'FILTER_INITS',
+           'PARAMETER_SPECS', 'POLICY_INPUT_MATRICES', 'SETTING_DEFAULTS', 'SLIP_COMPENSATIONS',
+           'ControllerConfig',
+           'CriticSettings', 'FinishSettings', 'GeometricSettings', 'PaperSettings',
+           'ParameterSpec', 'ParameterValue', 'PurePursuitSettings', 'RobustSettings',
+           'StanleySettings', 'dotted_parameters']
+
+CONTROLLERS = ('robust_adp', 'paper_adp', 'frozen_adp', 'pure_pursuit', 'stanley')
+ADP_CONTROLLERS = ('robust_adp', 'paper_adp', 'frozen_adp')
+FILTER_INITS = ('default', 'paper', 'zero')
+SLIP_COMPENSATIONS = ('observer', 'none')
+POLICY_INPUT_MATRICES = ('crab', 'exact')
+
+#: a setting as a ROS parameter value (lists of numbers instead of tuples)
+ParameterValue = bool | int | float | str | list[float]
+
+
+@dataclass(frozen=True)
+class CriticSettings(CheckedSection):
+    """The critic V̂ = Ŵᵀφ(e) and its adaptive law (paper Eq. 13–24, 29) as the ADP use it."""
+
+    q_diag: tuple[float, ...] = setting(
+        (), 'state weights Q (diagonal, 4 entries; [] = formulation default)', '-',
+        min_value=0.0, lengths=(0, 4))
+    r_diag: tuple[float, ...] = setting(
+        (), 'input weights R (diagonal, 2 entries; [] = formulation default)', '-',
+        min_value=0.0, min_exclusive=True, lengths=(0, 2))
+    gamma: float = setting(0.5, 'discount rate γ of the value function (Eq. 6, 16)', '1/s',
+                           min_value=0.0, finite=True)
+    attenuation: float = setting(
+        0.0, 'H∞ attenuation level of the worst-case disturbance (Eq. 11/15; 0 = gamma)', '-',
+        min_value=0.0, finite=True)
+    eta: float = setting(100.0, 'forgetting rate η of the filtered regressors E, O (Eq. 19-20)',
+                         '1/s', min_value=0.0, finite=True)
+    xi: float = setting(50.0, 'learning gain ξ of the weight law (Eq. 24)', '-', min_value=0.0,
+                        finite=True)
+    w0: tuple[float, ...] = setting(
+        (), 'initial critic weights Ŵ(0), 10 entries ([] = formulation default)', '-',
+        lengths=(0, 10))
+    filter_init: str = setting(
+        'default', "initial filters E(0), O(0): default = the formulation's, paper = I and 1 "
+        '(Eq. 29), zero', choices=FILTER_INITS)
+    bound_mode: str = setting('zero', 'uncertainty-bound term γ_z²(e) of Eq. 17',
+                              choices=BOUND_MODES)
+    bound_coeff: float = setting(0.0, 'coefficient of the bound term (constant or ·‖e‖²)', '-',
+                                 min_value=0.0, finite=True)
+    weight_norm_max: float = setting(
+        1.0e4, 'critic weights above this norm are reset to the warm start', '-',
+        min_value=0.0, min_exclusive=True)
+    adaptation_enabled: bool = setting(True, 'learn online (false = frozen critic)')
+    adapt_when_saturated: bool = setting(False, 'robust: learn also on saturated steps')
+    require_positive_definite: bool = setting(
+        True, 'robust: skip updates that would make V̂ indefinite')
+    adapt_error_norm_max: float = setting(
+        math.inf, 'robust: learn only while ‖e‖ is below this (the compact set Ω)', '-',
+        min_value=0.0, min_exclusive=True)
+    normalization: str = setting('none', 'divide A, B by ‖e‖² + floor² (error_norm) or not',
+                                 choices=NORMALIZATIONS)
+    normalization_floor_m: float = setting(0.01, 'floor of the error normalization', 'm',
+                                           min_value=0.0, min_exclusive=True)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.w0 and np.linalg.norm(self.w0) > self.weight_norm_max:
+            raise ValueError('w0: norm is above weight_norm_max')
+
+
+@dataclass(frozen=True)
+class RobustSettings(CheckedSection):
+    """The robust formulation: warm start, slip observer, policy input matrix, turn margin."""
+
+    design_speed_m_s: float = setting(
+        0.5, 'speed of the linearization used for the Riccati warm start', 'm/s',
+        min_value=0.0, min_exclusive=True)
+    slip_compensation: str = setting(
+        'observer', 'online slip estimate feeding the crab angle and speed',
+        choices=SLIP_COMPENSATIONS)
+    slip_observer_bandwidth_rad_s: float = setting(
+        4.0, 'bandwidth of the position (velocity slip) observer', 'rad/s', min_value=0.0,
+        finite=True)
+    steer_observer_bandwidth_rad_s: float = setting(
+        5.0, 'bandwidth of the steering (steering-rate slip) observer', 'rad/s', min_value=0.0,
+        finite=True)
+    slip_max_m_s: float = setting(1.0, 'largest velocity slip the observer estimates', 'm/s',
+                                  min_value=0.0, finite=True)
+    policy_input_matrix: str = setting(
+        'exact', 'input matrix g of the policy: at the heading error (exact) or at e_ψ (crab)',
+        choices=POLICY_INPUT_MATRICES)
+    turn_steer_margin: float = setting(
+        0.85, 'share of the steering limit a turn under slip may need (speeds up if more)', '-',
+        min_value=0.0, max_value=1.0, min_exclusive=True)
+
+
+@dataclass(frozen=True)
+class PaperSettings(CheckedSection):
+    """The paper's formulation (``paper_adp``)."""
+
+    apply_limits: bool = setting(False, 'apply the actuator limits (model.limits) to paper_adp')
+
+
+@dataclass(frozen=True)
+class FinishSettings(CheckedSection):
+    """End of the path: stop at its end once the schedule is over, or after a timeout."""
+
+    tolerance_m: float = setting(0.1, 'finished within this of the path end', 'm',
+                                 min_value=0.0, min_exclusive=True)
+    timeout_s: float = setting(10.0, 'finished this long after the schedule ended anyway', 's',
+                               min_value=0.0, finite=True)
+
+
+@dataclass(frozen=True)
+class GeometricSettings(CheckedSection):
+    """Shared by pure pursuit and Stanley: steering servo and schedule-keeping speed."""
+
+    steer_gain_1_s: float = setting(5.0, 'steering servo gain k_δ: δ̇ = k_δ·(δ_des − δ)', '1/s',
+                                    min_value=0.0, min_exclusive=True, finite=True)
+    speed_gain_1_s: float = setting(0.5, 'along-track gain k_v: v = v_d − k_v·e_along', '1/s',
+                                    min_value=0.0, finite=True)
+
+
+@dataclass(frozen=True)
+class PurePursuitSettings(CheckedSection):
+    """Pure pursuit: look-ahead l_d = lookahead_m + lookahead_gain_s·v_d."""
+
+    lookahead_m: float = setting(0.8, 'pure pursuit look-ahead distance', 'm', min_value=0.0,
+                                 min_exclusive=True, finite=True)
+    lookahead_gain_s: float = setting(0.0, 'look-ahead growth with the reference speed', 's',
+                                      min_value=0.0, finite=True)
+
+
+@dataclass(frozen=True)
+class StanleySettings(CheckedSection):
+    """Stanley on the front axle: δ = δ_d − k_ψ·ψ − atan(k·e_f / (k_soft + v))."""
+
+    cross_track_gain_1_s: float = setting(2.0, 'Stanley cross-track gain k', '1/s',
+                                          min_value=0.0, finite=True)
+    softening_m_s: float = setting(0.1, 'Stanley softening speed k_soft', 'm/s',
+                                   min_value=0.0, min_exclusive=True, finite=True)
+    heading_gain: float = setting(1.0, 'Stanley heading gain k_ψ', '-', min_value=0.0,
+                                  finite=True)
+    curvature_feedforward: bool = setting(
+        True, "track the reference vehicle's front-axle path with δ_d (false = textbook)")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Configuration of every controller: which one runs, its model of the robot, the sections.
+
+    ``model`` is the controller's internal model of the robot (wheelbase, actuator limits).
+    """
+
+    controller: str = setting('robust_adp', 'which controller runs', choices=CONTROLLERS)
+    model: VehicleConfig = field(default_factory=VehicleConfig)
+    critic: CriticSettings = field(default_factory=CriticSettings)
+    robust: RobustSettings = field(default_factory=RobustSettings)
+    paper: PaperSettings = field(default_factory=PaperSettings)
+    finish: FinishSettings = field(default_factory=FinishSettings)
+    geometric: GeometricSettings = field(default_factory=GeometricSettings)
+    pure_pursuit: PurePursuitSettings = field(default_factory=PurePursuitSettings)
+    stanley: StanleySettings = field(default_factory=StanleySettings)
+
+    def __post_init__(self) -> None:
+        check_fields(self)  # first: a bad 'controller' is named before the sections' types
+        for name, cls in (('model', VehicleConfig), ('critic', CriticSettings),
+                          ('robust', RobustSettings), ('paper', PaperSettings),
+                          ('finish', FinishSettings), ('geometric', GeometricSettings),
+                          ('pure_pursuit', PurePursuitSettings), ('stanley', StanleySettings)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f'{name}: must be a {cls.__name__}, got {getattr(self, name)!r}')
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, object], *,
+                     on_deprecated: Callable[[str], None] | None = None) -> ControllerConfig:
+        """Build from nested mappings, dotted keys or a mix (e.g. ROS parameters, YAML).
+
+        Old flat names are mapped to their dotted name and reported once each through
+        ``on_deprecated`` (default: a DeprecationWarning). The same setting given twice
+        (under two spellings, after merging files) takes the later value. Unknown names
+        raise ValueError naming them; lists become tuples, ints are accepted for floats; a
+        bad value raises ValueError starting with its dotted name (``critic.eta: ...``).
+        """
+        given = dotted_parameters(values, on_deprecated=on_deprecated)
+        defaults = SETTING_DEFAULTS
+        unknown = sorted(set(given) - set(defaults))
+        if unknown:
+            raise ValueError(f'unknown controller parameter(s): {", ".join(unknown)}')
+        coerced = {name: coerce(name, value, defaults[name]) for name, value in given.items()}
+        return rebuild(cls(), coerced)
+
+    def to_parameters(self) -> dict[str, ParameterValue]:
+        """Every setting as dotted name → value, tuples as lists (the node's parameters)."""
+        return {name: list(value) if isinstance(value, tuple) else value
+                for name, value in flatten(self).items()}
+
+
+def _deprecated_names() -> dict[str, str]:
+    """Old flat parameter → dotted name: the section's own name unless renamed."""
+    renamed = {'paper_adp_limits': 'paper.apply_limits',
+               'finish_tolerance_m': 'finish.tolerance_m',
+               'finish_timeout_s': 'finish.timeout_s',
+               'stanley_gain': 'stanley.cross_track_gain_1_s',
+               'stanley_softening_m_s': 'stanley.softening_m_s'}
+    same = {'model': ('wheelbase_m',),
+            'model.limits': ('steer_max_rad', 'steer_rate_max_rad_s', 'speed_min_m_s',
+                             'speed_max_m_s'),
+            'critic': ('q_diag', 'r_diag', 'gamma', 'attenuation', 'eta', 'xi', 'w0',
+                       'filter_init', 'bound_mode', 'bound_coeff', 'weight_norm_max',
+                       'adaptation_enabled', 'adapt_when_saturated',
+                       'require_positive_definite', 'adapt_error_norm_max', 'normalization',
+                       'normalization_floor_m'),
+            'robust': ('design_speed_m_s', 'slip_compensation', 'slip_observer_bandwidth_rad_s',
+                       'steer_observer_bandwidth_rad_s', 'slip_max_m_s', 'policy_input_matrix',
+                       'turn_steer_margin'),
+            'geometric': ('steer_gain_1_s', 'speed_gain_1_s'),
+            'pure_pursuit': ('lookahead_m', 'lookahead_gain_s'),
+            'stanley': ('heading_gain', 'curvature_feedforward')}
+    for section, names in same.items():
+        renamed.update({name: f'{section}.{name}' for name in names})
+    return renamed
+
+
+#: the old flat parameter names (accepted for one release) → their dotted names
+DEPRECATED_NAMES: Mapping[str, str] = MappingProxyType(_deprecated_names())
+#: every dotted setting → its default (lists as tuples)
+SETTING_DEFAULTS: Mapping[str, SettingValue] = MappingProxyType(flatten(ControllerConfig()))
+
+
+def _warn(message: str) -> None:
+    warnings.warn(message, DeprecationWarning, stacklevel=4)
+
+
+def dotted_parameters(values: Mapping[str, object], *,
+                      on_deprecated: Callable[[str], None] | None = None) -> dict[str, object]:
+    """``values`` (nested, dotted or old flat names) as dotted name → value, not validated.
+
+    Old flat names are renamed and reported once each through ``on_deprecated`` (default a
+    DeprecationWarning); unknown names are kept as given; a later entry wins.
+    """
+    report = _warn if on_deprecated is None else on_deprecated
+    out: dict[str, object] = {}
+    reported: set[str] = set()
+    for name, value in dotted_items(values):
+        new = DEPRECATED_NAMES.get(name)
+        if new is not None:
+            if name not in reported:
+                reported.add(name)
+                report(f'controller parameter {name!r} is deprecated (accepted for one '
+                       f'release): use {new!r}')
+            name = new
+        out.pop(name, None)  # a later spelling of the same setting wins (and moves last)
+        out[name] = value
+    return out
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One dotted setting as a parameter: default, description, unit, range, choices.
+
+    ``from_value`` / ``to_value`` are the inclusive numeric bounds (None: unbounded) for
+    ``ros2 param describe``; the configuration checks the exact rule (e.g. strictly > 0).
+    """
+
+    name: str
+    default: ParameterValue
+    summary: str
+    unit: str = ''
+    from_value: float | None = None
+    to_value: float | None = None
+    choices: tuple[str, ...] = ()
+
+    @property
+    def description(self) -> str:
+        """The summary with its unit: 'forgetting rate η ... [1/s]'."""
+        return f'{self.summary} [{self.unit}]' if self.unit else self.summary
+
+
+#: what the ``model`` section's fields (adp_tracker.vehicle) mean, as a parameter
+_MODEL_SPECS = {
+    'model.wheelbase_m': FieldSpec('wheelbase L of the controller model', 'm', 0.0),
+    'model.limits.steer_max_rad': FieldSpec(
+        'steering angle limit |δ| of the controller model (.inf = none; < π/2)', 'rad', 0.0),
+    'model.limits.steer_rate_max_rad_s': FieldSpec(
+        'steering rate limit |δ̇| of the controller model (.inf = none)', 'rad/s', 0.0),
+    'model.limits.speed_min_m_s': FieldSpec('lowest commanded speed (-.inf = none)', 'm/s'),
+    'model.limits.speed_max_m_s': FieldSpec('highest commanded speed (.inf = none)', 'm/s'),
+}
+
+
+def _parameter_specs() -> dict[str, ParameterSpec]:
+    specs = {}
+    for name, f, value in leaf_fields(ControllerConfig()):
+        spec = f.metadata.get(SPEC_KEY, _MODEL_SPECS.get(name))
+        if not isinstance(spec, FieldSpec):  # a new field in adp_tracker.vehicle: describe it
+            raise RuntimeError(f'{name}: setting without a description in _MODEL_SPECS')
+        default: ParameterValue = list(value) if isinstance(value, tuple) else value
+        numeric = isinstance(value, float) and not isinstance(value, bool)
+        specs[name] = ParameterSpec(
+            name, default, spec.description, spec.unit,
+            spec.min_value if numeric else None, spec.max_value if numeric else None,
+            spec.choices)
+    return specs
+
+
+#: every dotted setting → its :class:`ParameterSpec`, in declaration order
+PARAMETER_SPECS: Mapping[str, ParameterSpec] = MappingProxyType(_parameter_specs())

@@ -1,0 +1,252 @@
+"""``robust_adp`` (default) and ``frozen_adp``: the path-frame ADP formulation (ROS-free).
+
+Path-frame errors [along-track, cross-track, heading relative to the (crab) reference heading,
+steering relative to the feed-forward], reference feed-forward (speed, steering rate),
+actuator limits, the critic warm-started from the discounted Riccati solution of the
+linearized error model and adapted by the paper's law every step, and an online slip
+estimate (:class:`~adp_tracker.controllers.slip_observer.SlipObserver`) that sets the crab
+angle and speed the robot needs to stay on the line under slip. ``frozen_adp`` is the same
+with adaptation off (the ablation). See docs/controller.md.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+import scipy.linalg
+
+from adp_tracker.angles import wrap_angle
+from adp_tracker.controllers.adp_base import (
+    N_ERRORS,
+    AdpController,
+    critic_config,
+    initial_filters,
+)
+from adp_tracker.controllers.api import FloatArray
+from adp_tracker.controllers.config import ControllerConfig
+from adp_tracker.controllers.critic import Critic, weights_from_quadratic_form
+from adp_tracker.controllers.slip_observer import SlipObserver
+
+if TYPE_CHECKING:
+    from adp_tracker.path import Projection, ReferenceSample
+
+__all__ = ['ROBUST_Q_DIAG', 'ROBUST_R_DIAG', 'RobustAdpController', 'linearized_error_model',
+           'riccati_warm_start']
+
+#: robust formulation defaults: errors [along m, cross m, heading rad, steering rad],
+#: inputs [speed deviation m/s, steering-rate deviation rad/s]
+ROBUST_Q_DIAG = (1.0, 20.0, 1.0, 0.1)
+ROBUST_R_DIAG = (1.0, 0.5)
+_PSI_MAX_RAD = 1.3      # largest crab angle the feed-forward asks for (~75 deg)
+_TURN_STEER_MAX_RAD = 1.5   # the turn-speed floor never assumes more steering than this
+_DENOM_MIN = 0.1        # floor of 1 − κ·e_c (the along-track rate's denominator)
+
+
+def linearized_error_model(speed_m_s: float, wheelbase_m: float
+                           ) -> tuple[FloatArray, FloatArray]:
+    """(A, B) of the path-frame error model linearized on a straight path at ``speed_m_s``."""
+    a_mat = np.zeros((N_ERRORS, N_ERRORS))
+    a_mat[1, 2] = speed_m_s
+    a_mat[2, 3] = speed_m_s / wheelbase_m
+    b_mat = np.zeros((N_ERRORS, 2))
+    b_mat[0, 0] = 1.0
+    b_mat[3, 1] = 1.0
+    return a_mat, b_mat
+
+
+def riccati_warm_start(config: ControllerConfig) -> FloatArray:
+    """Critic weights from the discounted LQR of the linearized path-frame error model.
+
+    Straight path at ``robust.design_speed_m_s``: ė_s = u₁, ė_c = v·e_ψ, ė_ψ = v/L·e_δ,
+    ė_δ = u₂. Discount γ enters as A − γ/2·I; P maps to W by W_ii = P_ii, W_ij = 2P_ij.
+    """
+    a_mat, b_mat = linearized_error_model(config.robust.design_speed_m_s,
+                                          config.model.wheelbase_m)
+    q = np.diag(config.critic.q_diag or ROBUST_Q_DIAG)
+    r = np.diag(config.critic.r_diag or ROBUST_R_DIAG)
+    shifted = a_mat - 0.5 * config.critic.gamma * np.eye(N_ERRORS)
+    p = np.asarray(scipy.linalg.solve_continuous_are(shifted, b_mat, q, r), dtype=float)
+    return weights_from_quadratic_form(0.5 * (p + p.T))
+
+
+class RobustAdpController(AdpController):
+    """Path-frame ADP with feed-forward, limits, Riccati warm start and slip compensation.
+
+    ``observer`` holds the slip estimate (also as ``slip_forward_m_s``, ``slip_left_m_s``,
+    ``slip_steer_rate_rad_s``).
+    """
+
+    def __init__(self, config: ControllerConfig | None = None) -> None:
+        config = config or ControllerConfig()
+        settings = config.critic
+        e0, o0 = initial_filters(settings.filter_init, paper_by_default=False)
+        w0 = np.array(settings.w0) if settings.w0 else riccati_warm_start(config)
+        critic = Critic(critic_config(settings, ROBUST_Q_DIAG, ROBUST_R_DIAG,
+                                      require_positive_definite=settings.require_positive_definite),
+                        w0, e0, o0)
+        super().__init__(config, critic)
+        model, robust = config.model, config.robust
+        self._limits = model.limits
+        self._wheelbase_m = model.wheelbase_m
+        self._observing = robust.slip_compensation == 'observer'
+        self._crab_policy = robust.policy_input_matrix == 'crab'
+        self._adapt_when_saturated = settings.adapt_when_saturated
+        self._adapt_error_sq_max = settings.adapt_error_norm_max ** 2
+        # in a turn the yaw rate needs tan(δ)/L with |δ| ≤ margin·δmax: this bound of tan(δ)/L
+        turn_steer_rad = min(robust.turn_steer_margin * model.limits.steer_max_rad,
+                             _TURN_STEER_MAX_RAD)
+        self._turn_tan_max_1_m = math.tan(turn_steer_rad) / model.wheelbase_m
+        self.observer = SlipObserver(robust, model.limits.steer_rate_max_rad_s)
+        self._g = np.zeros((N_ERRORS, 2))
+        self._g[3, 1] = 1.0
+        self._e = np.zeros(N_ERRORS)
+        self._e_dot = np.zeros(N_ERRORS)
+        self._u = np.zeros(2)
+
+    # --- slip estimate ----------------------------------------------------------------
+    @property
+    def slip_forward_m_s(self) -> float:
+        """Estimated forward velocity slip (body frame) [m/s]."""
+        return self.observer.slip_forward_m_s
+
+    @property
+    def slip_left_m_s(self) -> float:
+        """Estimated leftward velocity slip (body frame) [m/s]."""
+        return self.observer.slip_left_m_s
+
+    @property
+    def slip_steer_rate_rad_s(self) -> float:
+        """Estimated steering-rate disturbance [rad/s]."""
+        return self.observer.slip_steer_rate_rad_s
+
+    def command_applied(self, speed_m_s: float, steer_rate_rad_s: float) -> None:
+        """Tell the slip observer the command actually sent when it is not the last output.
+
+        E.g. the node publishes zero on stale odometry; without this the observer would read
+        the difference as slip. Non-finite values are ignored.
+        """
+        self.observer.command_applied(speed_m_s, steer_rate_rad_s)
+
+    def _reset_state(self) -> None:
+        super()._reset_state()
+        self.observer.reset()
+
+    def _observe(self, q: FloatArray, dt_s: float) -> None:
+        if self._observing:
+            x, y, theta, delta = q.tolist()
+            self.observer.update(x, y, theta, delta, dt_s)
+
+    def _on_finished(self) -> None:
+        self.observer.last_speed_m_s = self.observer.last_steer_rate_rad_s = 0.0
+
+    # --- the step, stage by stage -----------------------------------------------------
+    def _command(self, t_s: float, q: FloatArray, dt_s: float, ref: ReferenceSample,
+                 proj: Projection, errors: FloatArray) -> tuple[float, float, bool]:
+        """Feed-forward, path-frame errors, policy, limits, then one adaptive-law step."""
+        x, y, theta, delta = q.tolist()
+        kappa = proj.curvature_1_m
+        observer = self.observer
+        d_fwd, d_left = observer.slip_forward_m_s, observer.slip_left_m_s
+        v_ff, rate_ff, delta_ff, psi_ff, v_floor = self._feed_forward(ref, kappa, d_fwd, d_left)
+        psi, denom = self._path_frame_errors(x, y, theta, delta, proj, ref.s_m, psi_ff,
+                                             delta_ff)
+        cos_psi, sin_psi, tan_delta = math.cos(psi), math.sin(psi), math.tan(delta)
+        self._input_matrix(cos_psi, sin_psi, denom, tan_delta, kappa)
+        v_cmd, rate_cmd = self._policy(v_ff, rate_ff, v_floor)
+        v, rate, saturated = self._limits.clip_command(v_cmd, rate_cmd, delta, dt_s)
+        observer.last_speed_m_s, observer.last_steer_rate_rad_s = v, rate
+        if (self._adapting and dt_s > 0.0 and (self._adapt_when_saturated or not saturated)
+                and self._error_within_adaptation_set()):
+            self._learn(v - v_ff, rate - rate_ff, v + d_fwd, d_left, cos_psi, sin_psi, denom,
+                        tan_delta, kappa, ref.speed_m_s, dt_s)
+        return v, rate, saturated
+
+    def _feed_forward(self, ref: ReferenceSample, kappa: float, d_fwd: float, d_left: float
+                      ) -> tuple[float, float, float, float, float]:
+        """Stage 1, the reference feed-forward under the estimated slip (d_fwd, d_left).
+
+        Crab: a body velocity (vx, d_left) of magnitude v_d along the path; in a turn under
+        slip vx ≥ |κ·d| / sqrt(tan²(δm)/L² − κ²), faster than the schedule if need be.
+        Returns the speed [m/s], steering rate [rad/s], steering angle [rad], crab angle
+        [rad] and the lowest speed that still makes the turn [m/s] (-inf: no floor).
+        """
+        v_d = ref.speed_m_s
+        vx_ff = math.sqrt(max(v_d * v_d - d_left * d_left, 0.04 * v_d * v_d))
+        vx_floor = -math.inf
+        if v_d > 0.0 and kappa != 0.0 and d_left != 0.0:
+            tan_m = self._turn_tan_max_1_m
+            den = tan_m * tan_m - kappa * kappa
+            if den > 0.0:
+                vx_floor = abs(kappa * d_left) / math.sqrt(den)
+                vx_ff = max(vx_ff, vx_floor)
+        rate_ff = ref.q_dot.item(3) - self.observer.slip_steer_rate_rad_s
+        if v_d > 0.0:
+            v_path = math.sqrt(vx_ff * vx_ff + d_left * d_left)
+            psi_ff = min(max(-math.atan2(d_left, vx_ff), -_PSI_MAX_RAD), _PSI_MAX_RAD)
+            delta_ff = math.atan(self._wheelbase_m * kappa * v_path / vx_ff)
+            return vx_ff - d_fwd, rate_ff, delta_ff, psi_ff, vx_floor - d_fwd
+        return 0.0, rate_ff, ref.q.item(3), 0.0, vx_floor - d_fwd
+
+    def _path_frame_errors(self, x: float, y: float, theta: float, delta: float,
+                           proj: Projection, ref_s_m: float, psi_ff: float, delta_ff: float
+                           ) -> tuple[float, float]:
+        """Stage 2, e = [along, cross, heading − crab, steering − feed-forward] into ``_e``.
+
+        Returns the heading relative to the path ψ [rad] and the along-track rate's
+        denominator 1 − κ·e_c (floored).
+        """
+        hp = proj.heading_rad
+        ch, sh = math.cos(hp), math.sin(hp)
+        dx, dy = x - proj.x_m, y - proj.y_m
+        psi = wrap_angle(theta - hp)
+        e_cross = -sh * dx + ch * dy
+        e = self._e
+        e[0] = proj.s_m + ch * dx + sh * dy - ref_s_m
+        e[1] = e_cross
+        e[2] = wrap_angle(psi - psi_ff)
+        e[3] = delta - delta_ff
+        return psi, max(1.0 - proj.curvature_1_m * e_cross, _DENOM_MIN)
+
+    def _input_matrix(self, cos_psi: float, sin_psi: float, denom: float, tan_delta: float,
+                      kappa: float) -> None:
+        """Stage 3, g(e) of the policy into ``_g``: at ψ ('exact') or at e_ψ ('crab')."""
+        if self._crab_policy:
+            cos_psi, sin_psi = math.cos(self._e[2]), math.sin(self._e[2])
+        g = self._g
+        g[0, 0] = cos_psi / denom
+        g[1, 0] = sin_psi
+        g[2, 0] = tan_delta / self._wheelbase_m - kappa * cos_psi / denom
+
+    def _policy(self, v_ff: float, rate_ff: float, v_floor: float) -> tuple[float, float]:
+        """Stage 4, feed-forward + Û (Eq. 14), never slower than the turn needs."""
+        du = self.critic.control(self._e, self._g)
+        v_cmd = v_ff + float(du[0])
+        rate_cmd = rate_ff + float(du[1])
+        if not (math.isfinite(v_cmd) and math.isfinite(rate_cmd)):
+            v_cmd, rate_cmd = v_ff, rate_ff
+        return max(v_cmd, v_floor), rate_cmd
+
+    def _error_within_adaptation_set(self) -> bool:
+        """‖e‖ ≤ critic.adapt_error_norm_max (the compact set Ω; always with the default inf)."""
+        limit = self._adapt_error_sq_max
+        return limit == math.inf or float(np.dot(self._e, self._e)) <= limit
+
+    def _learn(self, du_speed: float, du_rate: float, vx: float, d_left: float,
+               cos_psi: float, sin_psi: float, denom: float, tan_delta: float, kappa: float,
+               v_d: float, dt_s: float) -> None:
+        """Stage 6, one adaptive-law step with the applied deviation u and the model's ė.
+
+        ``vx`` is the forward speed over ground (command + forward slip) [m/s].
+        """
+        u = self._u
+        u[0] = du_speed
+        u[1] = du_rate
+        s_dot = (vx * cos_psi - d_left * sin_psi) / denom
+        e_dot = self._e_dot
+        e_dot[0] = s_dot - v_d
+        e_dot[1] = vx * sin_psi + d_left * cos_psi
+        e_dot[2] = vx * tan_delta / self._wheelbase_m - kappa * s_dot
+        e_dot[3] = du_rate
+        self.critic.update(self._e, e_dot, u, dt_s)
