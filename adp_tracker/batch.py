@@ -41,7 +41,7 @@ LOST_CROSS_TRACK_M = 1.0
 
 def reference_arrays(scenario: Scenario) -> dict[str, np.ndarray]:
     """The poses the reference node publishes for ``scenario`` (stamped, every spacing_m)."""
-    path = vineyard_path(scenario.vineyard_config(), scenario.controller['model.wheelbase_m'])
+    path = vineyard_path(scenario.vineyard_config(), scenario.vehicle['wheelbase_m'])
     arrays = path.to_arrays(scenario.path['spacing_m'])
     return {key: arrays[key] for key in ('t_s', 'x_m', 'y_m', 'yaw_rad')}
 
@@ -305,6 +305,9 @@ def main(argv: list[str] | None = None) -> int:
 
     def say(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
+
+    if scenario.model_mismatch:
+        say(f'batch: controller model mismatch (deliberate): {scenario.mismatch_text()}')
 
     if args.boundary:
         result = stability_boundary(scenario, args.boundary, *args.range, progress=say)

@@ -86,8 +86,7 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
                 reference_speed_m_s=scenario.path['speed_m_s'], **sim_time))
             nodes.append(controller)
             reference = ReferenceNode(context=context, parameter_overrides=_overrides(
-                dict(scenario.path), wheelbase_m=scenario.controller['model.wheelbase_m'],
-                **sim_time))
+                dict(scenario.path), wheelbase_m=scenario.vehicle['wheelbase_m'], **sim_time))
             nodes.append(reference)
             recorder = RecorderNode(context=context, parameter_overrides=_overrides(
                 {}, bag_path=str(bag_path), **sim_time))
@@ -171,7 +170,7 @@ def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
     counts = run_ros(scenario, bag, real_time=real_time, context=context, progress=progress,
                      domain_id=domain_id)
     wall_run = time.perf_counter() - wall0
-    run = read_run(bag, wheelbase_m=scenario.controller['model.wheelbase_m'],
+    run = read_run(bag, wheelbase_m=scenario.vehicle['wheelbase_m'],
                    speed_m_s=scenario.path['speed_m_s'])
     metrics = analyze_run(run, out, windows=scenario.windows, plots=plots,
                           quiet=not progress, label=scenario.name)
@@ -239,6 +238,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             f'{scenario.name}_{datetime.now().strftime("%Y%m%d_%H%M%S")}')
         print(f'demo: {scenario.source} in ROS domain {domain} (localhost only)',
               file=sys.stderr)
+        if scenario.model_mismatch:
+            print(f'demo: controller model mismatch (deliberate): {scenario.mismatch_text()}',
+                  file=sys.stderr)
         metrics = run_demo(scenario, out, real_time=args.real_time, plots=not args.no_plots,
                            domain_id=domain)
     except (ScenarioError, DemoError) as exc:

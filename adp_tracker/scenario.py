@@ -9,12 +9,21 @@ are the `vineyard.yaml` values)::
       duration_s: 140.0
       control_rate_hz: 50.0        # control and odometry rate
       path:        {<VineyardConfig fields>, spacing_m: 0.05}
-      sim:         {<sim node parameters: slip_*, noise_*, limits, initial_*>}
+      vehicle:     {wheelbase_m, steer_max_rad, steer_rate_max_rad_s, speed_min_m_s,
+                    speed_max_m_s}   # the robot: feeds the simulator AND the controller model
+      sim:         {<sim node parameters: slip_*, noise_*, initial_*, ...>}
       controller:  {<ControllerConfig settings, nested or dotted = controller node params>}
       analysis:    {windows: {name: [t0_s, t1_s]}}
 
 Unknown keys, wrong types and bad values raise :class:`ScenarioError` naming the field
 (e.g. ``sim.slip_amplitude``).
+
+The ``vehicle`` section is the one description of the robot: the simulator runs it and the
+controller's internal model (``controller.model.*``) defaults to it. A deliberate model
+mismatch is written as ``controller.model.wheelbase_m: 0.9`` (or ``model.limits.*``) and is
+reported by :attr:`Scenario.model_mismatch` (demo and batch print it). The old spelling
+``sim.wheelbase_m`` (and the sim's limits) still works for one release, with a FutureWarning:
+it sets the vehicle, so it can no longer create a silent mismatch.
 """
 
 from __future__ import annotations
@@ -24,16 +33,31 @@ from dataclasses import dataclass, field, fields
 import math
 from pathlib import Path
 from typing import Any
+import warnings
 
 import yaml
 
 from adp_tracker.controllers import SETTING_DEFAULTS, ControllerConfig, dotted_parameters
 from adp_tracker.path import VineyardConfig
+from adp_tracker.vehicle import ActuatorLimits, VehicleConfig
 from sim_node.model import SIM_PARAMETER_DEFAULTS, SimConfig, sim_config_from_params
+
+__all__ = ['PATH_EXTRA_DEFAULTS', 'TOP_DEFAULTS', 'VEHICLE_KEYS', 'Scenario', 'ScenarioError',
+           'build_scenario', 'default_scenario_file', 'dotted_to_nested', 'load_scenario',
+           'merge', 'parse_set', 'read_yaml', 'section_defaults', 'vehicle_defaults']
 
 TOP_DEFAULTS: dict[str, Any] = {'name': 'vineyard', 'duration_s': 140.0,
                                 'control_rate_hz': 50.0}
 PATH_EXTRA_DEFAULTS: dict[str, Any] = {'spacing_m': 0.05}
+#: vehicle key -> (the sim parameter it sets, the controller model setting it defaults)
+VEHICLE_KEYS: dict[str, tuple[str, str]] = {
+    'wheelbase_m': ('wheelbase_m', 'model.wheelbase_m'),
+    'steer_max_rad': ('steer_max_rad', 'model.limits.steer_max_rad'),
+    'steer_rate_max_rad_s': ('steer_rate_max_rad_s', 'model.limits.steer_rate_max_rad_s'),
+    'speed_min_m_s': ('speed_min_m_s', 'model.limits.speed_min_m_s'),
+    'speed_max_m_s': ('speed_max_m_s', 'model.limits.speed_max_m_s'),
+}
+_MODEL_KEYS = frozenset(model for _, model in VEHICLE_KEYS.values())
 
 
 class ScenarioError(ValueError):
@@ -44,11 +68,18 @@ def _defaults_of(cls: type) -> dict[str, Any]:
     return {f.name: f.default for f in fields(cls)}
 
 
+def vehicle_defaults() -> dict[str, Any]:
+    """The ``vehicle`` section's keys with their defaults (the simulator's defaults)."""
+    return {key: SIM_PARAMETER_DEFAULTS[sim_key] for key, (sim_key, _) in VEHICLE_KEYS.items()}
+
+
 def section_defaults() -> dict[str, dict[str, Any]]:
-    """Every section's keys with their defaults."""
+    """Every section's keys with their defaults (``sim`` without the vehicle's keys)."""
+    sim_vehicle = {sim_key for sim_key, _ in VEHICLE_KEYS.values()}
     return {
         'path': {**_defaults_of(VineyardConfig), **PATH_EXTRA_DEFAULTS},
-        'sim': dict(SIM_PARAMETER_DEFAULTS),
+        'vehicle': vehicle_defaults(),
+        'sim': {k: v for k, v in SIM_PARAMETER_DEFAULTS.items() if k not in sim_vehicle},
         'controller': dict(SETTING_DEFAULTS),
     }
 
@@ -91,10 +122,27 @@ class Scenario:
     duration_s: float = 140.0
     control_rate_hz: float = 50.0
     path: Mapping[str, Any] = field(default_factory=dict)
+    vehicle: Mapping[str, float] = field(default_factory=dict)
+    #: every sim node parameter, the vehicle's (wheelbase, limits) included
     sim: Mapping[str, Any] = field(default_factory=dict)
+    #: every controller setting (dotted names), ``model.*`` included
     controller: Mapping[str, Any] = field(default_factory=dict)
     windows: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     source: str = '<defaults>'
+    #: the ``controller.model.*`` settings the scenario gave explicitly (a deliberate mismatch)
+    controller_model: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def model_mismatch(self) -> dict[str, tuple[float, float]]:
+        """Vehicle keys where the controller's model differs: key → (robot, model) values."""
+        return {key: (self.vehicle[key], self.controller[model])
+                for key, (_, model) in VEHICLE_KEYS.items()
+                if self.controller[model] != self.vehicle[key]}
+
+    def mismatch_text(self) -> str:
+        """One line naming each deliberate model mismatch ('' when the model is the robot)."""
+        return ', '.join(f'controller.{VEHICLE_KEYS[k][1]} = {m:g} (robot: vehicle.{k} = {r:g})'
+                         for k, (r, m) in self.model_mismatch.items())
 
     @property
     def period_s(self) -> float:
@@ -109,6 +157,13 @@ class Scenario:
     def vineyard_config(self) -> VineyardConfig:
         """The reference path's configuration."""
         return VineyardConfig(**{k: v for k, v in self.path.items() if k != 'spacing_m'})
+
+    def vehicle_config(self) -> VehicleConfig:
+        """The robot (wheelbase and actuator limits) that the simulator runs."""
+        v = self.vehicle
+        return VehicleConfig(v['wheelbase_m'], ActuatorLimits(
+            v['steer_max_rad'], v['steer_rate_max_rad_s'], v['speed_min_m_s'],
+            v['speed_max_m_s']))
 
     def sim_config(self) -> SimConfig:
         """The simulator's configuration."""
@@ -127,9 +182,11 @@ class Scenario:
         return {
             'name': self.name, 'duration_s': self.duration_s,
             'control_rate_hz': self.control_rate_hz,
-            'path': dict(self.path), 'sim': dict(self.sim),
+            'path': dict(self.path), 'vehicle': dict(self.vehicle),
+            'sim': {k: v for k, v in self.sim.items() if k not in section_defaults()['vehicle']},
             'controller': {k: list(v) if isinstance(v, tuple) else v
-                           for k, v in self.controller.items()},
+                           for k, v in self.controller.items()
+                           if k not in _MODEL_KEYS or k in self.controller_model},
             'analysis': {'windows': {k: list(v) for k, v in self.windows.items()}},
         }
 
@@ -177,7 +234,7 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
     """Validate a nested mapping (a file's ``scenario:`` content) into a Scenario."""
     if not isinstance(data, Mapping):
         raise ScenarioError(f'{source}: the scenario must be a mapping, got {type(data).__name__}')
-    known_top = set(TOP_DEFAULTS) | {'path', 'sim', 'controller', 'analysis'}
+    known_top = set(TOP_DEFAULTS) | {'path', 'vehicle', 'sim', 'controller', 'analysis'}
     unknown = sorted(set(data) - known_top)
     if unknown:
         raise ScenarioError(f'{source}: unknown key(s) {", ".join(unknown)} '
@@ -188,13 +245,14 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
     if not 0.0 < top['control_rate_hz'] <= 10000.0:
         raise ScenarioError(f'control_rate_hz: must be in (0, 10000], got '
                             f'{top["control_rate_hz"]}')
+    given_sections = _given_sections(data)
+    explicit_model = {k: v for k, v in given_sections['controller'].items() if k in _MODEL_KEYS}
     sections: dict[str, dict[str, Any]] = {}
     for name, defaults in section_defaults().items():
-        given = data.get(name) or {}
-        if not isinstance(given, Mapping):
-            raise ScenarioError(f'{name}: must be a mapping, got {given!r}')
-        if name == 'controller':  # nested, dotted or old flat (deprecated) names → dotted
-            given = dotted_parameters(given)
+        given = given_sections[name]
+        if name == 'controller':  # the model defaults to the vehicle
+            defaults = {**defaults, **{model: sections['vehicle'][key]
+                                       for key, (_, model) in VEHICLE_KEYS.items()}}
         unknown = sorted(set(given) - set(defaults))
         if unknown:
             raise ScenarioError(f'{name}.{unknown[0]}: unknown key in section {name} '
@@ -202,11 +260,16 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
         sections[name] = {k: _coerce(f'{name}.{k}', given.get(k, d), d)
                           for k, d in defaults.items()}
     windows = _windows(data.get('analysis') or {})
+    vehicle = sections['vehicle']
+    sim = {**sections['sim'], **{sim_key: vehicle[key]
+                                 for key, (sim_key, _) in VEHICLE_KEYS.items()}}
     scenario = Scenario(name=top['name'], duration_s=top['duration_s'],
                         control_rate_hz=top['control_rate_hz'], path=sections['path'],
-                        sim=sections['sim'], controller=sections['controller'],
-                        windows=windows, source=source)
-    for section, build in (('path', scenario.vineyard_config), ('sim', scenario.sim_config),
+                        vehicle=vehicle, sim=sim, controller=sections['controller'],
+                        windows=windows, source=source,
+                        controller_model={k: sections['controller'][k] for k in explicit_model})
+    for section, build in (('path', scenario.vineyard_config),
+                           ('vehicle', scenario.vehicle_config), ('sim', scenario.sim_config),
                            ('controller', scenario.controller_config)):
         try:
             build()
@@ -220,6 +283,29 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
     if scenario.path['spacing_m'] <= 0.0:
         raise ScenarioError('path.spacing_m: must be > 0')
     return scenario
+
+
+def _given_sections(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+    """Each section as given (controller names dotted); old ``sim.<vehicle key>`` moved over."""
+    given: dict[str, dict[str, Any]] = {}
+    for name in section_defaults():
+        value = data.get(name) or {}
+        if not isinstance(value, Mapping):
+            raise ScenarioError(f'{name}: must be a mapping, got {value!r}')
+        given[name] = dict(value)
+    # nested, dotted or old flat (deprecated) names → dotted
+    given['controller'] = dotted_parameters(given['controller'], on_deprecated=_future_warning)
+    for key, (sim_key, _) in VEHICLE_KEYS.items():
+        if sim_key in given['sim']:
+            # the old spelling of the robot: it sets the vehicle (simulator AND controller)
+            _future_warning(f'sim.{sim_key} is deprecated (accepted for one release): the '
+                            f'robot is vehicle.{key}, which the controller model follows')
+            given['vehicle'][key] = given['sim'].pop(sim_key)
+    return given
+
+
+def _future_warning(message: str) -> None:
+    warnings.warn(message, FutureWarning, stacklevel=3)
 
 
 def _windows(analysis: Any) -> dict[str, tuple[float, float]]:

@@ -15,17 +15,18 @@ scenario:
     speed_m_s: 0.5
     turn_speed_m_s: 0.5
     spacing_m: 0.05
-  sim:
+  vehicle:                     # the paper's simulation has no actuator limits
     wheelbase_m: 0.8
+    steer_max_rad: .inf
+    steer_rate_max_rad_s: .inf
+    speed_min_m_s: -.inf
+    speed_max_m_s: .inf
+  sim:
     physics_dt_s: 0.001
     initial_x_m: -0.8
     initial_y_m: -1.2
     initial_heading_rad: 1.3962634015954636
     initial_steer_rad: 0.0
-    steer_max_rad: .inf
-    steer_rate_max_rad_s: .inf
-    speed_min_m_s: -.inf
-    speed_max_m_s: .inf
     slip_model: paper
     slip_amplitude: 0.5
     slip_start_s: 20.0
@@ -35,13 +36,9 @@ scenario:
     noise_heading_rad: 0.0
   controller:
     controller: paper_adp
-    wheelbase_m: 0.8
-    steer_max_rad: .inf          # the paper's simulation has no actuator limits
-    steer_rate_max_rad_s: .inf
-    speed_min_m_s: -.inf
-    speed_max_m_s: .inf
-    gamma: 0.5
-    eta: 100.0
-    xi: 50.0
-    q_diag: [1.0, 1.0, 1.0, 1.0]
-    r_diag: [0.01, 0.01]
+    critic:                      # Eq. 29
+      gamma: 0.5
+      eta: 100.0
+      xi: 50.0
+      q_diag: [1.0, 1.0, 1.0, 1.0]
+      r_diag: [0.01, 0.01]

@@ -17,17 +17,18 @@ scenario:
     speed_m_s: 0.5
     turn_speed_m_s: 0.5
     spacing_m: 0.05
-  sim:
+  vehicle:                     # the robot: the simulator runs it, the controller models it
     wheelbase_m: 0.8
+    steer_max_rad: 0.6
+    steer_rate_max_rad_s: 1.0
+    speed_min_m_s: 0.0
+    speed_max_m_s: 1.0
+  sim:
     physics_dt_s: 0.001
     initial_x_m: -0.8
     initial_y_m: -1.2
     initial_heading_rad: 1.3962634015954636  # 4*pi/9
     initial_steer_rad: 0.0
-    steer_max_rad: 0.6
-    steer_rate_max_rad_s: 1.0
-    speed_min_m_s: 0.0
-    speed_max_m_s: 1.0
     slip_model: lateral
     slip_amplitude: 0.2          # m/s to the right of the heading
     slip_start_s: 20.0
@@ -36,12 +37,7 @@ scenario:
     noise_heading_rad: 0.003490658503988659   # 0.2 deg
     noise_seed: 0
   controller:
-    controller: robust_adp
-    wheelbase_m: 0.8
-    steer_max_rad: 0.6
-    steer_rate_max_rad_s: 1.0
-    speed_min_m_s: 0.0
-    speed_max_m_s: 1.0
+    controller: robust_adp       # its model (model.*) is the vehicle above unless set here
   analysis:
     windows:
       tracking: [10.0, 140.0]    # after the initial convergence from q0

@@ -370,7 +370,7 @@ def test_parameter_specs_describe_every_setting():
 def test_scenario_controller_section_takes_nested_dotted_and_flat_keys():
     nested = build_scenario({'controller': {'critic': {'eta': 20.0},
                                             'model': {'wheelbase_m': 1.0}}})
-    with pytest.warns(DeprecationWarning) as record:
+    with pytest.warns(FutureWarning) as record:  # shown to end users of scenario files
         flat = build_scenario({'controller': {'eta': 20.0, 'wheelbase_m': 1.0}})
     assert ["'eta'" in str(w.message) for w in record] == [True, False]
     dotted = build_scenario({}).with_overrides(
@@ -379,7 +379,7 @@ def test_scenario_controller_section_takes_nested_dotted_and_flat_keys():
     assert nested.controller['model.wheelbase_m'] == 1.0
     assert nested.controller_config().critic.eta == 20.0
     # an override wins over the file whatever its spelling
-    with pytest.warns(DeprecationWarning, match="'eta'"):
+    with pytest.warns(FutureWarning, match="'eta'"):
         later = nested.with_overrides({'controller.eta': 5.0})
     assert later.controller_config().critic.eta == 5.0
     assert later.with_overrides({'controller.critic.eta': 7.0}).controller_config().critic.eta \

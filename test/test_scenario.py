@@ -80,3 +80,46 @@ def test_missing_file_and_bad_set(tmp_path):
         load_scenario([tmp_path / 'nope.yaml'])
     with pytest.raises(ScenarioError, match='SECTION.KEY=VALUE'):
         parse_set(['sim.slip_amplitude'])
+
+
+# --- the vehicle section: one robot for the simulator and the controller's model -------------
+def test_vehicle_feeds_the_simulator_and_the_controller_model():
+    scenario = load_scenario([CONFIG / 'vineyard.yaml'], {'vehicle.wheelbase_m': 1.1,
+                                                          'vehicle.steer_max_rad': 0.5})
+    assert scenario.sim_config().wheelbase_m == 1.1
+    assert scenario.sim_config().limits.steer_max_rad == 0.5
+    model = scenario.controller_config().model
+    assert model.wheelbase_m == 1.1 and model.limits.steer_max_rad == 0.5
+    assert scenario.model_mismatch == {} and scenario.mismatch_text() == ''
+
+
+def test_the_old_sim_wheelbase_sets_the_robot_not_a_silent_mismatch():
+    # on the landed main `--set sim.wheelbase_m=1.2` left the controller at 0.8, silently
+    with pytest.warns(FutureWarning, match='vehicle.wheelbase_m'):
+        scenario = load_scenario([CONFIG / 'vineyard.yaml'], {'sim.wheelbase_m': 1.2})
+    assert scenario.sim['wheelbase_m'] == 1.2
+    assert scenario.controller['model.wheelbase_m'] == 1.2
+    assert scenario.model_mismatch == {}
+
+
+def test_a_deliberate_model_mismatch_is_written_under_controller_model_and_reported():
+    scenario = load_scenario([CONFIG / 'vineyard.yaml'], {'controller.model.wheelbase_m': 0.9})
+    assert scenario.sim_config().wheelbase_m == 0.8
+    assert scenario.controller_config().model.wheelbase_m == 0.9
+    assert scenario.model_mismatch == {'wheelbase_m': (0.8, 0.9)}
+    assert 'controller.model.wheelbase_m = 0.9 (robot: vehicle.wheelbase_m = 0.8)' \
+        in scenario.mismatch_text()
+    # the mismatch survives later overrides of the robot; without one the model follows
+    moved = scenario.with_overrides({'vehicle.wheelbase_m': 1.0})
+    assert moved.model_mismatch == {'wheelbase_m': (1.0, 0.9)}
+    plain = load_scenario([CONFIG / 'vineyard.yaml']).with_overrides({'vehicle.wheelbase_m': 1.0})
+    assert plain.controller['model.wheelbase_m'] == 1.0 and plain.model_mismatch == {}
+
+
+@pytest.mark.parametrize('key, value', [('vehicle.wheelbase_m', 0.0),
+                                        ('vehicle.steer_max_rad', 2.0),
+                                        ('vehicle.speed_min_m_s', 5.0),
+                                        ('vehicle.bogus', 1.0)])
+def test_a_bad_vehicle_is_refused_naming_the_field(key, value):
+    with pytest.raises(ScenarioError, match=key.split('.')[0]):
+        load_scenario([CONFIG / 'vineyard.yaml'], {key: value})

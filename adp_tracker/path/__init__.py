@@ -20,7 +20,6 @@ Modules: :mod:`.reference` (:class:`ReferencePath`, projection, :func:`tracking_
 
 from __future__ import annotations
 
-from adp_tracker.angles import wrap_angle
 from adp_tracker.path.errors import PathError
 from adp_tracker.path.feasibility import check_feasible
 from adp_tracker.path.poses import DUPLICATE_TOL_M, path_from_arrays, path_is_stamped
@@ -53,5 +52,4 @@ __all__ = [
     'tracking_errors',
     'vineyard_path',
     # compatibility only: import it from adp_tracker.angles (control.py still imports it here)
-    'wrap_angle',
 ]
