@@ -310,7 +310,8 @@ def main(argv: list[str] | None = None) -> int:
         say(f'batch: controller model mismatch (deliberate): {scenario.mismatch_text()}')
 
     if args.boundary:
-        result = stability_boundary(scenario, args.boundary, *args.range, progress=say)
+        lo, hi = args.range
+        result = stability_boundary(scenario, args.boundary, lo, hi, progress=say)
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         (out / 'boundary.json').write_text(json.dumps(result, indent=2) + '\n')

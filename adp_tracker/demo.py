@@ -43,7 +43,7 @@ class DemoError(RuntimeError):
 
 def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
             timeout_s: float | None = None, context: Any = None,
-            progress: bool = True, domain_id: int | None = None) -> dict[str, int]:
+            progress: bool = True, domain_id: int | None = None) -> dict[str, float]:
     """Run ``scenario`` through the four nodes on one executor; record to ``bag_path``.
 
     Returns the recorder's message counts per topic (and ``diverged_at_s`` when the simulated
@@ -138,7 +138,7 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
         deadline = time.monotonic() + 0.2
         while time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)
-        counts = dict(recorder.message_counts)
+        counts: dict[str, float] = dict(recorder.message_counts)
         if sim.diverged_at_s is not None:
             counts['diverged_at_s'] = sim.diverged_at_s
     finally:
