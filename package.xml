@@ -12,17 +12,32 @@
   <maintainer email="dev@adp-tracker.invalid">adp_tracker developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- ROS packages imported by adp_tracker/, sim_node/ and launch/ (checked by
+       test/test_package_xml.py) -->
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>nav_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <!-- optional at runtime (imported where available; not on PyPI), part of any ROS install -->
+  <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>ackermann_msgs</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <!-- Python libraries (rosdep keys) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- pip only (no rosdep key; pinned in requirements.txt): the bag writer/reader and the
+       offline analysis need them -
+         pip install rosbags==0.11.9 mcap==1.6.0 -->
 
   <test_depend>python3-pytest</test_depend>
 

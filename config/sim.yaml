@@ -1,5 +1,6 @@
 # `ros2 run adp_tracker sim --ros-args --params-file config/sim.yaml`
 # Defaults are the vineyard.yaml scenario (a field robot with limits, noise and lateral slip).
+# `ros2 param describe /sim <name>` shows each parameter's unit and range.
 sim:
   ros__parameters:
     wheelbase_m: 0.8
@@ -9,6 +10,7 @@ sim:
     lockstep: false
     lockstep_timeout_s: 1.0
     cmd_timeout_s: 0.5
+    command_type: twist        # twist | twist_stamped | ackermann (see adp_tracker/commands.py)
     initial_x_m: -0.8
     initial_y_m: -1.2
     initial_heading_rad: 1.3962634015954636  # 4*pi/9
@@ -23,7 +25,13 @@ sim:
     slip_stop_s: 140.0
     slip_ratio: 0.0
     paper_steer_rate_rad_s: 1.0
-    noise_position_m: 0.01
-    noise_heading_rad: 0.003490658503988659  # 0.2 deg
+    noise_model: white         # white (per sample) | drift (continuous odom, REP-105)
+    noise_position_m: 0.01                   # white: σ per sample
+    noise_heading_rad: 0.003490658503988659  # white: σ per sample (0.2 deg)
+    drift_position_m_per_sqrt_m: 0.002       # drift: σ per √(m travelled)
+    drift_heading_rad_per_sqrt_m: 0.0005     # drift: σ per √(m travelled)
     noise_seed: 0
     publish_clock: true
+    publish_tf: true           # odom → base_link, odom → base_link_truth (needs tf2_msgs)
+    diagnostics_period_s: 1.0
+    start_min_subscribers: 0   # hold at t = 0 until odom has this many subscribers

@@ -20,9 +20,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from adp_tracker.vehicle import ActuatorLimits
+from sim_node.odometry_noise import NOISE_MODELS, OdometryNoise, OdometryNoiseConfig
 
-__all__ = ['SLIP_MODELS', 'PAPER_INITIAL_STATE', 'SIM_PARAMETER_DEFAULTS', 'StateLike',
-           'SlipConfig', 'SimConfig', 'DivergedError', 'Simulator', 'input_matrix',
+__all__ = ['SLIP_MODELS', 'NOISE_MODELS', 'PAPER_INITIAL_STATE', 'SIM_PARAMETER_DEFAULTS',
+           'StateLike', 'SlipConfig', 'SimConfig', 'DivergedError', 'Simulator', 'input_matrix',
            'slip_rates', 'state_derivative', 'sim_config_from_params']
 
 #: a state q = [x, y, θ, δ] as an array or a sequence of floats
@@ -88,6 +89,9 @@ class SimConfig:
     noise_heading_rad: float = 0.0
     noise_seed: int = 0
     divergence_limit_m: float = 1.0e6
+    noise_model: str = 'white'
+    drift_position_m_per_sqrt_m: float = 0.0
+    drift_heading_rad_per_sqrt_m: float = 0.0
 
     def __post_init__(self) -> None:
         if isinstance(self.noise_seed, bool) or not isinstance(self.noise_seed, int) \
@@ -105,6 +109,16 @@ class SimConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'{name}: must be >= 0, got {value}')
+        _ = self.odometry_noise  # OdometryNoiseConfig validates the model and the drift σ
+
+    @property
+    def odometry_noise(self) -> OdometryNoiseConfig:
+        """The odometry error model (sim_node.odometry_noise) of this configuration."""
+        return OdometryNoiseConfig(
+            model=self.noise_model, position_m=self.noise_position_m,
+            heading_rad=self.noise_heading_rad,
+            drift_position_m_per_sqrt_m=self.drift_position_m_per_sqrt_m,
+            drift_heading_rad_per_sqrt_m=self.drift_heading_rad_per_sqrt_m)
 
 
 def input_matrix(q: np.ndarray, wheelbase_m: float) -> np.ndarray:
@@ -171,8 +185,11 @@ SIM_PARAMETER_DEFAULTS: dict[str, float | int | str] = {
     'slip_stop_s': 140.0,
     'slip_ratio': 0.0,
     'paper_steer_rate_rad_s': 1.0,
+    'noise_model': 'white',
     'noise_position_m': 0.01,
     'noise_heading_rad': math.radians(0.2),
+    'drift_position_m_per_sqrt_m': 0.002,
+    'drift_heading_rad_per_sqrt_m': 0.0005,
     'noise_seed': 0,
     'divergence_limit_m': 1.0e6,
 }
@@ -203,7 +220,10 @@ def sim_config_from_params(values: Mapping[str, float | int | str]) -> SimConfig
         initial_state=(num('initial_x_m'), num('initial_y_m'), num('initial_heading_rad'),
                        num('initial_steer_rad')),
         noise_position_m=num('noise_position_m'), noise_heading_rad=num('noise_heading_rad'),
-        noise_seed=int(num('noise_seed')), divergence_limit_m=num('divergence_limit_m'))
+        noise_seed=int(num('noise_seed')), divergence_limit_m=num('divergence_limit_m'),
+        noise_model=str(values['noise_model']),
+        drift_position_m_per_sqrt_m=num('drift_position_m_per_sqrt_m'),
+        drift_heading_rad_per_sqrt_m=num('drift_heading_rad_per_sqrt_m'))
 
 
 class DivergedError(ValueError):
@@ -219,7 +239,7 @@ class Simulator:
 
     def __init__(self, config: SimConfig) -> None:
         self._config = config
-        self._rng = np.random.default_rng(config.noise_seed)
+        self._noise = OdometryNoise(config.noise_seed)
         self._t_s = 0.0
         self._t_origin_s = 0.0  # time = origin + steps·dt: no drift from summing steps
         self._steps = 0
@@ -250,6 +270,7 @@ class Simulator:
         """Back to the initial state; sim time stays (or is set to ``t_s``)."""
         self._q = list(self._config.initial_state)
         self._last_command = (0.0, 0.0)
+        self._noise.restart()
         if t_s is not None:
             self._t_s = self._t_origin_s = float(t_s)
             self._steps = 0
@@ -335,15 +356,15 @@ class Simulator:
                                     cfg.wheelbase_m))
 
     def measure(self) -> np.ndarray:
-        """Odometry measurement [x, y, θ, δ]: the state plus seeded Gaussian noise.
+        """Odometry measurement [x, y, θ, δ]: the state plus the seeded odometry error.
 
-        Noise is drawn only where its σ is non-zero, so perfect odometry consumes no random
-        numbers and the noise stream depends only on the seed and the call count.
+        ``noise_model`` white: Gaussian noise per sample; drift: a distance-driven random walk
+        that keeps the odometry continuous (sim_node.odometry_noise). Noise is drawn only where
+        its σ is non-zero, so perfect odometry consumes no random numbers and the noise stream
+        depends only on the seed and the call count.
         """
-        q = np.array(self._q)
-        cfg = self._config
-        if cfg.noise_position_m > 0.0:
-            q[:2] += self._rng.normal(0.0, cfg.noise_position_m, size=2)
-        if cfg.noise_heading_rad > 0.0:
-            q[2] += self._rng.normal(0.0, cfg.noise_heading_rad)
-        return q
+        return self._noise.measure(np.array(self._q), self._config.odometry_noise)
+
+    def odometry_variances(self) -> tuple[float, float]:
+        """(var x = var y [m²], var θ [rad²]) of the last measurement's error."""
+        return self._noise.variances(self._config.odometry_noise)

@@ -1,13 +1,23 @@
 """The `sim` node: the kinematic simulator on ROS, owner of sim time (`/clock`).
 
-Subscribes `cmd_vel` (Twist: linear.x = speed [m/s], angular.z = steering rate [rad/s]).
-Publishes, once per odometry period: `/clock`, `joint_states` (steering angle),
-`ground_truth/odom` (exact), `odom` (with the configured noise) and `slip_state`.
+Subscribes the command of ``command_type`` (adp_tracker.commands: `twist` — Twist on
+`cmd_vel`, linear.x = speed [m/s], angular.z = steering RATE [rad/s], non-standard;
+`twist_stamped` — TwistStamped on `cmd_vel`; `ackermann` — AckermannDriveStamped on
+`ackermann_cmd`). Publishes, once per odometry period: `/clock`, `joint_states` (steering
+angle), `/tf` (odom → base_link from the odometry, odom → base_link_truth from the ground
+truth, both stamped like the odometry), `ground_truth/odom` (exact), `odom` (with the
+configured odometry error) and `slip_state`; and `/diagnostics` about once a second.
 
 Pacing: ``real_time_factor`` 1.0 follows the wall clock, 2.0 runs twice as fast, 0.0 as fast
 as possible. ``lockstep`` makes a run deterministic whatever the CPU load: after publishing the
 state at t_k the simulator waits for a command, then integrates to t_k+1; without a command
 within ``lockstep_timeout_s`` of wall time it publishes the state at t_k again (same stamp).
+A stamped command (twist_stamped, ackermann) in lockstep counts only if its stamp is t_k: one
+answering an older state is ignored (``stale_commands``).
+
+The ground truth's frame: the simulator's world frame coincides with `odom` at the start (the
+odometry error starts at zero), so odom → base_link_truth shows in RViz/Foxglove where the
+robot really is next to where its odometry thinks it is (base_link).
 """
 
 from __future__ import annotations
@@ -17,102 +27,71 @@ import time
 from typing import Any
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 import numpy as np
 from numpy.typing import NDArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from adp_tracker import interfaces as itf
-from adp_tracker.msgconv import s_to_sec_nanosec, yaw_to_quaternion
+from adp_tracker.commands import (
+    COMMAND_TOPICS,
+    AckermannLike,
+    DriveCommand,
+    StampedLike,
+    TwistLike,
+    command_class,
+    parse_command,
+)
+from adp_tracker.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, Status
+from adp_tracker.msgconv import s_to_sec_nanosec
+from adp_tracker.optional import OptionalModuleError, optional_import
 from adp_tracker.rosutil import (
     RELIABLE_QOS,
-    Param,
     declare_params,
     labelled_array,
     on_set_validator,
     spin_node,
 )
-from sim_node.model import (
-    SIM_PARAMETER_DEFAULTS,
-    SLIP_MODELS,
-    DivergedError,
-    Simulator,
-    sim_config_from_params,
-)
+from sim_node.messages import joint_state_message, odometry_message, transform_message
+from sim_node.model import DivergedError, Simulator, sim_config_from_params
+from sim_node.params import PARAMS, unknown_overrides
 
 __all__ = ['SimNode', 'main', 'PARAMS']
 
 INF = math.inf
-D = SIM_PARAMETER_DEFAULTS
-PARAMS = (
-    Param('wheelbase_m', D['wheelbase_m'], 'distance between the axles L', 0.05, 20.0,
-          unit='m'),
-    Param('physics_dt_s', D['physics_dt_s'], 'RK4 integration step', 1e-5, 0.1, unit='s'),
-    Param('odom_rate_hz', 50.0, 'rate of odometry, /clock and the control period in lockstep',
-          1.0, 1000.0, unit='Hz'),
-    Param('real_time_factor', 1.0, 'sim seconds per wall second; 0 = as fast as possible',
-          0.0, 1000.0),
-    Param('lockstep', False, 'advance one odometry period only after a command arrived'),
-    Param('lockstep_timeout_s', 1.0, 'wall time to wait for a command before republishing',
-          0.01, 60.0, unit='s'),
-    Param('cmd_timeout_s', 0.5, 'sim time without commands after which the robot stops',
-          0.0, 60.0, unit='s'),
-    Param('duration_s', 0.0, 'sim time at which the simulation holds (0 = run forever)',
-          0.0, INF, unit='s'),
-    Param('initial_x_m', D['initial_x_m'], 'initial x', unit='m'),
-    Param('initial_y_m', D['initial_y_m'], 'initial y', unit='m'),
-    Param('initial_heading_rad', D['initial_heading_rad'], 'initial heading', unit='rad'),
-    Param('initial_steer_rad', D['initial_steer_rad'], 'initial steering angle', unit='rad'),
-    Param('steer_max_rad', D['steer_max_rad'], 'steering angle limit |δ| (.inf = none)',
-          0.0, INF, unit='rad'),
-    Param('steer_rate_max_rad_s', D['steer_rate_max_rad_s'],
-          'steering rate limit |δ̇| (.inf = none)', 0.0, INF, unit='rad/s'),
-    Param('speed_min_m_s', D['speed_min_m_s'], 'lowest speed (-.inf = none)', -INF, INF,
-          unit='m/s'),
-    Param('speed_max_m_s', D['speed_max_m_s'], 'highest speed (.inf = none)', -INF, INF,
-          unit='m/s'),
-    Param('slip_model', D['slip_model'], 'wheel slip model', choices=SLIP_MODELS),
-    Param('slip_amplitude', D['slip_amplitude'], 'paper: D amplitude [m/s]; lateral: slip '
-          'velocity, positive = to the right of the heading [m/s]; sideslip: rear slip angle, '
-          'positive = lateral velocity to the left [rad]'),
-    Param('slip_start_s', D['slip_start_s'], 'slip switches on at this sim time (T1)',
-          0.0, INF, unit='s'),
-    Param('slip_stop_s', D['slip_stop_s'], 'slip switches off at this sim time (T2, .inf = '
-          'never)', 0.0, INF, unit='s'),
-    Param('slip_ratio', D['slip_ratio'], 'sideslip: longitudinal slip ratio s, '
-          'v_eff = (1-s)v', 0.0, 0.99),
-    Param('paper_steer_rate_rad_s', D['paper_steer_rate_rad_s'],
-          'paper: the D term on δ̇ (0 = off)', unit='rad/s'),
-    Param('noise_position_m', D['noise_position_m'], 'odometry position noise σ', 0.0, 10.0,
-          unit='m'),
-    Param('noise_heading_rad', D['noise_heading_rad'], 'odometry heading noise σ', 0.0, 1.0,
-          unit='rad'),
-    Param('noise_seed', D['noise_seed'], 'seed of the odometry noise', 0, 2**31 - 1),
-    Param('divergence_limit_m', D['divergence_limit_m'], 'a state farther than this from '
-          'the origin counts as diverged: the run holds there', 1.0, INF, unit='m'),
-    Param('publish_clock', True, 'publish /clock (the simulator owns sim time)'),
-    Param('autostart', True, 'start at once (false: hold at t = 0 until start() is called)'),
-    Param('odom_frame', itf.ODOM_FRAME, 'odometry frame id', read_only=True),
-    Param('base_frame', itf.BASE_FRAME, 'robot base frame id', read_only=True),
-)
 _RESTART_PARAMS = ('physics_dt_s', 'odom_rate_hz', 'real_time_factor', 'lockstep',
                    'noise_seed')
+#: tf2_ros' broadcaster QoS for /tf
+TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE)
+_STOP = DriveCommand(0.0)
 
 
 class SimNode(Node):
-    """Kinematic Ackermann simulator publishing odometry and sim time."""
+    """Kinematic Ackermann simulator publishing odometry, /tf, sim time and diagnostics."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('sim', **kwargs)
         if self.get_parameter('use_sim_time').value:
             raise ValueError('use_sim_time: the simulator owns /clock; run it with '
                              'use_sim_time:=false')
+        #: params-file / override keys the node does not declare (warned about, ignored)
+        self.unknown_parameters = unknown_overrides(
+            self.get_fully_qualified_name(), (p.name for p in PARAMS),
+            kwargs.get('cli_args') or (), kwargs.get('parameter_overrides') or (),
+            kwargs.get('use_global_arguments', True))
+        if self.unknown_parameters:
+            self.get_logger().warning(
+                f'ignoring unknown parameter(s) {", ".join(self.unknown_parameters)}: the sim '
+                'declares no such parameter (misspelt, or meant for another node?)')
         self._values = declare_params(self, PARAMS)
         self.sim = Simulator(sim_config_from_params(self._values))
         self.add_on_set_parameters_callback(
@@ -122,21 +101,39 @@ class SimNode(Node):
         if steps < 1.0 - 1e-9 or abs(steps - round(steps)) > 1e-6:
             raise ValueError(f'physics_dt_s: {self._values["physics_dt_s"]} s must divide the '
                              f'odometry period 1/odom_rate_hz = {self._period_s:.6g} s')
-        self._command = (0.0, 0.0)
+        self.command_type: str = self._values['command_type']
+        #: the topic commands are read from
+        self.cmd_topic = COMMAND_TOPICS[self.command_type]
+        try:
+            cmd_class = command_class(self.command_type)
+        except OptionalModuleError as exc:  # ackermann without ackermann_msgs
+            raise ValueError(f'command_type: {exc}') from exc
+        self._command = _STOP
         self._last_cmd_sim_s = 0.0
         self._waiting_for_command = False
         self._published_once = False
         self._started = self._values['autostart']
+        self._matched = False
         self._measurement: tuple[float, NDArray[np.float64]] | None = None  # (t, odometry)
+        self._state_stamp_ns = -1  # stamp of the last published state
         self.finished = False
         #: non-finite commands ignored so far
         self.ignored_commands = 0
+        #: stamped commands ignored in lockstep because they answer another state
+        self.stale_commands = 0
+        #: commands received (all, including ignored ones)
+        self.commands_received = 0
+        #: timer ticks spent waiting for a lockstep command, and republishes after a timeout
+        self.lockstep_waits = 0
+        self.lockstep_timeouts = 0
         #: sim time at which the state diverged (None while it has not)
         self.diverged_at_s: float | None = None
         #: distinct states published so far (a lockstep republish does not count)
         self.published_steps = 0
         self._measurement_t = math.nan
         self._last_publish_wall = time.monotonic()
+        # wall time, sim time, lockstep timeouts and running at the last diagnostics
+        self._window: tuple[float, float, int, bool] = (time.monotonic(), 0.0, 0, False)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
 
         self.clock_pub = self.create_publisher(ClockMsg, itf.TOPIC_CLOCK, RELIABLE_QOS)
@@ -145,11 +142,14 @@ class SimNode(Node):
         self.odom_pub = self.create_publisher(Odometry, itf.TOPIC_ODOM, RELIABLE_QOS)
         self.slip_pub = self.create_publisher(type(labelled_array((), ())),
                                               itf.TOPIC_SLIP_STATE, RELIABLE_QOS)
-        self.create_subscription(Twist, itf.TOPIC_CMD_VEL, self._on_cmd, RELIABLE_QOS)
+        self.tf_pub = self._tf_publisher()
+        self.create_subscription(cmd_class, self.cmd_topic, self._on_cmd, RELIABLE_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(SetBool, '~/set_slip', self._on_set_slip)
         self.add_post_set_parameters_callback(self._after_set)
+        self.diagnostics = DiagnosticsPublisher(
+            self, self._diagnostics, self._values['diagnostics_period_s'], stamp=self._stamp)
 
         rtf = self._values['real_time_factor']
         self._lockstep = self._values['lockstep']
@@ -165,7 +165,21 @@ class SimNode(Node):
         self.get_logger().info(
             f'sim: {self._values["odom_rate_hz"]:.0f} Hz odometry, RK4 at '
             f'{1e3 * self._values["physics_dt_s"]:g} ms, real_time_factor {rtf:g}, '
-            f'lockstep {self._lockstep}, slip {self.sim.config.slip.model}')
+            f'lockstep {self._lockstep}, slip {self.sim.config.slip.model}, commands '
+            f'{self.command_type} on {self.cmd_topic}, odometry noise '
+            f'{self.sim.config.noise_model}, /tf {"on" if self.tf_pub else "off"}')
+
+    def _tf_publisher(self) -> Publisher | None:
+        if not self._values['publish_tf']:
+            return None
+        tf2_msgs = optional_import('tf2_msgs.msg')
+        if tf2_msgs is None:
+            self.get_logger().warning('publish_tf: tf2_msgs is not installed, so there is no '
+                                      '/tf (install ros-jazzy-tf2-msgs, or set publish_tf '
+                                      'false to silence this)')
+            return None
+        self._tf_message = tf2_msgs.TFMessage
+        return self.create_publisher(self._tf_message, '/tf', TF_QOS)
 
     # -- parameters -------------------------------------------------------------------------
     def _validate(self, values: dict[str, Any]) -> None:
@@ -174,22 +188,30 @@ class SimNode(Node):
                 raise ValueError(f'{name}: cannot change while running (restart the node)')
         sim_config_from_params(values)
 
-    def _after_set(self, changes: list) -> None:
+    def _after_set(self, changes: list[Parameter]) -> None:
         for change in changes:
             if change.name in self._values:
                 self._values[change.name] = change.value
         self.sim.set_config(sim_config_from_params(self._values))
 
     # -- callbacks --------------------------------------------------------------------------
-    def _on_cmd(self, msg: Twist) -> None:
-        v, rate = msg.linear.x, msg.angular.z
-        if not (math.isfinite(v) and math.isfinite(rate)):
+    def _on_cmd(self, msg: TwistLike | StampedLike | AckermannLike) -> None:
+        self.commands_received += 1
+        cmd = parse_command(msg)
+        if not cmd.is_finite():
             self.ignored_commands += 1
-            self.get_logger().warning(
-                f'ignoring non-finite cmd_vel (v={v}, steering rate={rate})',
-                throttle_duration_sec=1.0)
+            self.get_logger().warning(f'ignoring a non-finite {self.cmd_topic} command {cmd}',
+                                      throttle_duration_sec=1.0)
             return
-        self._command = (v, rate)
+        if self._lockstep and cmd.stamp_ns is not None and cmd.stamp_ns != self._state_stamp_ns:
+            self.stale_commands += 1
+            if cmd.stamp_ns > self._state_stamp_ns:
+                self.get_logger().warning(
+                    f'lockstep: ignoring a command stamped {cmd.stamp_ns * 1e-9:.3f} s, after '
+                    f'the state at t = {self.sim.t_s:.3f} s (does the controller stamp with '
+                    'the odometry stamp?)', throttle_duration_sec=5.0)
+            return
+        self._command = cmd
         self._last_cmd_sim_s = self.sim.t_s
         if self._lockstep and self._waiting_for_command:
             self._waiting_for_command = False
@@ -200,34 +222,46 @@ class SimNode(Node):
         """Start a simulator created with autostart false (the demo does once all are up)."""
         self._started = True
 
-    def _on_tick(self) -> None:
+    def _ready(self) -> bool:
+        """Started, and (when asked to) the subscribers and a commander are there."""
         if not self._started:
-            return
-        if not self._published_once:
-            self._publish()
-            return
-        if self._lockstep and self._waiting_for_command:
-            self._check_lockstep_timeout()
-            return
-        self._step_and_publish()
+            return False
+        if not self._matched:
+            need = self._values['start_min_subscribers']
+            if self._lockstep and self._values['real_time_factor'] == 0.0:
+                need = max(need, 1)  # as fast as possible: a state nobody hears is lost
+            self._matched = need == 0 or (
+                self.odom_pub.get_subscription_count() >= need
+                and self.count_publishers(self.cmd_topic) >= 1)
+        return self._matched
+
+    def _on_tick(self) -> None:
+        if not self._held():
+            self._step_and_publish()
 
     def _on_watchdog(self) -> None:
-        if not self._started:
-            return
+        self._held()  # as fast as possible in lockstep: the commands step the simulation
+
+    def _held(self) -> bool:
+        """Not started, or the first state just published, or waiting for a lockstep command."""
+        if not self._ready():
+            return True
         if not self._published_once:
-            if self.odom_pub.get_subscription_count() and self.count_publishers(
-                    itf.TOPIC_CMD_VEL):
-                self._publish()
-            return
-        if self._waiting_for_command:
+            self._publish()
+            return True
+        if self._lockstep and self._waiting_for_command:
+            self.lockstep_waits += 1
             self._check_lockstep_timeout()
+            return True
+        return False
 
     def _check_lockstep_timeout(self) -> None:
         if time.monotonic() - self._last_publish_wall > self._values['lockstep_timeout_s']:
             self.get_logger().warning(
-                f'lockstep: no cmd_vel for t = {self.sim.t_s:.3f} s within '
+                f'lockstep: no {self.cmd_topic} for t = {self.sim.t_s:.3f} s within '
                 f'{self._values["lockstep_timeout_s"]} s; publishing the state again',
                 throttle_duration_sec=5.0)
+            self.lockstep_timeouts += 1
             self._publish()
 
     def _step_and_publish(self) -> None:
@@ -237,17 +271,17 @@ class SimNode(Node):
         if duration > 0.0 and self.sim.t_s >= duration - 0.5 * self._period_s:
             self._finish(f'duration_s {duration} reached: holding')
             return
-        v, rate = self._command
+        cmd = self._command
         timeout = self._values['cmd_timeout_s']
         if not self._lockstep and timeout > 0.0 and self.sim.t_s - self._last_cmd_sim_s > timeout:
-            if v != 0.0 or rate != 0.0:
+            if cmd != _STOP:
                 self.get_logger().warning(
-                    f'no cmd_vel for {timeout} s of sim time: stopping the robot',
+                    f'no {self.cmd_topic} for {timeout} s of sim time: stopping the robot',
                     throttle_duration_sec=5.0)
-            v, rate = 0.0, 0.0
-            self._command = (0.0, 0.0)
+            cmd = self._command = _STOP
         try:
-            self.sim.advance(v, rate, self._period_s)
+            self.sim.advance(cmd.speed_m_s, cmd.steer_rate(float(self.sim.state[3]),
+                                                           self._period_s), self._period_s)
         except DivergedError as exc:
             self.diverged_at_s = self.sim.t_s
             self._finish(f'{exc}: holding the last finite state', error=True)
@@ -262,6 +296,7 @@ class SimNode(Node):
         (self.get_logger().error if error else self.get_logger().info)(why)
         if not self._lockstep and self._values['real_time_factor'] == 0.0:
             self._timer.cancel()
+        self.diagnostics.publish()
 
     def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         already = self._started
@@ -272,7 +307,7 @@ class SimNode(Node):
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.sim.reset()
-        self._command = (0.0, 0.0)
+        self._command = _STOP
         self._measurement = None
         response.success = True
         response.message = f'state reset to {list(self.sim.config.initial_state)}'
@@ -305,55 +340,80 @@ class SimNode(Node):
 
     def _publish(self) -> None:
         stamp = self._stamp()
+        new_state = not self._published_once or self._measurement_t != self.sim.t_s
         if self._values['publish_clock']:
             self.clock_pub.publish(ClockMsg(clock=stamp))
         q = self.sim.state
         rates = self.sim.rates()
-        joint = JointState()
-        joint.header.stamp = stamp
-        joint.name = [itf.STEERING_JOINT]
-        joint.position = [float(q[3])]
-        joint.velocity = [float(rates[3])]
-        self.joint_pub.publish(joint)
-        self.truth_pub.publish(self._odometry(stamp, q, rates, 0.0, 0.0))
-        cfg = self.sim.config
+        self.joint_pub.publish(joint_state_message(stamp, q[3], rates[3]))
         if self._measurement is None or self._measurement[0] != self.sim.t_s:
             # one noise draw per state: a lockstep republish sends the same measurement
             self._measurement = (self.sim.t_s, self.sim.measure())
-        self.odom_pub.publish(self._odometry(stamp, self._measurement[1], rates,
-                                             cfg.noise_position_m, cfg.noise_heading_rad))
+        odom_q = self._measurement[1]
+        if self.tf_pub is not None and new_state:  # tf2 warns about a repeated stamp
+            self.tf_pub.publish(self._transforms(stamp, odom_q, q))
+        self.truth_pub.publish(self._odometry(stamp, q, rates, ground_truth=True))
+        self.odom_pub.publish(self._odometry(stamp, odom_q, rates, ground_truth=False))
         active, *slip = self.sim.slip_now()
         self.slip_pub.publish(labelled_array(itf.SLIP_STATE_LABELS, (float(active), *slip)))
-        if not self._published_once or self._measurement_t != self.sim.t_s:
+        if new_state:
             self.published_steps += 1
             self._measurement_t = self.sim.t_s
         self._published_once = True
+        self._state_stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
         self._last_publish_wall = time.monotonic()
         self._waiting_for_command = self._lockstep
 
     def _odometry(self, stamp: Time, q: NDArray[np.float64],
-                  rates: tuple[float, float, float, float],
-                  sigma_pos: float, sigma_yaw: float) -> Odometry:
-        msg = Odometry()
-        msg.header.stamp = stamp
-        msg.header.frame_id = self._values['odom_frame']
-        msg.child_frame_id = self._values['base_frame']
-        msg.pose.pose.position.x = float(q[0])
-        msg.pose.pose.position.y = float(q[1])
-        qx, qy, qz, qw = yaw_to_quaternion(float(q[2]))
-        msg.pose.pose.orientation.x, msg.pose.pose.orientation.y = qx, qy
-        msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = qz, qw
-        var_pos, var_yaw = max(sigma_pos**2, 1e-12), max(sigma_yaw**2, 1e-12)
-        cov = [0.0] * 36
-        cov[0], cov[7], cov[14], cov[21], cov[28], cov[35] = var_pos, var_pos, 1e6, 1e6, 1e6, \
-            var_yaw
-        msg.pose.covariance = cov
-        # twist in the body frame (child_frame_id): forward, lateral (slip) and yaw rate
-        c, s = math.cos(q[2]), math.sin(q[2])
-        msg.twist.twist.linear.x = c * rates[0] + s * rates[1]
-        msg.twist.twist.linear.y = -s * rates[0] + c * rates[1]
-        msg.twist.twist.angular.z = rates[2]
-        return msg
+                  rates: tuple[float, float, float, float], ground_truth: bool) -> Odometry:
+        child = self._values['base_frame']
+        if ground_truth:
+            child = self._values['truth_frame'] or child
+        variances = (0.0, 0.0) if ground_truth else self.sim.odometry_variances()
+        return odometry_message(stamp, self._values['odom_frame'], child, q, rates, variances)
+
+    def _transforms(self, stamp: Time, odom_q: NDArray[np.float64],
+                    truth_q: NDArray[np.float64]) -> object:
+        """The TFMessage: odom → base frame (odometry) and odom → truth frame."""
+        odom = self._values['odom_frame']
+        transforms = [transform_message(stamp, odom, self._values['base_frame'],
+                                        odom_q[0], odom_q[1], odom_q[2])]
+        if self._values['truth_frame']:
+            transforms.append(transform_message(stamp, odom, self._values['truth_frame'],
+                                                truth_q[0], truth_q[1], truth_q[2]))
+        return self._tf_message(transforms=transforms)
+
+    def _diagnostics(self) -> list[Status]:
+        """The simulator's health: pace, slip, lockstep, divergence (one status)."""
+        wall, sim_t, timeouts = time.monotonic(), self.sim.t_s, self.lockstep_timeouts
+        running = self._ready() and not self.finished
+        wall0, sim0, timeouts0, was_running = self._window
+        self._window = (wall, sim_t, timeouts, running)
+        achieved = (sim_t - sim0) / (wall - wall0) if wall > wall0 else 0.0
+        target = self._values['real_time_factor']
+        level, message = OK, ('running' if running else
+                              'finished' if self.finished else 'waiting for start')
+        if self.diverged_at_s is not None:
+            level, message = ERROR, f'diverged at t = {self.diverged_at_s:.3f} s'
+        elif timeouts > timeouts0:
+            level, message = WARN, f'lockstep: {timeouts - timeouts0} command timeout(s)'
+        elif running and was_running and target > 0.0 and achieved < 0.9 * target:
+            level, message = WARN, f'real-time factor {achieved:.2f} below the target {target:g}'
+        slip = self.sim.config.slip
+        values = {
+            'sim_time_s': sim_t, 'real_time_factor_target': target,
+            'real_time_factor_achieved': achieved, 'slip_model': slip.model,
+            'slip_active': slip.active(sim_t), 'slip_amplitude': slip.amplitude,
+            'lockstep': self._lockstep, 'lockstep_waits': self.lockstep_waits,
+            'lockstep_timeouts': timeouts, 'diverged': self.diverged_at_s is not None,
+            'diverged_at_s': self.diverged_at_s, 'command_type': self.command_type,
+            'commands_received': self.commands_received,
+            'commands_ignored_non_finite': self.ignored_commands,
+            'commands_stale': self.stale_commands, 'published_steps': self.published_steps,
+            'noise_model': self.sim.config.noise_model, 'tf': self.tf_pub is not None,
+        }
+        return [Status(name=f'{self.get_name()}: simulator', level=level, message=message,
+                       hardware_id='adp_tracker/sim', values=values)]
 
 
 def main(args: list[str] | None = None) -> None:

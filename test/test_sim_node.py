@@ -1,19 +1,28 @@
-"""The `sim` node in-process: odometry, /clock, lockstep, slip at runtime, timeouts, bad input."""
+"""The `sim` node in-process.
+
+Odometry, /clock, /tf, lockstep, the command types, slip at runtime, timeouts, bad input,
+parameter descriptions and unknown keys.
+"""
 
 import math
 
 from conftest import spin_until
-from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
+import numpy as np
 import pytest
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool
 
+from adp_tracker.commands import COMMAND_TOPICS, COMMAND_TYPES, build_command, command_class
 from adp_tracker.msgconv import quaternion_to_yaw, stamp_to_s
+from adp_tracker.optional import optional_import
 from adp_tracker.rosutil import RELIABLE_QOS
-from sim_node.sim import SimNode
+from sim_node.model import SimConfig, Simulator
+from sim_node.sim import PARAMS, SimNode
+
+TF2 = optional_import('tf2_msgs.msg')
 
 PERFECT = [Parameter('noise_position_m', value=0.0), Parameter('noise_heading_rad', value=0.0)]
 
@@ -28,31 +37,35 @@ def make_sim(ros_context, executor, **params):
 class Driver:
     """A test node: records odometry and /clock; in lockstep answers each odom with a command."""
 
-    def __init__(self, ros_context, executor, command=(0.5, 0.0), answer=True):
+    def __init__(self, ros_context, executor, command=(0.5, 0.0), answer=True,
+                 command_type='twist'):
         self.node = executor_node = __import__('rclpy').create_node(
             'driver', context=ros_context)
         executor.add_node(executor_node)
         self.command = command
         self.answer = answer
+        self.command_type = command_type
+        self.steer_rad = 0.0  # what the driver commanded so far (for ackermann's angle)
         self.odom: list[Odometry] = []
         self.truth: list[Odometry] = []
         self.clock: list[float] = []
-        self.pub = executor_node.create_publisher(Twist, 'cmd_vel', RELIABLE_QOS)
+        self.pub = executor_node.create_publisher(
+            command_class(command_type), COMMAND_TOPICS[command_type], RELIABLE_QOS)
         executor_node.create_subscription(Odometry, 'odom', self._on_odom, RELIABLE_QOS)
         executor_node.create_subscription(Odometry, 'ground_truth/odom', self.truth.append,
                                           RELIABLE_QOS)
         executor_node.create_subscription(
             Clock, '/clock', lambda m: self.clock.append(stamp_to_s(m.clock)), RELIABLE_QOS)
 
-    def send(self, v, rate):
-        msg = Twist()
-        msg.linear.x, msg.angular.z = float(v), float(rate)
-        self.pub.publish(msg)
+    def send(self, v, rate, stamp=None):
+        self.pub.publish(build_command(self.command_type, v, rate, stamp=stamp,
+                                       steer_rad=self.steer_rad, period_s=0.02))
 
     def _on_odom(self, msg):
         self.odom.append(msg)
         if self.answer:
-            self.send(*self.command)
+            self.send(*self.command, stamp=msg.header.stamp)
+            self.steer_rad += self.command[1] * 0.02
 
 
 def test_lockstep_publishes_odometry_and_advances_clock(ros_context, executor):
@@ -69,8 +82,12 @@ def test_lockstep_publishes_odometry_and_advances_clock(ros_context, executor):
     # 1 s at 0.5 m/s straight along +x (lockstep: every step got its command)
     assert last.pose.pose.position.x == pytest.approx(0.5, abs=1e-9)
     assert last.twist.twist.linear.x == pytest.approx(0.5)
-    assert last.header.frame_id == 'odom' and last.child_frame_id == 'base_link'
+    assert last.header.frame_id == 'odom' and last.child_frame_id == 'base_link_truth'
+    assert driver.odom[50].child_frame_id == 'base_link'
     assert sim.sim.t_s >= 1.0
+    # twist covariance filled: exact planar rates, the unobserved axes unknown
+    cov = np.array(driver.odom[50].twist.covariance).reshape(6, 6)
+    assert np.all(np.diag(cov)[[0, 1, 5]] == 1e-12) and np.all(np.diag(cov)[2:5] == 1e6)
 
 
 def test_runtime_slip_toggle_changes_drift(ros_context, executor):
@@ -199,3 +216,132 @@ def test_reset_and_start_services(ros_context, executor):
     future = reset.call_async(Trigger.Request())
     assert spin_until(executor, future.done, 10.0) and future.result().success
     assert sim.sim.state[:2] == pytest.approx([1.0, 2.0], abs=0.02)
+
+
+def lockstep_sim(ros_context, executor, **params):
+    return make_sim(ros_context, executor, real_time_factor=0.0, lockstep=True,
+                    slip_model='none', initial_x_m=0.0, initial_y_m=0.0,
+                    initial_heading_rad=0.0, initial_steer_rad=0.0, **params)
+
+
+@pytest.mark.parametrize('command_type', COMMAND_TYPES)
+def test_each_command_type_drives_the_sim_alike(ros_context, executor, command_type):
+    if command_type == 'ackermann' and optional_import('ackermann_msgs.msg') is None:
+        pytest.skip('ackermann_msgs is not installed')
+    sim = lockstep_sim(ros_context, executor, command_type=command_type, duration_s=1.0)
+    driver = Driver(ros_context, executor, command=(0.5, 0.2), command_type=command_type)
+    assert spin_until(executor, lambda: sim.finished, timeout_s=20.0)
+    expected = Simulator(SimConfig(initial_state=(0.0, 0.0, 0.0, 0.0)))
+    for _ in range(50):
+        expected.advance(0.5, 0.2, 0.02)
+    # 1 s at 0.5 m/s, steering at 0.2 rad/s: the same trajectory whatever carried the command
+    # (AckermannDrive's fields are float32: the angle asked for is rounded to ~1e-8 rad)
+    assert sim.sim.t_s == pytest.approx(1.0)
+    tolerance = 1e-7 if command_type == 'ackermann' else 1e-9
+    assert sim.sim.state == pytest.approx(expected.state, abs=tolerance)
+    assert sim.stale_commands == 0 and sim.published_steps == 51
+    assert driver.odom
+
+
+@pytest.mark.parametrize('command_type', ['twist_stamped', 'ackermann'])
+def test_lockstep_ignores_a_command_answering_another_state(ros_context, executor,
+                                                            command_type):
+    if command_type == 'ackermann' and optional_import('ackermann_msgs.msg') is None:
+        pytest.skip('ackermann_msgs is not installed')
+    from builtin_interfaces.msg import Time
+    sim = lockstep_sim(ros_context, executor, command_type=command_type, duration_s=0.4)
+    driver = Driver(ros_context, executor, answer=False, command_type=command_type)
+    previous = []
+
+    def answer_late_then_right(msg):
+        if previous:  # a late answer to the previous state (would drive 0.9 m/s)
+            driver.send(0.9, 0.0, stamp=previous[-1])
+        later = Time(sec=msg.header.stamp.sec + 5, nanosec=msg.header.stamp.nanosec)
+        driver.send(0.8, 0.0, stamp=later)  # an answer to a state not published yet
+        driver.send(0.5, 0.0, stamp=msg.header.stamp)
+        previous.append(msg.header.stamp)
+    driver.node.create_subscription(Odometry, 'odom', answer_late_then_right, RELIABLE_QOS)
+    assert spin_until(executor, lambda: sim.finished, timeout_s=20.0)
+    # only the commands stamped with the state they answer moved the robot
+    assert sim.sim.state[0] == pytest.approx(0.5 * 0.4, abs=1e-9)
+    assert sim.stale_commands >= 2 * 20 - 1
+
+
+@pytest.mark.skipif(TF2 is None, reason='tf2_msgs is not installed')
+def test_tf_is_stamped_like_the_odometry(ros_context, executor):
+    sim = lockstep_sim(ros_context, executor, lockstep_timeout_s=0.05, duration_s=0.5,
+                       noise_model='drift', drift_position_m_per_sqrt_m=0.01,
+                       drift_heading_rad_per_sqrt_m=0.01)
+    driver = Driver(ros_context, executor, command=(0.5, 0.3))
+    tf: list = []
+    driver.node.create_subscription(TF2.TFMessage, '/tf', tf.append, RELIABLE_QOS)
+    assert spin_until(executor, lambda: sim.finished and len(tf) >= 26, timeout_s=20.0)
+    odom = {stamp_to_s(m.header.stamp): m for m in driver.odom}
+    truth = {stamp_to_s(m.header.stamp): m for m in driver.truth}
+    # one TFMessage per odometry stamp (a lockstep republish sends none: tf2 would warn)
+    assert sorted(stamp_to_s(m.transforms[0].header.stamp) for m in tf) == sorted(odom)
+    for msg in tf:
+        base, gt = msg.transforms
+        t = stamp_to_s(base.header.stamp)
+        assert stamp_to_s(gt.header.stamp) == t
+        assert (base.header.frame_id, base.child_frame_id) == ('odom', 'base_link')
+        assert (gt.header.frame_id, gt.child_frame_id) == ('odom', 'base_link_truth')
+        for transform, source in ((base, odom[t]), (gt, truth[t])):
+            assert transform.transform.translation.x == source.pose.pose.position.x
+            assert transform.transform.translation.y == source.pose.pose.position.y
+            assert transform.transform.rotation == source.pose.pose.orientation
+    # the drift keeps odom apart from the truth, and its covariance grows with the distance
+    assert odom[0.5].pose.pose.position != truth[0.5].pose.pose.position
+    assert odom[0.5].pose.covariance[0] > odom[0.1].pose.covariance[0] > 0.0
+
+
+@pytest.mark.skipif(TF2 is not None, reason='tf2_msgs is installed')
+def test_without_tf2_msgs_the_sim_runs_without_tf(ros_context, executor):
+    sim = lockstep_sim(ros_context, executor, duration_s=0.2)
+    Driver(ros_context, executor)
+    assert sim.tf_pub is None
+    assert spin_until(executor, lambda: sim.finished, timeout_s=20.0)
+
+
+@pytest.mark.skipif(optional_import('ackermann_msgs.msg') is not None,
+                    reason='ackermann_msgs is installed')
+def test_ackermann_without_ackermann_msgs_is_refused(ros_context):
+    with pytest.raises(ValueError, match='command_type.*ackermann_msgs'):
+        SimNode(context=ros_context,
+                parameter_overrides=[Parameter('command_type', value='ackermann')])
+
+
+def test_unknown_parameters_are_reported(ros_context, tmp_path):
+    params = tmp_path / 'sim.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    wild_key: 1\n'
+                      'sim:\n  ros__parameters:\n    slip_amplitude: 0.3\n    slip_amplitud: 0.3\n'
+                      '    nested:\n      key: 2\n'
+                      '/other:\n  ros__parameters:\n    gamma: 0.5\n')
+    sim = SimNode(context=ros_context, cli_args=[
+        '--ros-args', '--params-file', str(params), '-p', 'sim:typo_p:=1',
+        '-p', 'controller:not_mine:=2', '-p', 'use_sim_time:=false'],
+        parameter_overrides=[Parameter('noise_sed', value=3)])
+    try:
+        assert sim.unknown_parameters == ['nested.key', 'noise_sed', 'slip_amplitud',
+                                          'typo_p', 'wild_key']
+        assert sim.get_parameter('slip_amplitude').value == 0.3  # known keys still apply
+        assert not sim.has_parameter('slip_amplitud')
+    finally:
+        sim.destroy_node()
+
+
+def test_every_parameter_is_described():
+    for param in PARAMS:
+        desc = param.descriptor()
+        assert len(param.description) > 10, param.name
+        if isinstance(param.default, bool):
+            continue
+        if isinstance(param.default, int | float):
+            assert param.unit or param.name == 'noise_seed' or param.name.startswith('start_'), \
+                param.name
+            assert param.min_value is not None and param.max_value is not None, param.name
+            assert desc.floating_point_range or desc.integer_range, param.name
+        elif isinstance(param.default, str):
+            assert param.choices or param.read_only, param.name
+            if param.choices:
+                assert desc.additional_constraints.startswith('one of: '), param.name

@@ -1,0 +1,123 @@
+"""The launch file, and the params files it passes.
+
+The launch description builds and names the four nodes (the recorder only with record:=true),
+skipped where launch_ros is not installed (it is not on PyPI). Every `config/*.yaml` params
+file's keys are parameters its node declares.
+"""
+
+from importlib import import_module
+from importlib.util import module_from_spec, spec_from_file_location
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+LAUNCH_FILE = ROOT / 'launch' / 'tracking.launch.py'
+#: node name -> the module declaring its parameters (tuples of Param named *PARAMS)
+NODE_MODULES = {'sim': 'sim_node.sim', 'reference': 'adp_tracker.reference_node',
+                'controller': 'adp_tracker.controller_node',
+                'recorder': 'adp_tracker.recorder_node'}
+EVERY_NODE = {'use_sim_time', 'start_type_description_service'}
+
+
+def load_launch_module():
+    pytest.importorskip('launch_ros')
+    spec = spec_from_file_location('tracking_launch', LAUNCH_FILE)
+    module = module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def nodes_for(arguments):
+    """The Node actions the launch description yields for ``arguments`` (name -> value)."""
+    from launch.actions import DeclareLaunchArgument, OpaqueFunction
+    from launch.launch_description_sources import get_launch_description_from_python_launch_file
+
+    from launch import LaunchContext
+    description = get_launch_description_from_python_launch_file(str(LAUNCH_FILE))
+    context = LaunchContext()
+    context.launch_configurations.update(arguments)
+    nodes = []
+    for entity in description.entities:
+        if isinstance(entity, DeclareLaunchArgument):
+            entity.visit(context)  # fills in the defaults of arguments not given
+        elif isinstance(entity, OpaqueFunction):
+            nodes += entity.visit(context)
+    return nodes
+
+
+@pytest.mark.parametrize(('arguments', 'expected'), [
+    ({}, ['reference', 'controller', 'sim']),
+    ({'record': 'true', 'bag': 'run1'}, ['reference', 'controller', 'recorder', 'sim']),
+    ({'record': 'false'}, ['reference', 'controller', 'sim']),
+])
+def test_launch_description_names_the_nodes(arguments, expected):
+    load_launch_module()
+    nodes = nodes_for(arguments)
+    # the simulator is listed last; every node runs one of the package's executables
+    assert [node.node_executable for node in nodes] == expected
+    assert {node.node_package for node in nodes} == {'adp_tracker'}
+    setup = (ROOT / 'setup.py').read_text()
+    assert all(f"'{name} = " in setup for name in expected)  # console_scripts entries
+
+
+def test_launch_wires_sim_time_and_the_start_condition():
+    module = load_launch_module()
+    # the simulator owns /clock; the others run on it; the simulator waits for its listeners
+    assert module.node_parameters('sim', False, True, '') == {
+        'use_sim_time': False, 'start_min_subscribers': 1}
+    assert module.node_parameters('sim', True, True, 'b')['start_min_subscribers'] == 2
+    assert module.node_parameters('controller', True, True, 'b') == {'use_sim_time': True}
+    assert module.node_parameters('recorder', True, True, 'run1') == {
+        'use_sim_time': True, 'bag_path': 'run1'}
+    assert module.node_parameters('recorder', True, False, '') == {'use_sim_time': False}
+    # the default params files are the package's config files
+    from launch.actions import DeclareLaunchArgument
+    from launch.launch_description_sources import get_launch_description_from_python_launch_file
+    description = get_launch_description_from_python_launch_file(str(LAUNCH_FILE))
+    defaults = {arg.name: arg.default_value for arg in description.entities
+                if isinstance(arg, DeclareLaunchArgument)}
+    for name in NODE_MODULES:
+        (default,) = defaults[f'{name}_params']
+        assert Path(default.text) == ROOT / 'config' / f'{name}.yaml'
+    with pytest.raises(RuntimeError, match='record'):  # the argument's choices
+        nodes_for({'record': 'yes'})
+
+
+def params_files():
+    """(node name, file) of every params file in config/ (scenario files are not)."""
+    out = []
+    for path in sorted((ROOT / 'config').glob('*.yaml')):
+        data = yaml.safe_load(path.read_text())
+        for node, section in data.items():
+            if isinstance(section, dict) and 'ros__parameters' in section:
+                out.append((node.strip('/'), path))
+    return out
+
+
+def declared_names(node):
+    """The parameter names the node's module declares; skip if it does not expose them."""
+    try:
+        module = import_module(NODE_MODULES[node])
+    except ImportError as exc:
+        pytest.skip(f'{NODE_MODULES[node]} does not import right now: {exc}')
+    tables = [value for name, value in vars(module).items()
+              if name.endswith('PARAMS') and isinstance(value, tuple) and value
+              and all(hasattr(p, 'name') and hasattr(p, 'descriptor') for p in value)]
+    if not tables:
+        pytest.skip(f'{NODE_MODULES[node]} exposes no *PARAMS tuple of Param')
+    return {param.name for table in tables for param in table}
+
+
+def test_every_node_has_a_params_file():
+    assert sorted(node for node, _ in params_files()) == sorted(NODE_MODULES)
+
+
+@pytest.mark.parametrize(('node', 'path'), params_files(), ids=lambda x: getattr(x, 'name', x))
+def test_params_file_keys_are_declared_parameters(node, path):
+    pytest.importorskip('rclpy')
+    from rclpy.parameter import parameter_dict_from_yaml_file
+    keys = set(parameter_dict_from_yaml_file(str(path), target_nodes=[node]))
+    unknown = keys - declared_names(node) - EVERY_NODE
+    assert not unknown, f'{path.name}: {node} declares no parameter {sorted(unknown)}'
