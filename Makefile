@@ -7,7 +7,7 @@ VENV_ABS := $(abspath $(VENV))
 PY := $(VENV_ABS)/bin/python
 STAMP := $(VENV)/.installed
 BUILD_STAMP := install/adp_tracker/share/adp_tracker/package.xml
-SOURCES := $(shell find adp_tracker sim_node config -type f -not -path '*/__pycache__/*') \
+SOURCES := $(shell find adp_tracker sim_node config launch -type f -not -path '*/__pycache__/*') \
 	setup.py setup.cfg package.xml resource/adp_tracker
 
 # DDS stays on this machine, in a domain of our own (override: make test ROS_DOMAIN_ID=n).

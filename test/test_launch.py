@@ -31,10 +31,9 @@ def load_launch_module():
 
 def nodes_for(arguments):
     """The Node actions the launch description yields for ``arguments`` (name -> value)."""
+    from launch import LaunchContext
     from launch.actions import DeclareLaunchArgument, OpaqueFunction
     from launch.launch_description_sources import get_launch_description_from_python_launch_file
-
-    from launch import LaunchContext
     description = get_launch_description_from_python_launch_file(str(LAUNCH_FILE))
     context = LaunchContext()
     context.launch_configurations.update(arguments)
