@@ -6,8 +6,9 @@ nanoseconds, the reference rebuilt from its published poses), the controller ste
 simulator integrates one control period. So a lockstep ROS run and a batch run of the same
 scenario give the same metrics (tested to 1e-6 relative).
 
-    python -m adp_tracker.batch --scenario config/vineyard.yaml --out runs/batch
+    ros2 run adp_tracker batch --scenario config/vineyard.yaml --out runs/batch
         --sweep sim.slip_amplitude=0.1,0.2,0.3 --sweep controller.controller=robust_adp,stanley
+        --seeds 0:10 --jobs 2          # or --executor dask://HOST:PORT; --list-keys for keys
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import numpy as np
 from adp_tracker.controllers import make_controller
 from adp_tracker.metrics import compute_metrics, run_errors
 from adp_tracker.msgconv import ns_to_s, s_to_sec_nanosec
-from adp_tracker.path import ReferencePath, path_from_arrays, vineyard_path
+from adp_tracker.path import ReferencePath, path_from_arrays
 from adp_tracker.rundata import RunData
 from adp_tracker.scenario import Scenario, ScenarioError, load_scenario, parse_set
 from sim_node.model import Simulator
@@ -41,8 +42,7 @@ LOST_CROSS_TRACK_M = 1.0
 
 def reference_arrays(scenario: Scenario) -> dict[str, np.ndarray]:
     """The poses the reference node publishes for ``scenario`` (stamped, every spacing_m)."""
-    path = vineyard_path(scenario.vineyard_config(), scenario.vehicle['wheelbase_m'])
-    arrays = path.to_arrays(scenario.path['spacing_m'])
+    arrays = scenario.reference().to_arrays(scenario.path['spacing_m'])
     return {key: arrays[key] for key in ('t_s', 'x_m', 'y_m', 'yaw_rad')}
 
 
@@ -259,46 +259,54 @@ def markdown_table(rows: Sequence[Mapping[str, Any]]) -> str:
     return '\n'.join(lines)
 
 
-def _parse_axis(text: str) -> tuple[str, list[Any]]:
-    key, sep, values = text.partition('=')
-    if not sep or not values:
-        raise ScenarioError(f'--sweep {text!r}: expected SECTION.KEY=V1,V2,...')
-    return key, [parse_set([f'{key}={v}'])[key] for v in values.split(',')]
-
-
-def main(argv: list[str] | None = None) -> int:
-    """`python -m adp_tracker.batch`: run a scenario or a sweep, write a results table."""
-    parser = argparse.ArgumentParser(prog='adp_tracker.batch', description=__doc__.split('\n')[0])
+def build_parser() -> argparse.ArgumentParser:
+    """The `batch` command line."""
+    parser = argparse.ArgumentParser(prog='batch', description=__doc__.split('\n')[0])
     parser.add_argument('--scenario', action='append', default=[],
                         help='scenario YAML (repeat: later files override earlier ones)')
     parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
-                        help='override one scenario field')
-    parser.add_argument('--sweep', action='append', default=[], metavar='SECTION.KEY=V1,V2',
-                        help='sweep a field over values (repeat for a grid)')
-    parser.add_argument('--seeds', default='', help='comma-separated noise seeds to sweep')
+                        help='override one scenario field (the value is YAML)')
+    parser.add_argument('--sweep', action='append', default=[],
+                        metavar='SECTION.KEY=V1,V2|[V1,V2]',
+                        help='sweep a field over values (YAML; a YAML list of lists sweeps a '
+                             'list field); repeat for a grid')
+    parser.add_argument('--seeds', default='', metavar='START:STOP|N1,N2',
+                        help='noise seeds to sweep (sim.noise_seed), e.g. 0:100')
+    parser.add_argument('--jobs', type=int, default=0, metavar='N',
+                        help='runs in parallel in a process pool (default 0 = every core)')
+    parser.add_argument('--executor', default='', metavar='dask://HOST:PORT',
+                        help='run the sweep on a Dask distributed scheduler instead')
+    parser.add_argument('--list-keys', action='store_true',
+                        help='print every scenario key with its default and unit, and exit')
     parser.add_argument('--boundary', metavar='SECTION.KEY', default='',
                         help='bisect the largest tracked value of this field instead')
     parser.add_argument('--range', nargs=2, type=float, default=(0.0, 1.0), metavar=('LO', 'HI'),
                         help='interval the --boundary bisection searches (default 0 1)')
     parser.add_argument('--out', default='runs/batch', help='output directory')
-    args = parser.parse_args(argv)
+    parser.add_argument('--no-plots', action='store_true', help='skip the sweep plot')
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`ros2 run adp_tracker batch`: run a scenario or a sweep, write results and statistics."""
+    from adp_tracker import sweep as sweeps  # noqa: PLC0415 (it imports this module)
+
+    args = build_parser().parse_args(argv)
+    if args.list_keys:
+        from adp_tracker.scenario import describe_keys  # noqa: PLC0415
+        print(describe_keys())
+        return 0
     try:
         from adp_tracker.scenario import default_scenario_file
         files = args.scenario or [default_scenario_file()]
         scenario = load_scenario(files, parse_set(args.set))
-        axes = dict(_parse_axis(text) for text in args.sweep)
+        axes = dict(sweeps.parse_axis(text) for text in args.sweep)
         if args.seeds:
-            try:
-                axes['sim.noise_seed'] = [int(s) for s in args.seeds.split(',')]
-            except ValueError as exc:
-                raise ScenarioError(f'--seeds {args.seeds!r}: expected integers') from exc
+            axes[sweeps.SEED_KEY] = sweeps.parse_seeds(args.seeds)
         if args.boundary and axes:
             raise ScenarioError('--boundary bisects one field: it does not combine with '
                                 '--sweep or --seeds')
-        # every combination is checked before anything runs
-        keys = list(axes)
-        for values in itertools.product(*(axes[k] for k in keys)):
-            scenario.with_overrides(dict(zip(keys, values, strict=True)))
+        specs = sweeps.sweep_specs(scenario, axes)  # every combination checked before any run
     except ScenarioError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
@@ -318,11 +326,42 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(result))
         print(f'result: {out}/boundary.json')
         return 0
-    results = sweep(scenario, axes, progress=say)
+    wall0 = time.perf_counter()
+    try:
+        results = sweeps.run_specs(specs, jobs=args.jobs, executor=args.executor,
+                                   progress=_progress_printer(say, len(specs) <= 50),
+                                   progress_bar=len(specs) > 50)
+    except ScenarioError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
     md = write_table(results, args.out)
     print(md.read_text())
-    print(f'results: {md.parent}/results.{{csv,json,md}}')
+    print(f'results: {md.parent}/results.{{csv,json,md}} ({len(results)} runs, '
+          f'{time.perf_counter() - wall0:.1f} s wall)')
+    if axes:
+        stats = sweeps.group_stats(results)
+        stats_md = sweeps.write_stats(stats, args.out)
+        print(stats_md.read_text())
+        plot = None
+        numeric = [k for k in axes if k != sweeps.SEED_KEY]
+        if numeric and not args.no_plots:
+            plot = sweeps.plot_sweep(stats, numeric[0], Path(args.out) / 'sweep.png')
+        print(f'statistics: {stats_md.parent}/stats.{{csv,json,md}}'
+              + (f', plot: {plot}' if plot else ''))
     return 0
+
+
+def _progress_printer(say: Callable[[str], None], per_run: bool
+                      ) -> Callable[[int, int, RunResult], None]:
+    def progress(done: int, total: int, result: RunResult) -> None:
+        if not per_run:
+            return
+        row = result.row()
+        say(f'[{done}/{total}] {result.label or "run"}: cross-track RMSE '
+            f'{100 * row["cross_track_rmse_slip_m"]:.2f} cm, max '
+            f'{100 * row["cross_track_max_slip_m"]:.2f} cm'
+            f'{" LOST" if result.lost else ""} ({result.wall_s:.1f} s)')
+    return progress
 
 
 if __name__ == '__main__':

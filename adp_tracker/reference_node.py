@@ -29,10 +29,8 @@ from adp_tracker.path import (
     ReferencePath,
     VineyardConfig,
     check_feasible,
-    load_waypoints,
-    path_from_arrays,
-    vineyard_path,
 )
+from adp_tracker.path.source import reference_from_settings
 from adp_tracker.rosutil import (
     LATCHED_QOS,
     RELIABLE_QOS,
@@ -78,6 +76,9 @@ PARAMS: tuple[Param, ...] = (
           'steering limit for the feasibility warning', 0.001, 1.57, unit='rad'),
     Param('waypoints_file', '', 'CSV (x_m,y_m[,yaw_rad][,t_s]) or YAML waypoints; empty = '
           'vineyard'),
+    Param('bag', '', 'rosbag2 bag whose (last) nav_msgs/Path is the reference; wins over '
+          'waypoints_file; empty = none'),
+    Param('bag_topic', '', 'the Path topic in the bag (empty: the only Path topic there is)'),
     Param('publish_reference_pose', False, 'also publish the current reference pose'),
     Param('reference_pose_rate_hz', 10.0, 'rate of the reference pose', 0.1, 1000.0, unit='Hz'),
 )
@@ -87,20 +88,7 @@ _VINEYARD_FIELDS = tuple(f.name for f in fields(VineyardConfig))
 
 def build_reference(values: dict[str, Any]) -> ReferencePath:
     """The ReferencePath the parameters describe; PathError/ValueError if they are bad."""
-    wheelbase = float(values['wheelbase_m'])
-    t_start = float(values['t_start_s'])
-    if values['waypoints_file']:
-        arrays = load_waypoints(values['waypoints_file'])
-        if 't_s' in arrays:
-            arrays['t_s'] = arrays['t_s'] + t_start
-        path = path_from_arrays(arrays, wheelbase_m=wheelbase, speed_m_s=values['speed_m_s'],
-                                stamped='t_s' in arrays, t_start_s=t_start)
-    else:
-        kwargs = {name: values[name] for name in _VINEYARD_FIELDS}
-        for name in _VINEYARD_FIELDS:
-            if isinstance(getattr(_DEFAULT, name), float):
-                kwargs[name] = float(kwargs[name])
-        path = vineyard_path(VineyardConfig(**kwargs), wheelbase_m=wheelbase)
+    path = reference_from_settings(values, float(values['wheelbase_m']))
     # the message must be buildable too (spacing)
     if path.length_m / float(values['spacing_m']) > 2_000_000:
         raise PathError('spacing_m: too many poses for the path length')

@@ -8,7 +8,8 @@ are the `vineyard.yaml` values)::
       name: vineyard
       duration_s: 140.0
       control_rate_hz: 50.0        # control and odometry rate
-      path:        {<VineyardConfig fields>, spacing_m: 0.05}
+      path:        {<VineyardConfig fields>, spacing_m: 0.05,
+                    waypoints_file: FILE | bag: BAG [bag_topic: TOPIC]}  # or a path of one's own
       vehicle:     {wheelbase_m, steer_max_rad, steer_rate_max_rad_s, speed_min_m_s,
                     speed_max_m_s}   # the robot: feeds the simulator AND the controller model
       sim:         {<sim node parameters: slip_*, noise_*, initial_*, ...>}
@@ -38,7 +39,8 @@ import warnings
 import yaml
 
 from adp_tracker.controllers import SETTING_DEFAULTS, ControllerConfig, dotted_parameters
-from adp_tracker.path import VineyardConfig
+from adp_tracker.path import ReferencePath, VineyardConfig
+from adp_tracker.path.source import reference_from_settings
 from adp_tracker.vehicle import ActuatorLimits, VehicleConfig
 from sim_node.model import SIM_PARAMETER_DEFAULTS, SimConfig, sim_config_from_params
 
@@ -48,7 +50,11 @@ __all__ = ['PATH_EXTRA_DEFAULTS', 'TOP_DEFAULTS', 'VEHICLE_KEYS', 'Scenario', 'S
 
 TOP_DEFAULTS: dict[str, Any] = {'name': 'vineyard', 'duration_s': 140.0,
                                 'control_rate_hz': 50.0}
-PATH_EXTRA_DEFAULTS: dict[str, Any] = {'spacing_m': 0.05}
+#: besides the vineyard fields: the pose spacing of the published path, and a path of one's
+#: own instead of the generator — a waypoints file (CSV/YAML, optional stamps) or the last
+#: nav_msgs/Path of a rosbag2 bag (paths relative to the scenario file that names them)
+PATH_EXTRA_DEFAULTS: dict[str, Any] = {'spacing_m': 0.05, 'waypoints_file': '', 'bag': '',
+                                       'bag_topic': ''}
 #: vehicle key -> (the sim parameter it sets, the controller model setting it defaults)
 VEHICLE_KEYS: dict[str, tuple[str, str]] = {
     'wheelbase_m': ('wheelbase_m', 'model.wheelbase_m'),
@@ -156,7 +162,12 @@ class Scenario:
 
     def vineyard_config(self) -> VineyardConfig:
         """The reference path's configuration."""
-        return VineyardConfig(**{k: v for k, v in self.path.items() if k != 'spacing_m'})
+        return VineyardConfig(**{k: v for k, v in self.path.items()
+                                 if k not in PATH_EXTRA_DEFAULTS})
+
+    def reference(self) -> ReferencePath:
+        """The reference path (generator, waypoints file or bag) for the robot's wheelbase."""
+        return reference_from_settings(self.path, self.vehicle['wheelbase_m'])
 
     def vehicle_config(self) -> VehicleConfig:
         """The robot (wheelbase and actuator limits) that the simulator runs."""
@@ -268,7 +279,7 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
                         vehicle=vehicle, sim=sim, controller=sections['controller'],
                         windows=windows, source=source,
                         controller_model={k: sections['controller'][k] for k in explicit_model})
-    for section, build in (('path', scenario.vineyard_config),
+    for section, build in (('path', scenario.vineyard_config), ('path', scenario.reference),
                            ('vehicle', scenario.vehicle_config), ('sim', scenario.sim_config),
                            ('controller', scenario.controller_config)):
         try:
@@ -308,6 +319,36 @@ def _future_warning(message: str) -> None:
     warnings.warn(message, FutureWarning, stacklevel=3)
 
 
+#: unit of a key from its name's suffix (the package's naming rule: names say their unit)
+_UNIT_SUFFIXES = (('_m_s2', 'm/s²'), ('_rad_s', 'rad/s'), ('_m_s', 'm/s'), ('_1_s', '1/s'),
+                  ('_1_m', '1/m'), ('_hz', 'Hz'), ('_rad', 'rad'), ('_s', 's'), ('_m', 'm'))
+
+
+def _unit(key: str) -> str:
+    return next((unit for suffix, unit in _UNIT_SUFFIXES if key.endswith(suffix)), '')
+
+
+def describe_keys() -> str:
+    """Every scenario key (dotted, as ``--set``/``--sweep`` take it) with default and unit."""
+    from adp_tracker.controllers import PARAMETER_SPECS  # noqa: PLC0415
+
+    rows = [(k, v, _unit(k), '') for k, v in TOP_DEFAULTS.items()]
+    for section, defaults in section_defaults().items():
+        for key, default in defaults.items():
+            spec = PARAMETER_SPECS.get(key) if section == 'controller' else None
+            unit = spec.unit if spec is not None else _unit(key)
+            text = spec.summary if spec is not None else ''
+            if spec is not None and spec.choices:
+                text += f' (one of: {", ".join(spec.choices)})'
+            if section == 'controller' and key in {m for _, m in VEHICLE_KEYS.values()}:
+                text += ' (default: the vehicle section)'
+            rows.append((f'{section}.{key}', default, unit, text))
+    rows.append(('analysis.windows.<name>', '[t0_s, t1_s]', 's', 'an extra metrics window'))
+    width = max(len(r[0]) for r in rows)
+    return '\n'.join(f'{key:<{width}}  {default!s:<20} {unit:<6} {text}'.rstrip()
+                     for key, default, unit, text in rows)
+
+
 def _windows(analysis: Any) -> dict[str, tuple[float, float]]:
     if not isinstance(analysis, Mapping):
         raise ScenarioError(f'analysis: must be a mapping, got {analysis!r}')
@@ -344,12 +385,25 @@ def read_yaml(file_path: str | Path) -> dict[str, Any]:
     return dict(body)
 
 
+def _resolve_files(body: dict[str, Any], base: Path) -> dict[str, Any]:
+    """A file's relative ``path.waypoints_file`` / ``path.bag`` made relative to its folder."""
+    section = body.get('path')
+    if isinstance(section, Mapping):
+        section = dict(section)
+        for key in ('waypoints_file', 'bag'):
+            value = section.get(key)
+            if isinstance(value, str) and value and not Path(value).is_absolute():
+                section[key] = str(base / value)
+        body = {**body, 'path': section}
+    return body
+
+
 def load_scenario(files: Sequence[str | Path], overrides: Mapping[str, Any] | None = None
                   ) -> Scenario:
     """Load one or more scenario files (later ones override) and dotted-key overrides."""
     data: dict[str, Any] = {}
     for file_path in files:
-        data = merge(data, read_yaml(file_path))
+        data = merge(data, _resolve_files(read_yaml(file_path), Path(file_path).parent))
     if overrides:
         data = merge(data, dotted_to_nested(overrides))
     return build_scenario(data, ' + '.join(str(f) for f in files) or '<defaults>')

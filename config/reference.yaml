@@ -19,5 +19,7 @@ reference:
     spacing_m: 0.05
     steer_max_rad: 0.6
     waypoints_file: ''
+    bag: ''                     # a rosbag2 bag whose last nav_msgs/Path is the reference
+    bag_topic: ''               # its Path topic (empty: the only one there is)
     publish_reference_pose: false
     reference_pose_rate_hz: 10.0
