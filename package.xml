@@ -35,9 +35,11 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <!-- pip only (no rosdep key; pinned in requirements.txt): the bag writer/reader and the
-       offline analysis need them -
-         pip install rosbags==0.11.9 mcap==1.6.0 -->
+       offline analysis need rosbags and mcap; distributed sweeps (batch executor dask://)
+       need dask -
+         pip install rosbags==0.11.9 mcap==1.6.0 dask==2026.8.0 -->
 
   <test_depend>python3-pytest</test_depend>
 

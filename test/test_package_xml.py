@@ -16,9 +16,9 @@ SOURCES = ('adp_tracker', 'sim_node', 'launch')
 OWN = {'adp_tracker', 'sim_node'}
 #: import name -> rosdep key, where they differ (ROS packages are their own key)
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
-               'matplotlib': 'python3-matplotlib'}
+               'matplotlib': 'python3-matplotlib', 'tqdm': 'python3-tqdm'}
 #: no rosdep key: installed with pip (requirements.txt), documented in package.xml
-PIP_ONLY = {'rosbags', 'mcap', 'mcap_ros2'}
+PIP_ONLY = {'rosbags', 'mcap', 'mcap_ros2', 'dask'}
 #: ROS packages not on PyPI: imported where available (adp_tracker.optional)
 OPTIONAL = {'tf2_msgs', 'ackermann_msgs', 'launch', 'launch_ros'}
 #: on PyPI, but installed with rclpy (no line of their own in requirements.txt)
@@ -74,8 +74,9 @@ def test_exec_depends_are_the_imports():
 def test_pip_only_dependencies_are_documented_and_pinned():
     imports = imported_packages()
     comments = ' '.join(c.text for c in package_xml().iter(ET.Comment))
-    pins = dict(line.split('==') for line in (ROOT / 'requirements.txt').read_text().split()
-                if '==' in line)
+    pins = {name.split('[')[0]: version for name, version in (
+        line.split('==') for line in (ROOT / 'requirements.txt').read_text().split()
+        if '==' in line)}
     for name in sorted(PIP_ONLY & set(imports)):
         assert f'{name}==' in comments, f'package.xml does not document pip install {name}'
         assert name in pins, f'requirements.txt does not pin {name}'
@@ -83,7 +84,7 @@ def test_pip_only_dependencies_are_documented_and_pinned():
     # the ROS packages on PyPI are pinned as ros-jazzy-* wheels
     for name in sorted(set(imports) - PIP_ONLY - OPTIONAL - WITH_RCLPY - set(ROSDEP_KEYS)):
         wheel = 'ros-jazzy-' + name.replace('_', '-')
-        assert any(pin.split('[')[0] == wheel for pin in pins), f'requirements.txt: {wheel}'
+        assert wheel in pins, f'requirements.txt: {wheel}'
 
 
 def test_the_collector_sees_lazy_and_optional_imports():
