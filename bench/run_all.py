@@ -27,6 +27,7 @@ SCRIPTS = {  # block name -> command (relative to the repo)
     'path': ['bench/bench_path.py'],
     'recorder': ['bench/bench_recorder_kill.py'],
     'compare': ['bench/compare_controllers.py'],
+    'sweep': ['bench/bench_sweep.py'],
 }
 
 
