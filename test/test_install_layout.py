@@ -25,8 +25,13 @@ def test_ament_index_finds_the_package(prefix):
     assert Path(get_package_prefix('adp_tracker')) == prefix
     share = Path(get_package_share_directory('adp_tracker'))
     assert (share / 'package.xml').is_file()
-    for name in ('sim', 'reference', 'controller', 'recorder', 'vineyard', 'paper'):
+    for name in ('sim', 'reference', 'controller', 'recorder', 'vineyard', 'paper',
+                 'headland', 'orchard'):
         assert (share / 'config' / f'{name}.yaml').is_file(), name
+    # the example fields' waypoints sit next to the scenarios that name them
+    assert (share / 'config' / 'headland_field.csv').is_file()
+    # what `ros2 launch adp_tracker tracking.launch.py` looks up
+    assert (share / 'launch' / 'tracking.launch.py').is_file()
 
 
 @pytest.mark.parametrize('name', EXECUTABLES)
