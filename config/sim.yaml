@@ -25,6 +25,14 @@ sim:
     slip_stop_s: 140.0
     slip_ratio: 0.0
     paper_steer_rate_rad_s: 1.0
+    slip_ref_speed_m_s: 0.1    # lateral slip x min(1, |v|/0.1): a stopped robot is not pushed
+    # a time profile replaces the four slip_* shorthand keys above ('' = use them), e.g.
+    # "[{t0_s: 20, t1_s: 80, model: lateral, amplitude: 0.2, shape: ramp},
+    #   {t0_s: 80, t1_s: 140, model: lateral, amplitude: 0.1, shape: sine, period_s: 20}]"
+    slip_profile: ''
+    steer_lag_s: 0.0           # steering actuator time constant (0 = ideal)
+    steer_gain: 1.0            # actual / commanded steering response (1 = ideal)
+    speed_lag_s: 0.0           # speed response time constant (0 = ideal)
     noise_model: white         # white (per sample) | drift (continuous odom, REP-105)
     noise_position_m: 0.01                   # white: σ per sample
     noise_heading_rad: 0.003490658503988659  # white: σ per sample (0.2 deg)

@@ -1,4 +1,4 @@
-"""The simulator's messages: odometry with covariances, the steering joint, /tf transforms.
+"""The simulator's messages: odometry with covariances, the steering joint, /tf, slip_state.
 
 Covariances (row-major 6×6 over x, y, z, roll, pitch, yaw): the pose carries the odometry
 error's variances (floored at 1e-12 so a filter never sees a singular matrix); the twist is
@@ -20,11 +20,14 @@ from sensor_msgs.msg import JointState
 from adp_tracker import interfaces as itf
 from adp_tracker.msgconv import yaw_to_quaternion
 
-__all__ = ['UNKNOWN_VARIANCE', 'VARIANCE_FLOOR', 'joint_state_message', 'odometry_message',
-           'planar_covariance', 'transform_message']
+__all__ = ['SLIP_STATE_LABELS', 'UNKNOWN_VARIANCE', 'VARIANCE_FLOOR', 'joint_state_message',
+           'odometry_message', 'planar_covariance', 'transform_message']
 
 VARIANCE_FLOOR = 1e-12
 UNKNOWN_VARIANCE = 1e6
+#: slip_state's entries: on/off and the K·D terms (interfaces), then the active segment's
+#: current amplitude a(t) [m/s or rad, 0 when off] and its index in the profile (−1 = none)
+SLIP_STATE_LABELS = tuple(dict.fromkeys((*itf.SLIP_STATE_LABELS, 'amplitude', 'segment')))
 
 
 def planar_covariance(var_xy: float, var_yaw: float) -> list[float]:

@@ -1,13 +1,22 @@
-"""Kinematic Ackermann robot with wheel slip (the paper's Eq. 1-4), ROS-free.
+"""Kinematic Ackermann robot with wheel slip and actuator dynamics (the paper's Eq. 1-4), ROS-free.
 
-State q = [x, y, θ, δ]: rear-axle reference point [m], heading [rad, continuous, not wrapped],
-front steering angle [rad]. Input u = [v, δ̇]: speed [m/s], steering rate [rad/s]. Ideal model
+The robot's state q = [x, y, θ, δ]: rear-axle reference point [m], heading [rad, continuous,
+not wrapped], front steering angle [rad]; this is what :attr:`Simulator.state`, the odometry
+and ``joint_states`` report. Input u = [v, δ̇]: speed [m/s], steering rate [rad/s]. Ideal model
 (Eq. 1): ẋ = v cos θ, ẏ = v sin θ, θ̇ = v tan δ / L, δ̇ = u₂. Slip enters as an additive
-disturbance K(X)D with K = I (Eq. 2), switched on by a window H(t − T₁) − H(t − T₂).
+disturbance K(X)D with K = I (Eq. 2), switched on by a window H(t − T₁) − H(t − T₂) or a time
+profile (sim_node.slip).
+
+Actuators (SimConfig ``steer_lag_s``, ``steer_gain``, ``speed_lag_s``; 0, 1, 0 = ideal): the
+commanded rate drives a steering setpoint δ_set that the wheel follows with time constant
+τ_δ, δ̇ = (g·δ_set − δ)/τ_δ (ideal: δ̇ = g·u₂), and the wheel speed follows the command with
+time constant τ_v. δ_set and the wheel speed are internal states (sim_node.integrator), not
+part of q; the robot starts at rest (wheel speed 0) with δ_set = δ(0)/g.
 
 Integration: classic fixed-step RK4 at ``physics_dt_s`` (default 1 ms) with the command held
 constant (zero-order hold) over each call of :meth:`Simulator.advance`, so the physics step is
-independent of the control and publish rates. Slip is evaluated at each RK4 stage time.
+independent of the control and publish rates. The slip segment is chosen at each step's start
+and its amplitude evaluated at each RK4 stage time.
 """
 
 from __future__ import annotations
@@ -15,65 +24,33 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 import math
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from adp_tracker.vehicle import ActuatorLimits
+from sim_node import integrator
 from sim_node.odometry_noise import NOISE_MODELS, OdometryNoise, OdometryNoiseConfig
+from sim_node.slip import (
+    SLIP_MODELS,
+    SLIP_SHAPES,
+    SlipConfig,
+    SlipSegment,
+    disturbance,
+    parse_slip_profile,
+)
 
-__all__ = ['SLIP_MODELS', 'NOISE_MODELS', 'PAPER_INITIAL_STATE', 'SIM_PARAMETER_DEFAULTS',
-           'StateLike', 'SlipConfig', 'SimConfig', 'DivergedError', 'Simulator', 'input_matrix',
-           'slip_rates', 'state_derivative', 'sim_config_from_params']
+__all__ = ['SLIP_MODELS', 'SLIP_SHAPES', 'NOISE_MODELS', 'PAPER_INITIAL_STATE',
+           'SIM_PARAMETER_DEFAULTS', 'StateLike', 'SlipConfig', 'SlipSegment', 'SimConfig',
+           'DivergedError', 'Simulator', 'input_matrix', 'parse_slip_profile', 'slip_rates',
+           'state_derivative', 'sim_config_from_params']
 
 #: a state q = [x, y, θ, δ] as an array or a sequence of floats
 StateLike = Sequence[float] | NDArray[np.float64]
 
-SLIP_MODELS = ('none', 'paper', 'lateral', 'sideslip')
 #: the paper's initial posture q(0) = [-0.8, -1.2, 4π/9, 0]
 PAPER_INITIAL_STATE = (-0.8, -1.2, 4.0 * math.pi / 9.0, 0.0)
-
-
-@dataclass(frozen=True)
-class SlipConfig:
-    """Which slip acts, how strongly, and when (active for ``start_s`` ≤ t < ``stop_s``).
-
-    - ``paper``: the simulation section's D exactly as written, amplitude a:
-      ẋ += a sin θ, ẏ += a cos θ, θ̇ += a tan δ / L, and δ̇ += ``paper_steer_rate_rad_s``
-      (the [0, 0, 0, H(t−20) − H(t−140)] term; 0 switches it off). Note [sin θ, cos θ] is not
-      perpendicular to the heading (docs/paper.md, section 7).
-    - ``lateral``: pure lateral slip velocity a [m/s] to the right of the heading (Eq. 3's
-      direction a·[sin θ, −cos θ]); negative a drifts left.
-    - ``sideslip``: physical slip of the rear axle: slip angle β = a [rad] (lateral velocity
-      v_e·tan β, positive = to the left) and longitudinal slip ratio s (effective speed
-      v_e = (1 − s)·v); yaw rate v_e (tan δ − tan β) / L keeps the front wheels rolling.
-    """
-
-    model: str = 'none'
-    amplitude: float = 0.0
-    start_s: float = 20.0
-    stop_s: float = math.inf
-    paper_steer_rate_rad_s: float = 1.0
-    slip_ratio: float = 0.0
-
-    def __post_init__(self) -> None:
-        if self.model not in SLIP_MODELS:
-            raise ValueError(f'slip_model: {self.model!r} is not one of {list(SLIP_MODELS)}')
-        for name, param in (('amplitude', 'slip_amplitude'), ('start_s', 'slip_start_s'),
-                            ('paper_steer_rate_rad_s', 'paper_steer_rate_rad_s'),
-                            ('slip_ratio', 'slip_ratio')):
-            if not math.isfinite(getattr(self, name)):
-                raise ValueError(f'{param}: must be finite, got {getattr(self, name)}')
-        if math.isnan(self.stop_s) or self.stop_s < self.start_s:
-            raise ValueError(f'slip_stop_s: {self.stop_s} is before start_s {self.start_s}')
-        if not 0.0 <= self.slip_ratio < 1.0:
-            raise ValueError(f'slip_ratio: must be in [0, 1), got {self.slip_ratio}')
-        if self.model == 'sideslip' and abs(self.amplitude) >= 0.5 * math.pi:
-            raise ValueError(f'slip_amplitude: slip angle must be < pi/2, got {self.amplitude}')
-
-    def active(self, t_s: float) -> bool:
-        """H(t − T₁) − H(t − T₂) for this slip (False for model 'none')."""
-        return self.model != 'none' and self.start_s <= t_s < self.stop_s
 
 
 @dataclass(frozen=True)
@@ -92,6 +69,13 @@ class SimConfig:
     noise_model: str = 'white'
     drift_position_m_per_sqrt_m: float = 0.0
     drift_heading_rad_per_sqrt_m: float = 0.0
+    #: steering actuator time constant τ_δ [s] (0 = ideal: the wheel turns at the command)
+    steer_lag_s: float = 0.0
+    #: actual steering response / commanded [1] (1 = ideal)
+    steer_gain: float = 1.0
+    #: speed response time constant τ_v [s] (0 = ideal: the wheel speed is the command)
+    speed_lag_s: float = 0.0
+    _noise: OdometryNoiseConfig = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if isinstance(self.noise_seed, bool) or not isinstance(self.noise_seed, int) \
@@ -109,16 +93,34 @@ class SimConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'{name}: must be >= 0, got {value}')
-        _ = self.odometry_noise  # OdometryNoiseConfig validates the model and the drift σ
+        # OdometryNoiseConfig validates the model and the drift σ (built once: measure() reads it)
+        object.__setattr__(self, '_noise', OdometryNoiseConfig(
+            model=self.noise_model, position_m=self.noise_position_m,
+            heading_rad=self.noise_heading_rad,
+            drift_position_m_per_sqrt_m=self.drift_position_m_per_sqrt_m,
+            drift_heading_rad_per_sqrt_m=self.drift_heading_rad_per_sqrt_m))
+        for name in ('steer_lag_s', 'speed_lag_s'):
+            tau = getattr(self, name)
+            if not (math.isfinite(tau) and 0.0 <= tau <= 100.0):
+                raise ValueError(f'{name}: must be in [0, 100] s, got {tau}')
+            if 0.0 < tau < self.physics_dt_s:
+                raise ValueError(f'{name}: {tau} s is shorter than physics_dt_s '
+                                 f'{self.physics_dt_s} s (RK4 needs τ >= the step; 0 = ideal)')
+        if not (math.isfinite(self.steer_gain) and 0.05 <= self.steer_gain <= 5.0):
+            raise ValueError(f'steer_gain: must be in [0.05, 5], got {self.steer_gain}')
+
+    @property
+    def actuator_summary(self) -> str:
+        """'ideal', or the steering lag and gain and the speed lag (for logs)."""
+        if (self.steer_lag_s, self.steer_gain, self.speed_lag_s) == (0.0, 1.0, 0.0):
+            return 'ideal'
+        return (f'steering lag {self.steer_lag_s:g} s gain {self.steer_gain:g}, speed lag '
+                f'{self.speed_lag_s:g} s')
 
     @property
     def odometry_noise(self) -> OdometryNoiseConfig:
         """The odometry error model (sim_node.odometry_noise) of this configuration."""
-        return OdometryNoiseConfig(
-            model=self.noise_model, position_m=self.noise_position_m,
-            heading_rad=self.noise_heading_rad,
-            drift_position_m_per_sqrt_m=self.drift_position_m_per_sqrt_m,
-            drift_heading_rad_per_sqrt_m=self.drift_heading_rad_per_sqrt_m)
+        return self._noise
 
 
 def input_matrix(q: np.ndarray, wheelbase_m: float) -> np.ndarray:
@@ -132,34 +134,29 @@ def input_matrix(q: np.ndarray, wheelbase_m: float) -> np.ndarray:
     ])
 
 
-def slip_rates(slip: SlipConfig, active: bool, q: StateLike, speed_m_s: float,
+def slip_rates(slip: SlipConfig, t_s: float, q: StateLike, speed_m_s: float,
                wheelbase_m: float) -> tuple[float, float, float, float]:
-    """The disturbance K·D added to q̇ while ``active``: (ẋ, ẏ, θ̇, δ̇) contributions."""
-    if not active:
+    """The disturbance K·D at time ``t_s`` [s] and wheel speed v: (ẋ, ẏ, θ̇, δ̇) terms.
+
+    Zero while no slip segment is active. (Before slip profiles the second argument was a
+    bool ``active``; a bool is refused.)
+    """
+    if isinstance(t_s, bool):
+        raise TypeError('slip_rates: t_s is the time [s] (the slip window is the config\'s)')
+    i = slip.segment_index(t_s)
+    if i < 0:
         return 0.0, 0.0, 0.0, 0.0
-    theta, delta = q[2], q[3]
-    a = slip.amplitude
-    if slip.model == 'paper':
-        return (a * math.sin(theta), a * math.cos(theta), a * math.tan(delta) / wheelbase_m,
-                slip.paper_steer_rate_rad_s)
-    if slip.model == 'lateral':
-        return a * math.sin(theta), -a * math.cos(theta), 0.0, 0.0
-    # sideslip: the difference between the slipping and the ideal rolling motion
-    v_eff = (1.0 - slip.slip_ratio) * speed_m_s
-    tan_beta = math.tan(a)
-    c, s = math.cos(theta), math.sin(theta)
-    dx = (v_eff - speed_m_s) * c - v_eff * tan_beta * s
-    dy = (v_eff - speed_m_s) * s + v_eff * tan_beta * c
-    dtheta = ((v_eff - speed_m_s) * math.tan(delta) - v_eff * tan_beta) / wheelbase_m
-    return dx, dy, dtheta, 0.0
+    seg = slip.segments[i]
+    return disturbance(seg.model, seg.amplitude_at(t_s), slip, q[2], q[3], speed_m_s,
+                       wheelbase_m)
 
 
 def state_derivative(q: StateLike, speed_m_s: float, steer_rate_rad_s: float,
                      wheelbase_m: float, slip: SlipConfig,
-                     slip_active: bool) -> tuple[float, float, float, float]:
-    """q̇ = J(q)u + K·D (Eq. 2), with the slip term on while ``slip_active``."""
+                     t_s: float) -> tuple[float, float, float, float]:
+    """q̇ = J(q)u + K·D (Eq. 2) with ideal actuators, slip as at time ``t_s`` [s]."""
     theta, delta = q[2], q[3]
-    sx, sy, st, sd = slip_rates(slip, slip_active, q, speed_m_s, wheelbase_m)
+    sx, sy, st, sd = slip_rates(slip, t_s, q, speed_m_s, wheelbase_m)
     return (speed_m_s * math.cos(theta) + sx,
             speed_m_s * math.sin(theta) + sy,
             speed_m_s * math.tan(delta) / wheelbase_m + st,
@@ -192,18 +189,26 @@ SIM_PARAMETER_DEFAULTS: dict[str, float | int | str] = {
     'drift_heading_rad_per_sqrt_m': 0.0005,
     'noise_seed': 0,
     'divergence_limit_m': 1.0e6,
+    'steer_lag_s': 0.0,
+    'steer_gain': 1.0,
+    'speed_lag_s': 0.0,
+    'slip_ref_speed_m_s': 0.1,
+    'slip_profile': '',
 }
 
 
-def _number(values: Mapping[str, float | int | str], name: str) -> float:
+def _number(values: Mapping[str, object], name: str) -> float:
     value = values[name]
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ValueError(f'{name}: must be a number, got {value!r}')
     return float(value)
 
 
-def sim_config_from_params(values: Mapping[str, float | int | str]) -> SimConfig:
-    """SimConfig from flat parameter values named as SIM_PARAMETER_DEFAULTS (ValueError if bad)."""
+def sim_config_from_params(values: Mapping[str, object]) -> SimConfig:
+    """SimConfig from flat parameter values named as SIM_PARAMETER_DEFAULTS (ValueError if bad).
+
+    ``slip_profile`` may be the node's YAML string or a list of segment mappings (a scenario).
+    """
     def num(name: str) -> float:
         return _number(values, name)
 
@@ -213,7 +218,8 @@ def sim_config_from_params(values: Mapping[str, float | int | str]) -> SimConfig
     slip = SlipConfig(
         model=str(values['slip_model']), amplitude=num('slip_amplitude'),
         start_s=num('slip_start_s'), stop_s=num('slip_stop_s'),
-        paper_steer_rate_rad_s=num('paper_steer_rate_rad_s'), slip_ratio=num('slip_ratio'))
+        paper_steer_rate_rad_s=num('paper_steer_rate_rad_s'), slip_ratio=num('slip_ratio'),
+        ref_speed_m_s=num('slip_ref_speed_m_s'), profile=_profile(values['slip_profile']))
     return SimConfig(
         wheelbase_m=num('wheelbase_m'), physics_dt_s=num('physics_dt_s'),
         limits=limits, slip=slip,
@@ -223,7 +229,18 @@ def sim_config_from_params(values: Mapping[str, float | int | str]) -> SimConfig
         noise_seed=int(num('noise_seed')), divergence_limit_m=num('divergence_limit_m'),
         noise_model=str(values['noise_model']),
         drift_position_m_per_sqrt_m=num('drift_position_m_per_sqrt_m'),
-        drift_heading_rad_per_sqrt_m=num('drift_heading_rad_per_sqrt_m'))
+        drift_heading_rad_per_sqrt_m=num('drift_heading_rad_per_sqrt_m'),
+        steer_lag_s=num('steer_lag_s'), steer_gain=num('steer_gain'),
+        speed_lag_s=num('speed_lag_s'))
+
+
+def _profile(value: object) -> tuple[SlipSegment, ...]:
+    if isinstance(value, str):
+        return parse_slip_profile(value)
+    if isinstance(value, Sequence):
+        return parse_slip_profile(cast(Sequence[Mapping[str, Any]], value))
+    raise ValueError(f'slip_profile: expected a YAML string or a list of segments, '
+                     f'got {value!r}')
 
 
 class DivergedError(ValueError):
@@ -234,17 +251,24 @@ class Simulator:
     """The simulated robot: RK4 state, sim time, actuator limits, seeded odometry noise.
 
     The same object serves the ``sim`` node and the ROS-free batch runner, so both produce
-    identical trajectories for identical commands.
+    identical trajectories for identical commands. ``fast`` False makes every step take the
+    generic integrator (sim_node.integrator; for checks: the result is the same).
     """
 
-    def __init__(self, config: SimConfig) -> None:
+    def __init__(self, config: SimConfig, *, fast: bool = True) -> None:
         self._config = config
+        self._fast = fast
         self._noise = OdometryNoise(config.noise_seed)
         self._t_s = 0.0
         self._t_origin_s = 0.0  # time = origin + steps·dt: no drift from summing steps
         self._steps = 0
-        self._q = list(config.initial_state)
+        self._x = self._initial()
         self._last_command = (0.0, 0.0)
+
+    def _initial(self) -> list[float]:
+        """X(0) = [q(0), δ_set = δ(0)/g, wheel speed 0] (at rest)."""
+        q0 = self._config.initial_state
+        return [*q0, q0[3] / self._config.steer_gain, 0.0]
 
     @property
     def config(self) -> SimConfig:
@@ -258,17 +282,22 @@ class Simulator:
 
     @property
     def state(self) -> np.ndarray:
-        """True state [x, y, θ, δ] (a copy)."""
-        return np.array(self._q)
+        """True state q = [x, y, θ, δ] (a copy)."""
+        return np.array(self._x[:4])
+
+    @property
+    def actuator_state(self) -> tuple[float, float]:
+        """(steering setpoint δ_set [rad, commanded units], wheel speed [m/s])."""
+        return self._x[4], self._x[5]
 
     @property
     def last_command(self) -> tuple[float, float]:
-        """The (v, δ̇) applied in the last advance, after the actuator limits."""
+        """The (v, δ̇) commanded in the last advance, after the actuator limits."""
         return self._last_command
 
     def reset(self, t_s: float | None = None) -> None:
-        """Back to the initial state; sim time stays (or is set to ``t_s``)."""
-        self._q = list(self._config.initial_state)
+        """Back to the initial state, at rest; sim time stays (or is set to ``t_s``)."""
+        self._x = self._initial()
         self._last_command = (0.0, 0.0)
         self._noise.restart()
         if t_s is not None:
@@ -283,6 +312,9 @@ class Simulator:
         """Replace the whole configuration; state, time and the noise stream are kept."""
         if config.physics_dt_s != self._config.physics_dt_s:
             self._t_origin_s, self._steps = self._t_s, 0
+        if config.steer_lag_s == 0.0 or self._config.steer_lag_s == 0.0:
+            # an ideal steering's setpoint is where the wheel is (under the new gain)
+            self._x[4] = self._x[3] / config.steer_gain
         self._config = config
 
     def advance(self, speed_m_s: float, steer_rate_rad_s: float, duration_s: float) -> None:
@@ -297,63 +329,50 @@ class Simulator:
         if not (math.isfinite(speed_m_s) and math.isfinite(steer_rate_rad_s)):
             raise ValueError(f'non-finite command v={speed_m_s}, steer_rate={steer_rate_rad_s}')
         cfg = self._config
-        limits = cfg.limits
         if not (math.isfinite(duration_s) and duration_s > 0.0):
             raise ValueError(f'duration_s: must be finite and > 0, got {duration_s}')
-        v, rate, _ = limits.clip_command(speed_m_s, steer_rate_rad_s, self._q[3])
-        dt = cfg.physics_dt_s
-        n_steps = max(1, int(round(duration_s / dt)))
-        wheelbase, slip = cfg.wheelbase_m, cfg.slip
-        steer_max = limits.steer_max_rad
-        x, y, th, de = self._q
-        origin, first = self._t_origin_s, self._steps
-        half = 0.5 * dt
+        v, rate, _ = cfg.limits.clip_command(speed_m_s, steer_rate_rad_s, self._x[3])
+        n_steps = max(1, int(round(duration_s / cfg.physics_dt_s)))
         try:
-            for k in range(n_steps):
-                on = slip.active(origin + (first + k) * dt)
-                k1 = state_derivative((x, y, th, de), v, rate, wheelbase, slip, on)
-                k2 = state_derivative((x + half * k1[0], y + half * k1[1], th + half * k1[2],
-                                       de + half * k1[3]), v, rate, wheelbase, slip, on)
-                k3 = state_derivative((x + half * k2[0], y + half * k2[1], th + half * k2[2],
-                                       de + half * k2[3]), v, rate, wheelbase, slip, on)
-                k4 = state_derivative((x + dt * k3[0], y + dt * k3[1], th + dt * k3[2],
-                                       de + dt * k3[3]), v, rate, wheelbase, slip, on)
-                sixth = dt / 6.0
-                x += sixth * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-                y += sixth * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-                th += sixth * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-                de += sixth * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
-                if de > steer_max:
-                    de = steer_max
-                elif de < -steer_max:
-                    de = -steer_max
-        except (ValueError, OverflowError):  # math.tan(inf) and the like
-            x = math.nan
+            new = integrator.integrate(self._x, v, rate, cfg, self._t_origin_s, self._steps,
+                                       n_steps, self._fast)
+        except (ValueError, OverflowError, ZeroDivisionError):  # math.tan(inf) and the like
+            new = [math.nan] * 6
         limit = cfg.divergence_limit_m
-        if not (abs(x) <= limit and abs(y) <= limit and math.isfinite(th)
-                and math.isfinite(de)):
+        if not (abs(new[0]) <= limit and abs(new[1]) <= limit
+                and all(map(math.isfinite, new[2:]))):
             # the loop blew up (e.g. gains of 1e3 at a long control period): keep the last
             # sane state and time, and say so
             raise DivergedError(f'the state diverged in the step from t = {self._t_s:.4f} s '
                                 f'(command v = {v:.3g} m/s, steering rate = {rate:.3g} rad/s)')
-        self._q = [x, y, th, de]
+        self._x = new
         self._last_command = (v, rate)
         self._steps += n_steps
-        self._t_s = origin + self._steps * dt
+        self._t_s = self._t_origin_s + self._steps * cfg.physics_dt_s
+
+    def _wheel_speed(self) -> float:
+        return self._x[5] if self._config.speed_lag_s > 0.0 else self._last_command[0]
 
     def rates(self) -> tuple[float, float, float, float]:
         """q̇ at the current state and time with the last command (for odometry twist)."""
         v, rate = self._last_command
-        cfg = self._config
-        return state_derivative(self._q, v, rate, cfg.wheelbase_m, cfg.slip,
-                                cfg.slip.active(self._t_s))
+        return integrator.rates(self._x, v, rate, self._config, self._t_s)
 
     def slip_now(self) -> tuple[bool, float, float, float, float]:
         """(active, ẋ, ẏ, θ̇, δ̇) slip contributions at the current state and time."""
         cfg = self._config
-        active = cfg.slip.active(self._t_s)
-        return (active, *slip_rates(cfg.slip, active, self._q, self._last_command[0],
-                                    cfg.wheelbase_m))
+        return (cfg.slip.active(self._t_s), *slip_rates(
+            cfg.slip, self._t_s, self._x, self._wheel_speed(), cfg.wheelbase_m))
+
+    def slip_segment_now(self) -> tuple[int, float]:
+        """(index in ``config.slip.segments`` of the active segment or −1, its amplitude now).
+
+        The amplitude is the shape's a(t) [m/s or rad], before the lateral model's
+        wheel-speed scaling; 0 while no segment is active.
+        """
+        slip = self._config.slip
+        i = slip.segment_index(self._t_s)
+        return i, (slip.segments[i].amplitude_at(self._t_s) if i >= 0 else 0.0)
 
     def measure(self) -> np.ndarray:
         """Odometry measurement [x, y, θ, δ]: the state plus the seeded odometry error.
@@ -363,7 +382,7 @@ class Simulator:
         its σ is non-zero, so perfect odometry consumes no random numbers and the noise stream
         depends only on the seed and the call count.
         """
-        return self._noise.measure(np.array(self._q), self._config.odometry_noise)
+        return self._noise.measure(np.array(self._x[:4]), self._config.odometry_noise)
 
     def odometry_variances(self) -> tuple[float, float]:
         """(var x = var y [m²], var θ [rad²]) of the last measurement's error."""

@@ -80,6 +80,22 @@ PARAMS = (
           'v_eff = (1-s)v', 0.0, 0.99, unit='1'),
     Param('paper_steer_rate_rad_s', D['paper_steer_rate_rad_s'],
           'paper: the D term on δ̇ (0 = off)', -10.0, 10.0, unit='rad/s'),
+    Param('slip_ref_speed_m_s', D['slip_ref_speed_m_s'], 'lateral: slip acts on a rolling '
+          'robot, scaled by min(1, |v|/v_ref) of the wheel speed v (a stopped robot is not '
+          'pushed; 0 = no scaling, slip at standstill too)', 0.0, 10.0, unit='m/s'),
+    Param('slip_profile', D['slip_profile'], "slip time profile, a YAML list of segments "
+          "{t0_s, t1_s, model, amplitude, shape: step|ramp|sine, period_s}, e.g. \"[{t0_s: 20, "
+          "t1_s: 80, model: lateral, amplitude: 0.2, shape: ramp}]\" (in time order, no "
+          "overlap; '' = the one-segment shorthand slip_model/slip_amplitude/slip_start_s/"
+          "slip_stop_s)", unit='s, m/s or rad as for slip_amplitude'),
+    Param('steer_lag_s', D['steer_lag_s'], 'steering actuator time constant τ: the commanded '
+          'rate drives a setpoint that the wheel follows as a first-order lag (0 = ideal; '
+          'else >= physics_dt_s)', 0.0, 100.0, unit='s'),
+    Param('steer_gain', D['steer_gain'], 'actual steering response / commanded (1 = ideal)',
+          0.05, 5.0, unit='1'),
+    Param('speed_lag_s', D['speed_lag_s'], 'speed response time constant τ: the wheel speed '
+          'follows the command as a first-order lag (0 = ideal; else >= physics_dt_s)',
+          0.0, 100.0, unit='s'),
     Param('noise_model', D['noise_model'], 'odometry error: white (independent per sample, '
           'noise_* σ) or drift (random walk driven by the distance travelled, drift_* σ; '
           'keeps odom continuous, REP-105)', choices=NOISE_MODELS, read_only=True),

@@ -59,7 +59,12 @@ from adp_tracker.rosutil import (
     on_set_validator,
     spin_node,
 )
-from sim_node.messages import joint_state_message, odometry_message, transform_message
+from sim_node.messages import (
+    SLIP_STATE_LABELS,
+    joint_state_message,
+    odometry_message,
+    transform_message,
+)
 from sim_node.model import DivergedError, Simulator, sim_config_from_params
 from sim_node.params import PARAMS, unknown_overrides
 
@@ -165,7 +170,8 @@ class SimNode(Node):
         self.get_logger().info(
             f'sim: {self._values["odom_rate_hz"]:.0f} Hz odometry, RK4 at '
             f'{1e3 * self._values["physics_dt_s"]:g} ms, real_time_factor {rtf:g}, '
-            f'lockstep {self._lockstep}, slip {self.sim.config.slip.model}, commands '
+            f'lockstep {self._lockstep}, slip {self.sim.config.slip.label}, actuators '
+            f'{self.sim.config.actuator_summary}, commands '
             f'{self.command_type} on {self.cmd_topic}, odometry noise '
             f'{self.sim.config.noise_model}, /tf {"on" if self.tf_pub else "off"}')
 
@@ -316,8 +322,17 @@ class SimNode(Node):
 
     def _on_set_slip(self, request: SetBool.Request,
                      response: SetBool.Response) -> SetBool.Response:
-        """Start (data=True: from now, no end) or stop (data=False: now) the slip."""
+        """Start (data=True: from now, no end) or stop (data=False: now) the slip.
+
+        It switches the shorthand slip_* parameters: refused while a slip_profile is set.
+        """
         now = self.sim.t_s
+        if self._values['slip_profile'].strip():
+            response.success = False
+            response.message = ('set_slip switches the shorthand slip_* parameters, but '
+                                'slip_profile is set: set slip_profile to \'\' first, or edit it')
+            self.get_logger().warning(response.message)
+            return response
         if request.data:
             model = self._values['slip_model']
             changes = [Parameter('slip_model', value='lateral' if model == 'none' else model),
@@ -355,7 +370,9 @@ class SimNode(Node):
         self.truth_pub.publish(self._odometry(stamp, q, rates, ground_truth=True))
         self.odom_pub.publish(self._odometry(stamp, odom_q, rates, ground_truth=False))
         active, *slip = self.sim.slip_now()
-        self.slip_pub.publish(labelled_array(itf.SLIP_STATE_LABELS, (float(active), *slip)))
+        index, amplitude = self.sim.slip_segment_now()
+        self.slip_pub.publish(labelled_array(SLIP_STATE_LABELS,
+                                             (float(active), *slip, amplitude, float(index))))
         if new_state:
             self.published_steps += 1
             self._measurement_t = self.sim.t_s
@@ -400,10 +417,11 @@ class SimNode(Node):
         elif running and was_running and target > 0.0 and achieved < 0.9 * target:
             level, message = WARN, f'real-time factor {achieved:.2f} below the target {target:g}'
         slip = self.sim.config.slip
+        segment, amplitude = self.sim.slip_segment_now()
         values = {
             'sim_time_s': sim_t, 'real_time_factor_target': target,
-            'real_time_factor_achieved': achieved, 'slip_model': slip.model,
-            'slip_active': slip.active(sim_t), 'slip_amplitude': slip.amplitude,
+            'real_time_factor_achieved': achieved, 'slip_model': slip.label,
+            'slip_active': segment >= 0, 'slip_amplitude': amplitude,
             'lockstep': self._lockstep, 'lockstep_waits': self.lockstep_waits,
             'lockstep_timeouts': timeouts, 'diverged': self.diverged_at_s is not None,
             'diverged_at_s': self.diverged_at_s, 'command_type': self.command_type,

@@ -13,6 +13,7 @@ import pytest
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
 from adp_tracker.commands import COMMAND_TOPICS, COMMAND_TYPES, build_command, command_class
@@ -169,11 +170,73 @@ def test_out_of_range_parameter_is_refused(ros_context, executor):
     assert sim.sim.config.slip.amplitude == 0.3
 
 
+def test_slip_state_reports_the_active_segment_amplitude(ros_context, executor):
+    profile = ('[{t0_s: 0.2, t1_s: 1.0, model: lateral, amplitude: 0.2, shape: ramp},'
+               ' {t0_s: 1.0, t1_s: 2.0, model: lateral, amplitude: 0.1, shape: sine,'
+               ' period_s: 0.4}]')
+    sim = make_sim(ros_context, executor, real_time_factor=0.0, lockstep=True,
+                   slip_profile=profile, initial_x_m=0.0, initial_y_m=0.0,
+                   initial_heading_rad=0.0, initial_steer_rad=0.0)
+    assert sim.sim.config.slip.label == 'profile'
+    driver = Driver(ros_context, executor, command=(0.5, 0.0))
+    slip_msgs = []
+    driver.node.create_subscription(Float64MultiArray, 'slip_state', slip_msgs.append,
+                                    RELIABLE_QOS)
+    assert spin_until(executor, lambda: len(driver.truth) >= 76 and len(slip_msgs) >= 76,
+                      timeout_s=30.0)
+    labels = slip_msgs[0].layout.dim[0].label.split(',')
+    assert labels[:5] == ['active', 'slip_vx_m_s', 'slip_vy_m_s', 'slip_yaw_rate_rad_s',
+                          'slip_steer_rate_rad_s'] and labels[5:] == ['amplitude', 'segment']
+    for truth, msg in zip(driver.truth[:76], slip_msgs[:76], strict=True):  # same order
+        t = stamp_to_s(truth.header.stamp)
+        values = dict(zip(labels, msg.data, strict=True))
+        if t < 0.2 - 1e-9:
+            want, segment = 0.0, -1.0
+        elif t < 1.0 - 1e-9:
+            want, segment = 0.2 * (t - 0.2) / 0.8, 0.0
+        else:
+            want, segment = 0.1 * math.sin(2.0 * math.pi * (t - 1.0) / 0.4), 1.0
+        assert values['amplitude'] == pytest.approx(want, abs=1e-9), t
+        assert values['segment'] == segment and values['active'] == float(segment >= 0)
+        assert values['slip_vy_m_s'] == pytest.approx(-want, abs=1e-9)  # rolling at 0.5 m/s
+
+
+def test_slip_profile_and_actuator_parameters_at_runtime(ros_context, executor):
+    sim = make_sim(ros_context, executor, real_time_factor=20.0)
+    bad = '[{t0_s: 1, t1_s: 2, model: lateral, amplitude: 0.1, shape: sine}]'
+    result = sim.set_parameters([Parameter('slip_profile', value=bad)])[0]
+    assert not result.successful and 'slip_profile[0].period_s' in result.reason
+    result = sim.set_parameters([Parameter('steer_lag_s', value=0.0005)])[0]
+    assert not result.successful and 'physics_dt_s' in result.reason
+    good = '[{t0_s: 1, t1_s: 2, model: lateral, amplitude: 0.1, shape: ramp}]'
+    assert sim.set_parameters([Parameter('slip_profile', value=good),
+                               Parameter('steer_lag_s', value=0.1),
+                               Parameter('steer_gain', value=0.8),
+                               Parameter('speed_lag_s', value=0.3)])[0].successful
+    cfg = sim.sim.config
+    assert cfg.slip.segments[0].shape == 'ramp' and cfg.actuator_summary == (
+        'steering lag 0.1 s gain 0.8, speed lag 0.3 s')
+    # set_slip switches the shorthand: with a profile in force it says so instead
+    client = rclpy_client(sim, SetBool, 'sim/set_slip')
+    future = client.call_async(SetBool.Request(data=True))
+    assert spin_until(executor, future.done, timeout_s=10.0)
+    assert not future.result().success and 'slip_profile' in future.result().message
+
+
+def rclpy_client(node, srv, name):
+    client = node.create_client(srv, name)
+    assert client.wait_for_service(timeout_sec=5.0)
+    return client
+
+
 def test_bad_startup_parameter_is_refused(ros_context):
     with pytest.raises(InvalidParameterValueException):
         SimNode(context=ros_context, parameter_overrides=[Parameter('wheelbase_m', value=-1.0)])
     with pytest.raises(ValueError, match='slip_model'):
         SimNode(context=ros_context, parameter_overrides=[Parameter('slip_model', value='mud')])
+    with pytest.raises(ValueError, match=r'slip_profile\[0\]\.t1_s'):
+        SimNode(context=ros_context, parameter_overrides=[Parameter(
+            'slip_profile', value='[{t0_s: 1, t1_s: 0.5, model: lateral, amplitude: 0.1}]')])
 
 
 def test_lockstep_republishes_an_unanswered_state_without_advancing(ros_context, executor):
@@ -342,6 +405,7 @@ def test_every_parameter_is_described():
             assert param.min_value is not None and param.max_value is not None, param.name
             assert desc.floating_point_range or desc.integer_range, param.name
         elif isinstance(param.default, str):
-            assert param.choices or param.read_only, param.name
+            # a free-form string is validated by the simulator (slip_profile: its segments)
+            assert param.choices or param.read_only or param.name == 'slip_profile', param.name
             if param.choices:
                 assert desc.additional_constraints.startswith('one of: '), param.name
