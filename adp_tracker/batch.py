@@ -90,7 +90,7 @@ def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = 
     cmd = np.empty((n + 1, 2))
     slip = np.empty(n + 1, dtype=bool)
     weights: list[np.ndarray] = []
-    slip_start = scenario.sim['slip_start_s']
+    slip_start = scenario.sim_config().slip.onset_s
     last = n
     warnings: list[str] = []
     for k in range(n + 1):
@@ -172,7 +172,7 @@ def evaluate(scenario: Scenario, label: Mapping[str, Any] | None = None,
     errors = run_errors(run)
     metrics = compute_metrics(run, scenario.windows, errors)
     cross = errors['cross_track']
-    after = run.t_s >= scenario.sim['slip_start_s']
+    after = run.t_s >= scenario.sim_config().slip.onset_s
     lost = bool(run.t_s[-1] < scenario.duration_s - 1e-6 or (
         np.any(after) and np.nanmax(np.abs(cross[after])) > LOST_CROSS_TRACK_M))
     metrics['warnings'] = list(run.warnings)

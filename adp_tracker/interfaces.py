@@ -53,6 +53,7 @@ MSG_TYPES: Final[dict[str, str]] = {
 # Labels of the Float64MultiArray topics (layout.dim[0].label holds them joined by ',').
 SLIP_STATE_LABELS: Final = (
     'active', 'slip_vx_m_s', 'slip_vy_m_s', 'slip_yaw_rate_rad_s', 'slip_steer_rate_rad_s',
+    'amplitude', 'segment',
 )
 TRACKING_ERROR_LABELS: Final = (
     'e_x', 'e_y', 'e_theta', 'e_delta', 'cross_track', 'along_track', 'heading',

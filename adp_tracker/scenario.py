@@ -43,6 +43,7 @@ from adp_tracker.path import ReferencePath, VineyardConfig
 from adp_tracker.path.source import reference_from_settings
 from adp_tracker.vehicle import ActuatorLimits, VehicleConfig
 from sim_node.model import SIM_PARAMETER_DEFAULTS, SimConfig, sim_config_from_params
+from sim_node.slip import format_slip_profile, parse_slip_profile
 
 __all__ = ['PATH_EXTRA_DEFAULTS', 'TOP_DEFAULTS', 'VEHICLE_KEYS', 'Scenario', 'ScenarioError',
            'build_scenario', 'default_scenario_file', 'dotted_to_nested', 'load_scenario',
@@ -268,6 +269,8 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
         if unknown:
             raise ScenarioError(f'{name}.{unknown[0]}: unknown key in section {name} '
                                 f'(known: {", ".join(sorted(defaults))})')
+        if name == 'sim' and 'slip_profile' in given:
+            given = {**given, 'slip_profile': _slip_profile(given['slip_profile'])}
         sections[name] = {k: _coerce(f'{name}.{k}', given.get(k, d), d)
                           for k, d in defaults.items()}
     windows = _windows(data.get('analysis') or {})
@@ -279,8 +282,9 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
                         vehicle=vehicle, sim=sim, controller=sections['controller'],
                         windows=windows, source=source,
                         controller_model={k: sections['controller'][k] for k in explicit_model})
-    for section, build in (('path', scenario.vineyard_config), ('path', scenario.reference),
-                           ('vehicle', scenario.vehicle_config), ('sim', scenario.sim_config),
+    for section, build in (('vehicle', scenario.vehicle_config),
+                           ('path', scenario.vineyard_config), ('path', scenario.reference),
+                           ('sim', scenario.sim_config),
                            ('controller', scenario.controller_config)):
         try:
             build()
@@ -313,6 +317,17 @@ def _given_sections(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
                             f'robot is vehicle.{key}, which the controller model follows')
             given['vehicle'][key] = given['sim'].pop(sim_key)
     return given
+
+
+def _slip_profile(value: Any) -> str:
+    """``sim.slip_profile`` (a YAML list of segments or the node's string) → the string.
+
+    ScenarioError naming the segment and field when a segment is bad.
+    """
+    try:
+        return format_slip_profile(parse_slip_profile(value))
+    except (ValueError, TypeError) as exc:
+        raise ScenarioError(f'sim.{exc}') from exc
 
 
 def _future_warning(message: str) -> None:

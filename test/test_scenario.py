@@ -59,7 +59,7 @@ def test_overrides_second_file_and_set(tmp_path):
     ('scenario:\n  sim:\n    slip_amplitud: 0.3\n', r'sim\.slip_amplitud: unknown key'),
     ('scenario:\n  sim:\n    slip_amplitude: lots\n', r'sim\.slip_amplitude: expected a number'),
     ('scenario:\n  path:\n    n_rows: 2.5\n', r'path\.n_rows: expected an integer'),
-    ('scenario:\n  controller:\n    controller: mpc\n', r'controller\.controller'),
+    ('scenario:\n  controller:\n    controller: no_such_controller\n', r'controller\.controller'),
     ('scenario:\n  sim:\n    slip_model: mud\n', r'sim\.slip_model'),
     ('scenario:\n  duration: 3\n', r'unknown key\(s\) duration'),
     ('scenario:\n  controller:\n    q_diag: [1.0, 2.0]\n', r'controller\.critic\.q_diag'),
@@ -123,3 +123,18 @@ def test_a_deliberate_model_mismatch_is_written_under_controller_model_and_repor
 def test_a_bad_vehicle_is_refused_naming_the_field(key, value):
     with pytest.raises(ScenarioError, match=key.split('.')[0]):
         load_scenario([CONFIG / 'vineyard.yaml'], {key: value})
+
+
+def test_a_slip_profile_is_a_yaml_list_in_a_scenario(tmp_path):
+    text = ('scenario:\n  sim:\n    slip_profile:\n'
+            '      - {t0_s: 10.0, t1_s: 30.0, model: lateral, amplitude: 0.2, shape: ramp}\n'
+            '      - {t0_s: 30.0, t1_s: 60.0, model: lateral, amplitude: 0.1, shape: sine,'
+            ' period_s: 8.0}\n')
+    scenario = load_scenario([CONFIG / 'vineyard.yaml', write(tmp_path, text)])
+    slip = scenario.sim_config().slip
+    assert slip.onset_s == 10.0 and len(slip.segments) == 2
+    assert isinstance(scenario.sim['slip_profile'], str)  # what the sim node takes
+    bad = text.replace('period_s: 8.0', 'period_s: 0.0')
+    with pytest.raises(ScenarioError, match=r'sim\.slip_profile\[1\]\.period_s'):
+        load_scenario([CONFIG / 'vineyard.yaml'], {}) and load_scenario(
+            [CONFIG / 'vineyard.yaml', write(tmp_path, bad, 'bad.yaml')])
