@@ -6,10 +6,8 @@ import csv
 import json
 import math
 from pathlib import Path
-import subprocess
-import sys
 
-from bag_messages import write_run
+from bag_messages import run_without_rclpy, write_run
 import numpy as np
 import pytest
 
@@ -19,7 +17,6 @@ from adp_tracker.metrics import METRIC_NAMES
 from adp_tracker.rundata import RunData
 
 path_mod = pytest.importorskip('adp_tracker.path')
-REPO = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
 
 
@@ -192,16 +189,19 @@ def test_strict_accepts_a_whole_bag_whatever_its_warnings_say(bag: Path, tmp_pat
 
 
 def test_analysis_runs_without_rclpy(bag: Path, tmp_path: Path) -> None:
-    code = (
-        'import sys\n'
-        "sys.modules['rclpy'] = None  # any import of rclpy now fails\n"
-        'from adp_tracker import analysis\n'
-        f"rc = analysis.main([{str(bag)!r}, '--out', {str(tmp_path / 'o')!r}, '--no-plots'])\n"
-        "assert rc == 0 and 'rclpy' not in [m for m in sys.modules if sys.modules[m]]\n"
-    )
-    res = subprocess.run([sys.executable, '-c', code], cwd=REPO, capture_output=True,
-                         text=True, timeout=120, env={'PATH': '/usr/bin:/bin',
-                                                      'PYTHONPATH': str(REPO),
-                                                      'MPLBACKEND': 'Agg'})
-    assert res.returncode == 0, res.stderr
+    run_without_rclpy('from adp_tracker import analysis\n'
+                      f"assert analysis.main([{str(bag)!r}, '--out', {str(tmp_path / 'o')!r}, "
+                      "'--no-plots']) == 0\n")
     assert (tmp_path / 'o' / 'metrics.json').is_file()
+
+
+def test_metrics_say_which_state_and_path_version_they_used(bag: Path, tmp_path: Path) -> None:
+    metrics = analysis.analyze_run(read_run(bag), tmp_path / 'o', plots=False, quiet=True)
+    assert metrics['state']['ground_truth'] is True
+    assert any('ground_truth/odom' in n for n in metrics['notes'])
+    (version,) = metrics['path_versions']
+    assert version['index'] == 0 and version['n_samples'] == metrics['n_samples']
+    assert version['label'].startswith('/reference_path #1')
+    assert all(block['path_versions'] == [0] for block in metrics['windows'].values())
+    saved = json.loads((tmp_path / 'o' / 'metrics.json').read_text())
+    assert saved['path_versions'][0]['t_from_s'] is None        # -inf: before the first too

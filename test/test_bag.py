@@ -152,11 +152,11 @@ def test_unordered_and_duplicate_stamps_are_sorted(tmp_path: Path) -> None:
     stamps = [0.1, 0.3, 0.2, 0.3, 0.0]
     with BagWriter(bag) as writer:
         for i, t in enumerate(stamps):     # log time in arrival order, header stamps shuffled
-            writer.write_msg(itf.TOPIC_GROUND_TRUTH, (i + 1) * 1000,
-                             bm.odometry_msg(t, 10 * t + (i == 3), 0.0, 0.0))
+            writer.write_msg(itf.TOPIC_GROUND_TRUTH, (i + 1) * 1000,   # 0.5 m/s: no restart
+                             bm.odometry_msg(t, 0.5 * t + 0.01 * (i == 3), 0.0, 0.0))
     run = read_run(bag)
     np.testing.assert_allclose(run.t_s, [0.0, 0.1, 0.2, 0.3])
-    np.testing.assert_allclose(run.q[:, 0], [0.0, 1.0, 2.0, 4.0])   # last of equal stamps
+    np.testing.assert_allclose(run.q[:, 0], [0.0, 0.05, 0.1, 0.16])   # last of equal stamps
 
 
 def test_empty_missing_and_garbage_bags_raise(tmp_path: Path) -> None:
@@ -362,3 +362,30 @@ def test_a_bag_rosbags_refuses_is_scanned_instead(tmp_path: Path) -> None:
     assert [w.code for w in raw.warnings] == [WarningCode.ROSBAGS_REFUSED]
     assert raw.total_messages == 4 * 50 + 10
     assert read_run(bag, strict=True).t_s.size == 50         # the file itself is sound
+
+
+def test_mcap_messages_come_in_recording_order(tmp_path: Path) -> None:
+    """A recorder clock that went back (a restarted simulator): the file order is kept."""
+    bag = tmp_path / 'order'
+    log_s = list(range(10, 30)) + list(range(20))         # written in this order
+    with BagWriter(bag, chunk_size_bytes=1024) as writer:  # ~12 twists a chunk
+        for i, t in enumerate(log_s):
+            writer.write_msg(itf.TOPIC_CMD_VEL, t * 1_000_000_000, bm.twist_msg(float(i), 0.0))
+    for path in (bag, bag / 'order.mcap'):        # finished bag (index) and the scan alike
+        raw = read_raw(path, [itf.TOPIC_CMD_VEL])
+        assert raw.order == 'file'
+        assert [m[0] // 1_000_000_000 for m in raw.topics[itf.TOPIC_CMD_VEL]] == log_s
+        assert raw.seq[itf.TOPIC_CMD_VEL] == list(range(len(log_s)))
+    monotone = bm.write_run(bm.synthetic_run(n=300), tmp_path / 'monotone')
+    assert read_raw(monotone).order == 'log_time'          # rosbags' faster reader
+
+
+def test_sqlite3_bags_and_an_empty_selection(tmp_path: Path) -> None:
+    run = bm.without_extras(bm.synthetic_run(n=100))
+    bag = bm.write_field_bag(run, tmp_path / 'sq', bm.FieldLayout(log_offset_s=0.0))
+    raw = read_raw(bag, ['odometry/filtered'])
+    assert raw.order == 'log_time' and list(raw.topics) == ['odometry/filtered']
+    assert raw.counts['odometry/filtered'] == 100 and raw.counts['odom'] == 100
+    assert read_raw(bag, ['nothing_like_this']).topics == {}   # not every topic
+    own = bm.write_run(run, tmp_path / 'own')
+    assert read_raw(own, ['nothing_like_this']).topics == {}

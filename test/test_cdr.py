@@ -67,3 +67,42 @@ def test_read_run_fast_and_slow_paths_agree(tmp_path: Path,
                  'cmd'):
         np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
     assert fast.weight_labels == slow.weight_labels == bm.WEIGHT_LABELS
+
+
+def test_field_message_fast_paths_equal_rosbags() -> None:
+    """TwistStamped, AckermannDriveStamped, TFMessage and a named joint: fast == rosbags."""
+    for n in range(0, 9):                          # frame ids of every length mod 8
+        frame = 'f' * n
+        tw = bm.TwistStamped(header=bm.header(4.25, frame), twist=bm.twist_msg(0.6, -0.2))
+        assert cdr.twist_stamped_from_cdr(serialize(tw)) == cdr.twist_stamped_from_msg(tw) \
+            == (4_250_000_000, 0.6, -0.2)
+        ack = bm.ackermann_msg(2.5, 0.75, -0.3, 0.125)
+        ack.header.frame_id = frame
+        fast = cdr.ackermann_stamped_from_cdr(serialize(ack))
+        assert fast == cdr.ACKERMANN_STAMPED.decode_slow(serialize(ack))
+        assert fast == (2_500_000_000, 0.75, float(np.float32(-0.3)), 0.125)   # float32
+        trs = [bm.transform(1.0 + i, 'p' * (n + i), '/c' + 'x' * i, 0.5 * i, -1.0, 0.3 * i)
+               for i in range(3)]
+        tf = bm.TFMessage(transforms=trs)
+        assert cdr.tf_from_cdr(serialize(tf)) == cdr.tf_from_msg(tf)
+        assert cdr.tf_from_cdr(serialize(tf))[1][2] == 'cx'          # leading '/' dropped
+        joints = bm.JointState(
+            header=bm.header(1.5, frame), name=['w' * (n + 1), 'front_steer'],
+            position=np.array([0.5, -0.25]), velocity=np.zeros(0), effort=np.zeros(0))
+        named = cdr.joint_decoder('front_steer')
+        assert named.decode(serialize(joints)) == named.decode_slow(serialize(joints)) \
+            == (1_500_000_000, -0.25)
+        assert np.isnan(cdr.joint_from_cdr(serialize(joints))[1])     # no steering_joint
+    unnamed = bm.JointState(header=bm.header(0.0), name=[], position=np.array([0.1]),
+                            velocity=np.zeros(0), effort=np.zeros(0))
+    assert cdr.joint_from_cdr(serialize(unnamed)) == (0, 0.1)         # the first position
+    for decoder, msg in ((cdr.TWIST_STAMPED, tw), (cdr.ACKERMANN_STAMPED, ack), (cdr.TF, tf)):
+        big = serialize(msg, little_endian=False)
+        assert repr(decoder.decode(big)) == repr(decoder.decode(serialize(msg)))
+
+
+def test_ackermann_is_registered_from_its_msg_definition() -> None:
+    store = cdr.typestore()
+    assert set(cdr.ACKERMANN_DEFINITIONS) <= set(store.types)
+    msgdef, _ = store.generate_msgdef('ackermann_msgs/msg/AckermannDriveStamped', ros_version=2)
+    assert 'float32 steering_angle_velocity' in msgdef

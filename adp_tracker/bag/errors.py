@@ -29,8 +29,10 @@ class WarningCode(StrEnum):
     WRONG_TYPE = 'wrong_type'            # a known topic with another message type: ignored
     UNDECODABLE = 'undecodable'          # messages that could not be deserialized: skipped
     UNUSABLE_PATH = 'unusable_path'      # the recorded reference path cannot be rebuilt
-    SEVERAL_PATHS = 'several_paths'      # more than one reference path: the last is used
+    SEVERAL_PATHS = 'several_paths'      # the path changed during the run: versions (replans)
     WEIGHTS_WIDTH = 'weights_width'      # critic weight messages of another length: skipped
+    FRAME_MISMATCH = 'frame_mismatch'    # the path and the state are in different frames
+    SEVERAL_RUNS = 'several_runs'        # the bag spans a restart: it holds several runs
 
 
 DAMAGE_CODES: frozenset[WarningCode] = frozenset(
