@@ -33,6 +33,7 @@ setup(
             'analyze = adp_tracker.analysis:main',
             'demo = adp_tracker.demo:main',
             'batch = adp_tracker.batch:main',
+            'replay = adp_tracker.replay:main',
         ],
     },
 )

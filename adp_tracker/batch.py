@@ -128,7 +128,7 @@ def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = 
         t_s=t_s[:m], q=q[:m], path=path, slip_t_s=t_s[:m], slip_active=slip[:m],
         weights_t_s=t_s[:m] if weights else np.zeros(0), weights=w,
         weight_labels=controller.weight_labels if weights else (),
-        cmd_t_s=t_s[:m], cmd=cmd[:m], source=f'batch:{scenario.name}', t0_s=0.0,
+        cmd_t_s=t_s[:m], cmd=cmd[:m], source=f'batch:{scenario.name}', t0_s=0.0, ground_truth=True,
         warnings=tuple(warnings))
 
 
@@ -282,6 +282,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help='bisect the largest tracked value of this field instead')
     parser.add_argument('--range', nargs=2, type=float, default=(0.0, 1.0), metavar=('LO', 'HI'),
                         help='interval the --boundary bisection searches (default 0 1)')
+    parser.add_argument('--continuous', nargs='?', const='package', default=None,
+                        choices=('package', 'appended', 'paper_final'), metavar='W0',
+                        help='the literal paper_adp loop as one ODE (solve_ivp Radau, rtol '
+                             '1e-8) from the Ŵ(0) reading W0 (default package; appended, '
+                             'paper_final): docs/reproduction.md')
     parser.add_argument('--out', default='runs/batch', help='output directory')
     parser.add_argument('--no-plots', action='store_true', help='skip the sweep plot')
     return parser
@@ -306,6 +311,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.boundary and axes:
             raise ScenarioError('--boundary bisects one field: it does not combine with '
                                 '--sweep or --seeds')
+        if args.continuous and (axes or args.boundary):
+            raise ScenarioError('--continuous solves one scenario: it does not combine with '
+                                '--sweep, --seeds or --boundary')
         specs = sweeps.sweep_specs(scenario, axes)  # every combination checked before any run
     except ScenarioError as exc:
         print(f'error: {exc}', file=sys.stderr)
@@ -316,6 +324,9 @@ def main(argv: list[str] | None = None) -> int:
 
     if scenario.model_mismatch:
         say(f'batch: controller model mismatch (deliberate): {scenario.mismatch_text()}')
+    if args.continuous:
+        from adp_tracker.reproduction.report import continuous_main  # noqa: PLC0415
+        return continuous_main(scenario, args.continuous, args.out, not args.no_plots, say)
 
     if args.boundary:
         lo, hi = args.range

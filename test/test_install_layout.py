@@ -7,7 +7,8 @@ import pytest
 
 ament_index_python = pytest.importorskip('ament_index_python')
 REPO = Path(__file__).resolve().parents[1]
-EXECUTABLES = ('sim', 'reference', 'controller', 'recorder', 'analyze', 'demo', 'batch')
+EXECUTABLES = ('sim', 'reference', 'controller', 'recorder', 'analyze', 'demo', 'batch',
+               'replay')
 
 
 @pytest.fixture
