@@ -28,6 +28,8 @@ SCRIPTS = {  # block name -> command (relative to the repo)
     'recorder': ['bench/bench_recorder_kill.py'],
     'compare': ['bench/compare_controllers.py'],
     'sweep': ['bench/bench_sweep.py'],
+    'analyze': ['bench/bench_analyze.py'],
+    'learning': ['bench/learning_suite.py'],
 }
 
 
