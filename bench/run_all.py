@@ -56,7 +56,7 @@ def main() -> int:
             print(proc.stderr[-3000:], file=sys.stderr)
             return proc.returncode
         if not args.no_docs:
-            body = text if name == 'compare' else f'```\n{text}\n```'
+            body = text if name in ('compare', 'learning') else f'```\n{text}\n```'
             replace_block(doc, name, f'`{" ".join(SCRIPTS[name])}` ({machine}, {wall:.0f} s)'
                           f'\n\n{body}')
     return 0
