@@ -1,50 +1,164 @@
-"""Controllers compared on vineyard.yaml and across lateral-slip amplitudes (batch, no ROS).
+"""Every controller on the same cases: vineyard, slip amplitudes, speeds, tight turn, sideslip.
 
-Prints Markdown tables (the ones in docs/benchmarks.md) and writes them with CSV/JSON to
---out. Cross-track figures are measured on the ground truth; "tracking" is the window after
-the initial convergence from q0 (10-140 s), "slip" is 20-140 s.
+Batch runs (no ROS), one Markdown table per case, then the stability boundary of each
+controller (bisection on the lateral slip of vineyard.yaml) and the verdict on robust_adp
+against the best controller and the MPC's step cost. Cross-track figures are measured on
+the ground truth during slip; the step cost is timed by replaying each run's states through
+a fresh controller of the same configuration (the states the closed loop visited, ground
+truth instead of the noisy odometry, each step followed by the command the run applied).
 
-    .venv/bin/python bench/compare_controllers.py [--seeds 0,1,2] [--out runs/compare]
-    (`make bench` runs it and puts the tables into docs/benchmarks.md)
+    .venv/bin/python bench/compare_controllers.py [--seeds 0,1,2] [--quick] [--write-docs]
+    (`make bench` runs it and puts the output into docs/benchmarks.md; --write-docs also
+    into docs/comparison.md)
 """
 
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass, field
 import json
 import math
 from pathlib import Path
 import sys
 import time
+from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import numpy as np
 
-from adp_tracker.batch import evaluate, stability_boundary  # noqa: E402
-from adp_tracker.scenario import load_scenario  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / 'bench'))
 
-CONFIG = Path(__file__).resolve().parents[1] / 'config'
-CONTROLLERS = ('robust_adp', 'frozen_adp', 'paper_adp', 'pure_pursuit', 'stanley')
+from docblock import replace_block  # noqa: E402
+
+from adp_tracker.batch import RunResult, evaluate, stability_boundary  # noqa: E402
+from adp_tracker.controllers import make_controller  # noqa: E402
+from adp_tracker.path import VineyardConfig, vineyard_path  # noqa: E402
+from adp_tracker.scenario import Scenario, load_scenario  # noqa: E402
+
+CONFIG = ROOT / 'config'
+_OBS = 'observer'
+#: (label, controller overrides): every controller, and the baselines with the observer
+VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ('robust_adp', {'controller.controller': 'robust_adp'}),
+    ('frozen_adp', {'controller.controller': 'frozen_adp'}),
+    ('mpc', {'controller.controller': 'mpc'}),
+    ('lqr_i', {'controller.controller': 'lqr_i'}),
+    ('lqr_i+obs', {'controller.controller': 'lqr_i', 'controller.lqr_i.slip_compensation': _OBS}),
+    ('rpp', {'controller.controller': 'rpp'}),
+    ('rpp+obs', {'controller.controller': 'rpp', 'controller.geometric.slip_compensation': _OBS}),
+    ('pure_pursuit', {'controller.controller': 'pure_pursuit'}),
+    ('pure_pursuit+obs', {'controller.controller': 'pure_pursuit',
+                          'controller.geometric.slip_compensation': _OBS}),
+    ('stanley', {'controller.controller': 'stanley'}),
+    ('stanley+obs', {'controller.controller': 'stanley',
+                     'controller.geometric.slip_compensation': _OBS}),
+)
+AMPLITUDES_M_S = (0.1, 0.3, 0.4, 0.45)
+KEYS = ['controller', 'ct_rmse_slip_cm', 'ct_max_slip_cm', 'at_rmse_slip_cm', 'int_v2_slip',
+        'int_steer_rate2_slip', 'lost', 'step_p50_us', 'step_p99_us']
 
 
-def summary(metrics: dict) -> dict[str, float]:
-    """Headline numbers of one run (cm for lengths)."""
+@dataclass(frozen=True)
+class Case:
+    """One table: its name, what it is, and the overrides of vineyard.yaml that make it."""
+
+    name: str
+    title: str
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+
+def speed_case(speed_m_s: float) -> Case:
+    """vineyard.yaml at another speed; runs end (and the slip stops) with the path."""
+    t_end = vineyard_path(VineyardConfig(speed_m_s=speed_m_s, turn_speed_m_s=speed_m_s),
+                          0.8).t_end_s
+    over: dict[str, Any] = {'path.speed_m_s': speed_m_s, 'path.turn_speed_m_s': speed_m_s}
+    title = f'reference speed {speed_m_s} m/s, lateral slip 0.2 m/s'
+    if t_end + 1.0 < 140.0:
+        over.update({'duration_s': round(t_end + 1.0, 1), 'sim.slip_stop_s': round(t_end, 1),
+                     'analysis.windows.tracking': [10.0, round(t_end, 1)]})
+        title += f' (the whole path, {t_end:.0f} s)'
+    else:
+        title += f' (the first 140 s of its {t_end:.0f} s)'
+    return Case(f'speed_{speed_m_s}', title, over)
+
+
+def all_cases(quick: bool) -> list[Case]:
+    """The cases of the tables, vineyard.yaml first."""
+    cases = [Case('vineyard', 'vineyard.yaml: lateral slip 0.2 m/s from 20 s, 0.5 m/s')]
+    if quick:
+        return cases
+    cases += [Case(f'slip_{a}', f'lateral slip {a} m/s (vineyard.yaml otherwise)',
+                   {'sim.slip_amplitude': a}) for a in AMPLITUDES_M_S]
+    cases += [speed_case(v) for v in (0.3, 0.8, 1.0)]
+    cases.append(Case('tight_turn', 'tight turns: 3 m turn diameter (radius 1.5 m, δ_d = 82 % '
+                      'of the steering limit), lateral slip 0.2 m/s',
+                      {'path.turn_diameter_m': 3.0}))
+    cases.append(Case('sideslip', 'sideslip: rear-axle slip angle 0.2 rad and slip ratio 0.1 '
+                      'from 20 s (vineyard.yaml otherwise)',
+                      {'sim.slip_model': 'sideslip', 'sim.slip_amplitude': 0.2,
+                       'sim.slip_ratio': 0.1}))
+    return cases
+
+
+def summary(metrics: dict[str, Any]) -> dict[str, float]:
+    """Headline numbers of one run (cm for lengths) during slip."""
     win = metrics['windows']
     slip = win.get('during_slip', win['whole'])
-    track = win.get('tracking', win['whole'])
     effort = slip.get('effort', {})
     return {
         'ct_rmse_slip_cm': 100 * slip['errors']['cross_track']['rmse'],
         'ct_max_slip_cm': 100 * slip['errors']['cross_track']['max_abs'],
-        'ct_max_tracking_cm': 100 * track['errors']['cross_track']['max_abs'],
-        'ct_iae_m_s': metrics['errors']['cross_track']['iae'],
-        'ct_itae_m_s2': metrics['errors']['cross_track']['itae'],
         'at_rmse_slip_cm': 100 * slip['errors']['along_track']['rmse'],
         'int_v2_slip': effort.get('int_v2', math.nan),
         'int_steer_rate2_slip': effort.get('int_steer_rate2', math.nan),
     }
 
 
-def table(rows: list[dict], keys: list[str]) -> str:
+def step_costs_us(scenario: Scenario, result: RunResult) -> tuple[float, float]:
+    """p50, p99 of the control step [µs], replaying the run's states (see the docstring)."""
+    run = result.run
+    if run is None or len(run.t_s) == 0:
+        return math.nan, math.nan
+    ctl = make_controller(scenario.controller_config())
+    ctl.set_path(run.path)
+    period = scenario.period_s
+    times = np.empty(len(run.t_s))
+    for k in range(len(run.t_s)):
+        t0 = time.perf_counter()
+        ctl.step(float(run.t_s[k]), run.q[k], period)
+        times[k] = time.perf_counter() - t0
+        ctl.command_applied(float(run.cmd[k, 0]), float(run.cmd[k, 1]))
+    p50, p99 = np.percentile(times, [50.0, 99.0]) * 1e6
+    return float(p50), float(p99)
+
+
+def run_case(base: Scenario, case: Case, seeds: list[int]) -> list[dict[str, Any]]:
+    """One row per variant (mean over ``seeds``; ``lost`` counts the lost seeds)."""
+    rows = []
+    for label, over in VARIANTS:
+        per_seed = []
+        for seed in seeds:
+            scenario = base.with_overrides({**case.overrides, **over, 'sim.noise_seed': seed})
+            result = evaluate(scenario, stop_when_lost=True)
+            p50, p99 = step_costs_us(scenario, result)
+            per_seed.append({**summary(result.metrics), 'lost': int(result.lost),
+                             'step_p50_us': p50, 'step_p99_us': p99})
+        row: dict[str, Any] = {'controller': label,
+                               'lost': sum(r['lost'] for r in per_seed)}
+        for key in per_seed[0]:
+            if key != 'lost':
+                row[key] = float(np.mean([r[key] for r in per_seed]))
+        if row['lost']:   # the errors of a run stopped when lost mean nothing
+            for key in ('ct_rmse_slip_cm', 'ct_max_slip_cm', 'at_rmse_slip_cm'):
+                row[key] = 'lost'
+        rows.append(row)
+        print(f'  {case.name} {label}: {row["ct_rmse_slip_cm"]} cm, p99 '
+              f'{row["step_p99_us"]:.0f} µs', file=sys.stderr, flush=True)
+    return rows
+
+
+def table(rows: list[dict[str, Any]], keys: list[str]) -> str:
     """Markdown table of ``rows`` with columns ``keys``."""
     def fmt(v: object) -> str:
         if isinstance(v, float):
@@ -55,81 +169,101 @@ def table(rows: list[dict], keys: list[str]) -> str:
     return '\n'.join(lines)
 
 
+def verdict(results: dict[str, list[dict[str, Any]]]) -> list[dict[str, Any]]:
+    """Per case: the best RMSE, robust_adp's ratio to it, MPC's step cost over robust_adp's."""
+    out = []
+    for name, rows in results.items():
+        by = {r['controller']: r for r in rows}
+        tracked = [r for r in rows if r['lost'] == 0]
+        best = min(tracked, key=lambda r: r['ct_rmse_slip_cm']) if tracked else None
+        robust, mpc = by['robust_adp'], by['mpc']
+        ratio = (robust['ct_rmse_slip_cm'] / best['ct_rmse_slip_cm']
+                 if best is not None and robust['lost'] == 0 else math.nan)
+        out.append({'case': name, 'best': best['controller'] if best else 'none',
+                    'best_rmse_cm': best['ct_rmse_slip_cm'] if best else math.nan,
+                    'robust_rmse_cm': robust['ct_rmse_slip_cm'],
+                    'robust_over_best': ratio,
+                    'within_10pct': bool(ratio <= 1.10) if math.isfinite(ratio) else False,
+                    'mpc_over_robust_p50': mpc['step_p50_us'] / robust['step_p50_us'],
+                    'mpc_over_robust_p99': mpc['step_p99_us'] / robust['step_p99_us']})
+    return out
+
+
+def boundaries(base: Scenario) -> list[dict[str, Any]]:
+    """Largest lateral slip each variant still tracks on vineyard.yaml (bisection, 0.01)."""
+    rows = []
+    for label, over in VARIANTS:
+        b = stability_boundary(base.with_overrides(over), 'sim.slip_amplitude', 0.0, 1.0, 0.01)
+        rows.append({'controller': label, 'boundary_m_s': b['boundary'],
+                     'boundary_x_speed': b['boundary'] / 0.5, 'bounded': b['bounded']})
+        print(f'  boundary {label}: {b}', file=sys.stderr, flush=True)
+    return rows
+
+
+def targets(results: dict[str, list[dict[str, Any]]]) -> str:
+    """The issue's MPC targets, measured."""
+    mpc = {r['controller']: r for r in results['vineyard']}['mpc']
+    p99 = max({r['controller']: r for r in rows}['mpc']['step_p99_us']
+               for rows in results.values())
+    rmse = mpc['ct_rmse_slip_cm']
+    ok_rmse = isinstance(rmse, float) and rmse <= 2.0
+    return (f'mpc control step p99: worst case {p99 / 1000:.2f} ms (target ≤ 20 ms: '
+            f'{"met" if p99 <= 20000 else "NOT met"}); vineyard cross-track RMSE during slip '
+            f'{rmse if isinstance(rmse, str) else f"{rmse:.2f}"} cm (target ≤ 2 cm: '
+            f'{"met" if ok_rmse else "NOT met"})')
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--seeds', default='0,1,2', help='odometry-noise seeds to average')
-    parser.add_argument('--amplitudes', default='0.0,0.1,0.2,0.3,0.4,0.45,0.5')
+    parser.add_argument('--seeds', default='0,1,2',
+                        help='odometry-noise seeds of the vineyard table (other cases: seed 0)')
+    parser.add_argument('--quick', action='store_true', help='vineyard only, no bisection')
     parser.add_argument('--no-boundary', action='store_true', help='skip the bisections')
+    parser.add_argument('--write-docs', action='store_true',
+                        help='also put the output into docs/comparison.md')
     parser.add_argument('--out', default='runs/compare')
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(',')]
-    amplitudes = [float(a) for a in args.amplitudes.split(',')]
     base = load_scenario([CONFIG / 'vineyard.yaml'])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-
-    # 1. vineyard.yaml, every controller, several noise seeds (mean and worst seed)
-    main_rows = []
-    for name in CONTROLLERS:
-        per_seed = []
-        for seed in seeds:
-            result = evaluate(base.with_overrides({'controller.controller': name,
-                                                   'sim.noise_seed': seed}))
-            per_seed.append({**summary(result.metrics), 'lost': result.lost})
-            print(f'  {name} seed {seed}: {per_seed[-1]["ct_rmse_slip_cm"]:.2f} cm '
-                  f'({result.wall_s:.1f} s)', file=sys.stderr, flush=True)
-        row = {'controller': name, 'lost': sum(r['lost'] for r in per_seed)}
-        for key in per_seed[0]:
-            if key != 'lost':
-                values = [r[key] for r in per_seed]
-                row[key] = sum(values) / len(values)
-        row['ct_rmse_slip_cm_worst'] = max(r['ct_rmse_slip_cm'] for r in per_seed)
-        main_rows.append(row)
-    keys = ['controller', 'ct_rmse_slip_cm', 'ct_rmse_slip_cm_worst', 'ct_max_slip_cm',
-            'ct_max_tracking_cm', 'ct_iae_m_s', 'ct_itae_m_s2', 'at_rmse_slip_cm',
-            'int_v2_slip', 'int_steer_rate2_slip', 'lost']
-    text = [f'### vineyard.yaml (lateral slip 0.2 m/s, 20-140 s), mean of seeds {seeds}\n',
-            table(main_rows, keys)]
-
-    # 2. across slip amplitudes (seed 0)
-    amp_rows = []
-    for amp in amplitudes:
-        row: dict[str, object] = {'slip_m_s': amp}
-        for name in CONTROLLERS:
-            result = evaluate(base.with_overrides({'controller.controller': name,
-                                                   'sim.slip_amplitude': amp}),
-                              stop_when_lost=True)
-            s = summary(result.metrics)
-            row[name] = 'lost' if result.lost else round(s['ct_rmse_slip_cm'], 2)
-            row[name + '_max'] = 'lost' if result.lost else round(s['ct_max_slip_cm'], 2)
-        amp_rows.append(row)
-        print(f'  amplitude {amp}: {row}', file=sys.stderr, flush=True)
-    text += ['\n### cross-track RMSE during slip [cm] by lateral slip amplitude (seed 0)\n',
-             table(amp_rows, ['slip_m_s', *CONTROLLERS]),
-             '\n### cross-track max during slip [cm] by lateral slip amplitude (seed 0)\n',
-             table(amp_rows, ['slip_m_s', *[c + '_max' for c in CONTROLLERS]])]
-
-    # 3. stability boundary: the largest lateral slip still tracked (bisection)
-    boundaries = []
-    if not args.no_boundary:
-        for name in CONTROLLERS:
-            b = stability_boundary(base.with_overrides({'controller.controller': name}),
-                                   'sim.slip_amplitude', 0.0, 1.0, 0.01)
-            boundaries.append({'controller': name, 'boundary_m_s': b['boundary'],
-                               'boundary_x_speed': b['boundary'] / 0.5,
-                               'bounded': b['bounded']})
-            print(f'  boundary {name}: {b}', file=sys.stderr, flush=True)
-        text += ['\n### stability boundary: largest lateral slip tracked (bisection, 0.01 m/s; '
-                 'lost = |cross-track| > 1 m after slip starts)\n',
-                 table(boundaries, ['controller', 'boundary_m_s', 'boundary_x_speed',
-                                    'bounded'])]
+    results: dict[str, list[dict[str, Any]]] = {}
+    text = []
+    for case in all_cases(args.quick):
+        case_seeds = seeds if case.name == 'vineyard' else [0]
+        results[case.name] = run_case(base, case, case_seeds)
+        text += [f'### {case.name}: {case.title}; noise seeds {case_seeds}\n',
+                 table(results[case.name], KEYS), '']
+    if len(results) > 1:
+        sweep = [{'slip_m_s': a, **{r['controller']: r['ct_rmse_slip_cm']
+                                    for r in results[name]}}
+                 for a, name in zip((0.1, 0.2, *AMPLITUDES_M_S[1:]),
+                                    ('slip_0.1', 'vineyard', *[f'slip_{a}'
+                                                               for a in AMPLITUDES_M_S[1:]]),
+                                    strict=True)]
+        text += ['### cross-track RMSE during slip [cm] by lateral slip amplitude\n',
+                 table(sweep, ['slip_m_s', *[label for label, _ in VARIANTS]]), '']
+    bounds: list[dict[str, Any]] = []
+    if not (args.quick or args.no_boundary):
+        bounds = boundaries(base)
+        text += ['### stability boundary: largest lateral slip tracked on vineyard.yaml '
+                 '(bisection, 0.01 m/s; lost = |cross-track| > 1 m after slip starts)\n',
+                 table(bounds, ['controller', 'boundary_m_s', 'boundary_x_speed', 'bounded']),
+                 '']
+    checks = verdict(results)
+    text += ['### robust_adp against the best controller of each case\n',
+             table(checks, ['case', 'best', 'best_rmse_cm', 'robust_rmse_cm', 'robust_over_best',
+                            'within_10pct', 'mpc_over_robust_p50', 'mpc_over_robust_p99']),
+             '', targets(results)]
     report = '\n'.join(text) + f'\n\n({time.perf_counter() - t0:.0f} s wall)\n'
     print(report)
     (out / 'compare.md').write_text(report)
     (out / 'compare.json').write_text(json.dumps(
-        {'vineyard': main_rows, 'amplitudes': amp_rows, 'boundaries': boundaries}, indent=2,
-        default=str))
+        {'cases': results, 'boundaries': bounds, 'verdict': checks}, indent=2, default=str))
+    if args.write_docs:
+        replace_block(ROOT / 'docs' / 'comparison.md', 'compare',
+                      '`bench/compare_controllers.py`\n\n' + report)
     return 0
 
 

@@ -21,6 +21,12 @@ import warnings
 
 import numpy as np
 
+from adp_tracker.controllers.baseline_settings import (
+    SLIP_COMPENSATIONS,
+    LqrISettings,
+    MpcSettings,
+    RppSettings,
+)
 from adp_tracker.controllers.critic import BOUND_MODES, NORMALIZATIONS
 from adp_tracker.controllers.settings import (
     SPEC_KEY,
@@ -39,15 +45,15 @@ from adp_tracker.vehicle import VehicleConfig
 
 __all__ = ['ADP_CONTROLLERS', 'CONTROLLERS', 'DEPRECATED_NAMES', 'FILTER_INITS',
            'PARAMETER_SPECS', 'POLICY_INPUT_MATRICES', 'SETTING_DEFAULTS', 'SLIP_COMPENSATIONS',
-           'ControllerConfig',
-           'CriticSettings', 'FinishSettings', 'GeometricSettings', 'PaperSettings',
-           'ParameterSpec', 'ParameterValue', 'PurePursuitSettings', 'RobustSettings',
-           'StanleySettings', 'dotted_parameters']
+           'ControllerConfig', 'CriticSettings', 'FinishSettings', 'GeometricSettings',
+           'LqrISettings', 'MpcSettings', 'PaperSettings', 'ParameterSpec', 'ParameterValue',
+           'PurePursuitSettings', 'RobustSettings', 'RppSettings', 'StanleySettings',
+           'dotted_parameters']
 
-CONTROLLERS = ('robust_adp', 'paper_adp', 'frozen_adp', 'pure_pursuit', 'stanley')
+CONTROLLERS = ('robust_adp', 'paper_adp', 'frozen_adp', 'pure_pursuit', 'stanley', 'mpc',
+               'lqr_i', 'rpp')
 ADP_CONTROLLERS = ('robust_adp', 'paper_adp', 'frozen_adp')
 FILTER_INITS = ('default', 'paper', 'zero')
-SLIP_COMPENSATIONS = ('observer', 'none')
 POLICY_INPUT_MATRICES = ('crab', 'exact')
 
 #: a setting as a ROS parameter value (lists of numbers instead of tuples)
@@ -155,6 +161,9 @@ class GeometricSettings(CheckedSection):
                                     min_value=0.0, min_exclusive=True, finite=True)
     speed_gain_1_s: float = setting(0.5, 'along-track gain k_v: v = v_d − k_v·e_along', '1/s',
                                     min_value=0.0, finite=True)
+    slip_compensation: str = setting(
+        'none', "pure pursuit, Stanley, rpp: the slip observer's crab correction (observer) or "
+        'the textbook law (none)', choices=SLIP_COMPENSATIONS)
 
 
 @dataclass(frozen=True)
@@ -197,13 +206,17 @@ class ControllerConfig:
     geometric: GeometricSettings = field(default_factory=GeometricSettings)
     pure_pursuit: PurePursuitSettings = field(default_factory=PurePursuitSettings)
     stanley: StanleySettings = field(default_factory=StanleySettings)
+    rpp: RppSettings = field(default_factory=RppSettings)
+    lqr_i: LqrISettings = field(default_factory=LqrISettings)
+    mpc: MpcSettings = field(default_factory=MpcSettings)
 
     def __post_init__(self) -> None:
         check_fields(self)  # first: a bad 'controller' is named before the sections' types
         for name, cls in (('model', VehicleConfig), ('critic', CriticSettings),
                           ('robust', RobustSettings), ('paper', PaperSettings),
                           ('finish', FinishSettings), ('geometric', GeometricSettings),
-                          ('pure_pursuit', PurePursuitSettings), ('stanley', StanleySettings)):
+                          ('pure_pursuit', PurePursuitSettings), ('stanley', StanleySettings),
+                          ('rpp', RppSettings), ('lqr_i', LqrISettings), ('mpc', MpcSettings)):
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f'{name}: must be a {cls.__name__}, got {getattr(self, name)!r}')
 

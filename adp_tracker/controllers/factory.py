@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from adp_tracker.controllers.api import TrackingController
 from adp_tracker.controllers.config import ControllerConfig
+from adp_tracker.controllers.lqr_i import LqrIController
 from adp_tracker.controllers.paper_adp import PaperAdpController
 from adp_tracker.controllers.pure_pursuit import PurePursuitController
 from adp_tracker.controllers.robust_adp import RobustAdpController
+from adp_tracker.controllers.rpp import RegulatedPurePursuitController
 from adp_tracker.controllers.stanley import StanleyController
 
 __all__ = ['make_controller']
@@ -24,4 +26,11 @@ def make_controller(config: ControllerConfig | None = None) -> TrackingControlle
         return PurePursuitController(config)
     if name == 'stanley':
         return StanleyController(config)
+    if name == 'rpp':
+        return RegulatedPurePursuitController(config)
+    if name == 'lqr_i':
+        return LqrIController(config)
+    if name == 'mpc':   # imported here: it needs the optional solver package (osqp)
+        from adp_tracker.controllers.mpc import MpcController
+        return MpcController(config)
     raise ValueError(f'controller: {name!r} is not one of the controllers')  # config refuses it

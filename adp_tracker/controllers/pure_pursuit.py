@@ -3,7 +3,9 @@
 Aim at the path point ``pure_pursuit.lookahead_m`` ahead of the rear-axle projection,
 δ_des = atan(2·L·sin α / l_d). Exact on a circle once on it; it anticipates curvature changes
 (cuts in before a turn, out after it) over about one look-ahead. Speed and servo: see
-:mod:`adp_tracker.controllers.geometric`.
+:mod:`adp_tracker.controllers.geometric`. With the observer's crab correction the angle α is
+measured from the direction of the velocity over ground (heading − crab angle ψ_ff), and the
+arc's curvature becomes tan δ = L·κ_arc/cos ψ_ff (the body crabs along the pursuit arc).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from typing import TYPE_CHECKING
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.config import ControllerConfig
 from adp_tracker.controllers.geometric import GeometricController
+from adp_tracker.controllers.observed import CrabFeedForward
 
 if TYPE_CHECKING:
     from adp_tracker.path import Projection, ReferenceSample
@@ -29,10 +32,17 @@ class PurePursuitController(GeometricController):
         super().__init__(config)
         self._lookahead_m = config.pure_pursuit.lookahead_m
         self._lookahead_gain_s = config.pure_pursuit.lookahead_gain_s
+        #: curvature of the last pursuit arc 2·sin α / l_d [1/m]
+        self.arc_curvature_1_m = 0.0
 
-    def _desired_steer(self, q: FloatArray, proj: Projection, ref: ReferenceSample) -> float:
+    def _lookahead(self, ref: ReferenceSample) -> float:
+        """Look-ahead distance l_d [m] this step."""
+        return self._lookahead_m + self._lookahead_gain_s * abs(ref.speed_m_s)
+
+    def _desired_steer(self, q: FloatArray, proj: Projection, ref: ReferenceSample,
+                       crab: CrabFeedForward) -> float:
         path = self._tracked_path()
-        ld = self._lookahead_m + self._lookahead_gain_s * abs(ref.speed_m_s)
+        ld = self._lookahead(ref)
         s_t = proj.s_m + ld
         if s_t <= path.length_m:
             tx, ty, _, _ = path.point_s(s_t)
@@ -43,9 +53,13 @@ class PurePursuitController(GeometricController):
             ty = ey + extra * math.sin(eth)
         x, y, th = float(q[0]), float(q[1]), float(q[2])
         dx, dy = tx - x, ty - y
-        c, s = math.cos(th), math.sin(th)
+        c, s = math.cos(th - crab.crab_rad), math.sin(th - crab.crab_rad)
         alpha = math.atan2(-s * dx + c * dy, c * dx + s * dy)
         dist = math.hypot(dx, dy)
         if dist < 1e-9:
+            self.arc_curvature_1_m = 0.0
             return 0.0
-        return math.atan(2.0 * self._wheelbase_m * math.sin(alpha) / dist)
+        self.arc_curvature_1_m = 2.0 * math.sin(alpha) / dist
+        if crab.crab_rad == 0.0:   # the textbook law
+            return math.atan(2.0 * self._wheelbase_m * math.sin(alpha) / dist)
+        return math.atan(self._wheelbase_m * self.arc_curvature_1_m / math.cos(crab.crab_rad))

@@ -6,7 +6,10 @@ front-axle path c(s) = p(s) + L·t(s), whose tangent is θ_d + δ_d:
 front axle to c (positive left). With ``stanley.curvature_feedforward=false`` it is the
 textbook form on the rear path seen from the front axle (no δ_d; the rear axle then runs
 ~R − sqrt(R² − L²) = 0.13 m inside the 2.5 m turns). Speed and servo: see
-:mod:`adp_tracker.controllers.geometric`.
+:mod:`adp_tracker.controllers.geometric`. With the observer's crab correction (crab angle
+ψ_ff): ψ is measured from θ_d + ψ_ff, the front axle's target is L·sin ψ_ff to the side
+(where it is when the rear axle is on the path at the crab angle) and δ_d becomes
+atan(tan δ_d / cos ψ_ff).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from adp_tracker.angles import wrap_angle
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.config import ControllerConfig
 from adp_tracker.controllers.geometric import GeometricController
+from adp_tracker.controllers.observed import CrabFeedForward
 
 if TYPE_CHECKING:
     from adp_tracker.path import Projection, ReferencePath, ReferenceSample
@@ -57,7 +61,8 @@ class StanleyController(GeometricController):
             dd = 0.0
         return px + wb * math.cos(th), py + wb * math.sin(th), th + dd, th, dd
 
-    def _desired_steer(self, q: FloatArray, proj: Projection, ref: ReferenceSample) -> float:
+    def _desired_steer(self, q: FloatArray, proj: Projection, ref: ReferenceSample,
+                       crab: CrabFeedForward) -> float:
         settings, path = self._settings, self._tracked_path()
         x, y, th = float(q[0]), float(q[1]), float(q[2])
         wb = self._wheelbase_m
@@ -80,6 +85,11 @@ class StanleyController(GeometricController):
             front = path.project(fx, fy, th, s)
             s, e_f, psi, ff = front.s_m, front.cross_track_m, front.heading_error_rad, 0.0
         self._s_hint_front = s
+        if self.observer is not None:   # the crab correction
+            psi_c = crab.crab_rad
+            e_f -= wb * math.sin(psi_c)
+            psi = wrap_angle(psi - psi_c)
+            ff = math.atan(math.tan(ff) / math.cos(psi_c))
         v = max(self._v_cmd, 0.0)
         return ff - settings.heading_gain * psi - math.atan(
             settings.cross_track_gain_1_s * e_f / (settings.softening_m_s + v))

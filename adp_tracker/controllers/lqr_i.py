@@ -1,0 +1,123 @@
+"""``lqr_i``: LQR steering with integral action on the cross-track error (ROS-free).
+
+The textbook law on the linearized path-frame kinematics at speed v, state
+x = [∫e_c dt, e_c, e_ψ, e_δ] (cross-track integral [m·s], cross-track [m], heading error
+[rad], steering − feed-forward [rad]) and input u = δ̇ − δ̇_ff [rad/s]::
+
+    ż = e_c,  ė_c = v·e_ψ,  ė_ψ = v/L·e_δ,  ė_δ = u,   u = −K(v)·x
+
+K(v) solves the continuous Riccati equation with Q = ``lqr_i.q_diag``,
+R = ``lqr_i.r_steer_rate`` on a grid of speeds (``lqr_i.schedule_step_m_s``, 2·step, … up to
+the speed limit) and is interpolated at the commanded speed, clamped to the grid
+(speed-scheduled gains). Anti-windup: the integral runs only while |e_c| <
+``lqr_i.integral_window_m`` and the last steering rate was not clipped, and is clamped to
+±``lqr_i.integral_max_m_s``. Feed-forward δ_ff = atan(L·κ), δ̇_ff = δ̇_d, or with
+``lqr_i.slip_compensation='observer'`` the slip observer's crab feed-forward (then e_ψ is
+measured from the crab heading). Speed: v = v_d − k_v·e_along within the limits.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+import scipy.linalg
+
+from adp_tracker.angles import wrap_angle
+from adp_tracker.controllers.api import FloatArray
+from adp_tracker.controllers.config import ControllerConfig
+from adp_tracker.controllers.observed import ObservedController
+
+if TYPE_CHECKING:
+    from adp_tracker.path import Projection, ReferencePath, ReferenceSample
+
+__all__ = ['LqrIController', 'lqr_gain']
+
+#: top of the gain schedule without a speed limit [m/s]
+_UNLIMITED_SCHEDULE_TOP_M_S = 5.0
+
+
+def lqr_gain(speed_m_s: float, wheelbase_m: float, q_diag: tuple[float, ...],
+             r_steer_rate: float) -> FloatArray:
+    """K (1×4 as shape (4,)) of the continuous LQR of the integral-augmented model at v."""
+    a_mat = np.zeros((4, 4))
+    a_mat[0, 1] = 1.0
+    a_mat[1, 2] = speed_m_s
+    a_mat[2, 3] = speed_m_s / wheelbase_m
+    b_mat = np.zeros((4, 1))
+    b_mat[3, 0] = 1.0
+    r = np.array([[r_steer_rate]])
+    p = np.asarray(scipy.linalg.solve_continuous_are(a_mat, b_mat, np.diag(q_diag), r),
+                   dtype=float)
+    return np.asarray((b_mat.T @ p)[0] / r_steer_rate, dtype=float)
+
+
+class LqrIController(ObservedController):
+    """Speed-scheduled LQR with integral action and anti-windup (see the module docstring).
+
+    ``integral_m_s`` is the cross-track integral [m·s]; ``schedule_m_s`` the speeds of the
+    gain table and ``gains`` its rows.
+    """
+
+    def __init__(self, config: ControllerConfig | None = None) -> None:
+        config = config or ControllerConfig(controller='lqr_i')
+        settings = config.lqr_i
+        super().__init__(config, settings.slip_compensation)
+        self._settings = settings
+        top = config.model.limits.speed_max_m_s
+        top = top if math.isfinite(top) and top > 0.0 else _UNLIMITED_SCHEDULE_TOP_M_S
+        step = settings.schedule_step_m_s
+        n = max(2, math.ceil(top / step - 1e-9))
+        self.schedule_m_s = step * np.arange(1, n + 1, dtype=float)
+        self.gains = np.array([lqr_gain(float(v), config.model.wheelbase_m, settings.q_diag,
+                                        settings.r_steer_rate) for v in self.schedule_m_s])
+        self.integral_m_s = 0.0
+        self._last_saturated = False
+        self._x = np.zeros(4)
+
+    def set_path(self, path: ReferencePath) -> None:
+        """Track ``path`` from now on (the integral restarts at zero)."""
+        super().set_path(path)
+        self.integral_m_s = 0.0
+        self._last_saturated = False
+
+    def _reset_state(self) -> None:
+        super()._reset_state()
+        self.integral_m_s = 0.0
+        self._last_saturated = False
+
+    def gain(self, speed_m_s: float) -> FloatArray:
+        """K at ``speed_m_s``, interpolated in the schedule (clamped to its ends)."""
+        v = self.schedule_m_s
+        pos = min(max((abs(speed_m_s) - float(v[0])) / (float(v[1]) - float(v[0])), 0.0),
+                  len(v) - 1.0)
+        k = min(int(pos), len(v) - 2)
+        frac = pos - k
+        return np.asarray((1.0 - frac) * self.gains[k] + frac * self.gains[k + 1], dtype=float)
+
+    def _command(self, t_s: float, q: FloatArray, dt_s: float, ref: ReferenceSample,
+                 proj: Projection, errors: FloatArray) -> tuple[float, float, bool]:
+        settings, lim = self._settings, self._limits
+        crab = self._feed_forward(ref.speed_m_s, proj.curvature_1_m, float(ref.q_dot[3]))
+        v_des = max(crab.speed_m_s - settings.speed_gain_1_s * (proj.s_m - ref.s_m),
+                    crab.speed_floor_m_s)
+        v_des = min(max(v_des, lim.speed_min_m_s), lim.speed_max_m_s)
+        e_c = proj.cross_track_m
+        if (dt_s > 0.0 and not self._last_saturated
+                and abs(e_c) < settings.integral_window_m):
+            cap = settings.integral_max_m_s
+            self.integral_m_s = min(max(self.integral_m_s + e_c * dt_s, -cap), cap)
+        delta = float(q[3])
+        x = self._x
+        x[0] = self.integral_m_s
+        x[1] = e_c
+        x[2] = wrap_angle(wrap_angle(float(q[2]) - proj.heading_rad) - crab.crab_rad)
+        x[3] = delta - crab.steer_rad
+        rate_des = crab.steer_rate_rad_s - float(np.dot(self.gain(v_des), x))
+        if not math.isfinite(rate_des):
+            rate_des = 0.0
+        v, rate, saturated = lim.clip_command(v_des, rate_des, delta, dt_s)
+        self._last_saturated = rate != rate_des   # the steering (not the speed) was clipped
+        self._applied(v, rate)
+        return v, rate, saturated
