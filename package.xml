@@ -38,8 +38,8 @@
   <exec_depend>python3-tqdm</exec_depend>
   <!-- pip only (no rosdep key; pinned in requirements.txt): the bag writer/reader and the
        offline analysis need rosbags and mcap; distributed sweeps (batch executor dask://)
-       need dask -
-         pip install rosbags==0.11.9 mcap==1.6.0 dask==2026.8.0 -->
+       need dask; the mpc controller needs OSQP -
+         pip install rosbags==0.11.9 mcap==1.6.0 dask==2026.8.0 osqp==1.1.3 -->
 
   <test_depend>python3-pytest</test_depend>
 

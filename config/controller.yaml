@@ -7,6 +7,7 @@ controller:
   ros__parameters:
     use_sim_time: true
     controller: robust_adp     # robust_adp | paper_adp | frozen_adp | pure_pursuit | stanley
+    #                            | mpc | lqr_i | rpp (docs/comparison.md)
     control_rate_hz: 50.0
     control_trigger: timer     # timer | odometry (deterministic with the sim in lockstep)
     odom_timeout_s: 0.5

@@ -251,7 +251,7 @@ def test_reset_and_set_adaptation():
 
 # ------------------------------------------------------------------------ config
 @pytest.mark.parametrize('values, field', [
-    ({'controller': 'mpc'}, 'controller'), ({'model.wheelbase_m': 0.0}, 'model.wheelbase_m'),
+    ({'controller': 'casadi_mpc'}, 'controller'), ({'model.wheelbase_m': 0.0}, 'model.wheelbase_m'),
     ({'critic.q_diag': (1.0, 2.0)}, 'critic.q_diag'),
     ({'critic.r_diag': (1.0, 0.0)}, 'critic.r_diag'),
     ({'critic.w0': (1.0,) * 9}, 'critic.w0'), ({'critic.eta': -1.0}, 'critic.eta'),
@@ -332,8 +332,11 @@ def test_deprecated_flat_name_warns_once_each():
 
 def test_every_old_flat_name_maps_to_a_setting():
     parameters = ControllerConfig().to_parameters()
-    assert len(DEPRECATED_NAMES) == len(parameters) - 1       # every one but 'controller'
-    assert set(DEPRECATED_NAMES.values()) == set(parameters) - {'controller'}
+    # every setting but 'controller' and those born after the flat names (no old spelling)
+    new = {n for n in parameters if n.startswith(('rpp.', 'lqr_i.', 'mpc.', 'approach.'))} | {
+        'controller', 'geometric.slip_compensation'}
+    assert set(DEPRECATED_NAMES.values()) == set(parameters) - new
+    assert len(DEPRECATED_NAMES) == len(set(DEPRECATED_NAMES.values()))  # one to one
 
 
 def test_to_parameters_round_trips_through_from_mapping():
@@ -422,3 +425,144 @@ def test_observer_uses_the_applied_command_when_told():
         estimates[told] = ctrl.slip_forward_m_s
     assert abs(estimates[True]) < 1e-9
     assert estimates[False] < -0.3
+
+
+# ------------------------------------------------ issue 11: approach, slip in any direction
+def _slip_plant(q, v, rate, dt, wheelbase, lateral_m_s=0.0, beta_rad=0.0, world=(0.0, 0.0)):
+    """One Euler step of Eq. 1 with body-lateral, sideslip (angle β) and world-frame slip."""
+    c, s = math.cos(q[2]), math.sin(q[2])
+    side = lateral_m_s + v * math.tan(beta_rad)
+    q[0] += dt * (v * c - side * s + world[0])
+    q[1] += dt * (v * s + side * c + world[1])
+    q[2] += dt * v * (math.tan(q[3]) - math.tan(beta_rad)) / wheelbase
+    q[3] = min(max(q[3] + dt * rate, -0.6), 0.6)
+
+
+def _observe(observer, steps, **slip):
+    """Drive the observer along a slow left circle under ``slip``; returns the final q."""
+    q = np.array([0.0, 0.0, 0.0, 0.2])
+    for _ in range(steps):
+        observer.update(*q.tolist(), DT)
+        observer.command_applied(0.5, 0.0)
+        _slip_plant(q, 0.5, 0.0, DT, 0.8, **slip)
+    return q
+
+
+def test_observer_learns_the_yaw_slip_of_a_sideslipping_robot():
+    from adp_tracker.controllers.slip_observer import SlipObserver
+
+    beta = 0.2
+    obs = SlipObserver(RobustSettings(), 1.0, wheelbase_m=0.8, steer_max_rad=0.6)
+    _observe(obs, 1000, beta_rad=beta)
+    assert obs.slip_curvature_1_m == pytest.approx(-math.tan(beta) / 0.8, rel=0.05)
+    assert obs.slip_left_m_s == pytest.approx(0.5 * math.tan(beta), rel=0.05)
+    blind = SlipObserver(RobustSettings(), 1.0)      # no wheelbase: no yaw channel
+    _observe(blind, 1000, beta_rad=beta)
+    assert blind.slip_curvature_1_m == 0.0
+
+
+def test_world_frame_observer_holds_a_drift_through_a_turn():
+    from adp_tracker.controllers.slip_observer import SlipObserver
+
+    drift = (0.0, -0.15)    # down a slope: fixed in the world while the robot turns round
+    errors = {}
+    for frame in ('body', 'world'):
+        obs = SlipObserver(RobustSettings(), 1.0, frame=frame)
+        q = _observe(obs, 1500, world=drift)       # 15 m on a 4 m circle: turned ~3.7 rad
+        c, s = math.cos(q[2]), math.sin(q[2])
+        true_left = -s * drift[0] + c * drift[1]
+        errors[frame] = abs(obs.slip_left_m_s - true_left)
+    assert errors['world'] < 0.2 * errors['body']
+    with pytest.raises(ValueError, match='frame'):
+        SlipObserver(RobustSettings(), 1.0, frame='map')
+
+
+def test_observer_takes_an_odometry_jump_for_a_jump_not_for_slip():
+    from adp_tracker.controllers.slip_observer import SlipObserver
+
+    obs = SlipObserver(RobustSettings(), 1.0)
+    obs.update(0.0, 0.0, 0.0, 0.0, DT)
+    obs.command_applied(0.5, 0.0)
+    obs.update(0.01, 0.0, 0.0, 0.0, DT)
+    obs.update(3.0, 2.0, 0.0, 0.0, DT)             # relocalized 3.6 m away
+    assert abs(obs.slip_left_m_s) < 1e-6 and abs(obs.slip_forward_m_s) < 1e-6
+
+
+def test_turn_margin_follows_the_curvature_and_the_limit():
+    from adp_tracker.controllers.turn_margin import turn_speed_floor_m_s, turn_steer_rad
+
+    # the feed-forward keeps half the headroom the path's own steering leaves to δmax
+    for kappa in (0.1, 0.4, 0.667):
+        own = math.atan(0.8 * kappa)
+        assert turn_steer_rad(kappa, 0.6, 0.8) == pytest.approx(own + 0.5 * (0.6 - own))
+    assert turn_steer_rad(2.0, 0.6, 0.8) == 0.6                    # beyond the limit
+    # the 3 m turn under 0.2 m/s: the fixed 0.85 asked for 0.62 m/s (faster than the
+    # 0.5 m/s schedule, 6.8 cm RMSE); the derived margin is met at 0.37 m/s
+    floor = turn_speed_floor_m_s(1 / 1.5, 0.2, 0.0, 0.6, 0.8)
+    assert 0.3 < floor < 0.46
+    assert turn_speed_floor_m_s(0.0, 0.2, 0.0, 0.6, 0.8) == -math.inf
+    assert turn_speed_floor_m_s(2.0, 0.2, 0.0, 0.6, 0.8) == -math.inf   # no speed helps
+    # a yaw slip against the turn needs more speed, one with it less
+    assert turn_speed_floor_m_s(0.4, 0.2, -0.2, 0.6, 0.8) > turn_speed_floor_m_s(
+        0.4, 0.2, 0.2, 0.6, 0.8)
+
+
+def test_dubins_paths_arrive_and_are_no_longer_than_a_known_path():
+    from adp_tracker.controllers.dubins import dubins_path
+
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        start = (*rng.uniform(-4.0, 4.0, 2), rng.uniform(-math.pi, math.pi))
+        goal = (*rng.uniform(-4.0, 4.0, 2), rng.uniform(-math.pi, math.pi))
+        plan = dubins_path(start, goal, 1.3)
+        x, y, th, _, _ = plan.eval(plan.length)
+        assert math.hypot(x - goal[0], y - goal[1]) < 1e-6
+        assert abs(math.remainder(th - goal[2], 2 * math.pi)) < 1e-6
+        assert all(abs(k) <= 1 / 1.3 + 1e-12 for _, _, k in plan.pieces())
+    # straight ahead is one line; turning round on the spot takes π·R + the chord back
+    assert dubins_path((0.0, 0.0, 0.0), (5.0, 0.0, 0.0), 1.0).length == pytest.approx(5.0)
+    assert dubins_path((0.0, 0.0, 0.0), (0.0, 2.0, math.pi), 1.0).length == \
+        pytest.approx(math.pi)
+    with pytest.raises(ValueError, match='radius'):
+        dubins_path((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), 0.0)
+
+
+def test_approach_settings_are_validated_and_paper_adp_stays_literal():
+    from adp_tracker.controllers.approach import ApproachSettings
+
+    with pytest.raises(ValueError, match='join_distance_m'):
+        ApproachSettings(join_distance_m=2.0, leave_distance_m=1.0)
+    with pytest.raises(ValueError, match='steer_margin'):
+        ApproachSettings(steer_margin=0.0)
+    paper = make_controller(ControllerConfig(controller='paper_adp'))
+    robust = make_controller(ControllerConfig())
+    assert paper.approach is None and robust.approach is not None
+    far = np.array([-3.0, 0.0, 0.0, 0.0])
+    for ctrl in (paper, robust):
+        ctrl.set_path(_straight_path())
+    assert paper.step(1.0, far, DT).status != 'approaching'
+    assert robust.step(1.0, far, DT).status == 'approaching'
+
+
+def test_no_forward_speed_at_all_is_reported_blocked_at_once():
+    limits = ActuatorLimits(steer_max_rad=0.6, steer_rate_max_rad_s=1.0, speed_min_m_s=0.0,
+                            speed_max_m_s=0.0)
+    ctrl = make_controller(ControllerConfig(model=VehicleConfig(limits=limits)))
+    ctrl.set_path(_straight_path())
+    out = ctrl.step(1.0, np.array([0.0, 0.0, math.pi / 2, 0.0]), DT)
+    assert out.status == 'blocked' and out.speed_m_s == 0.0
+
+
+def test_the_schedule_over_and_no_progress_stops_with_blocked_not_finished():
+    ctrl = make_controller(ControllerConfig())
+    path = _straight_path()
+    ctrl.set_path(path)
+    q = np.array([0.0, 2.0, math.pi / 2, 0.0])       # held 8 m short of the end
+    t_late = path.t_end_s + ctrl.config.finish.timeout_s
+    out = None
+    for k in range(int(round((t_late + 1.0) / DT))):
+        out = ctrl.step(k * DT, q, DT)
+    assert out.status == 'blocked' and out.speed_m_s == 0.0
+    ctrl.set_path(path)                              # at the end it is finished, not blocked
+    at_end = np.array([0.0, path.length_m, math.pi / 2, 0.0])
+    assert ctrl.step(t_late + 2.0, at_end, DT).status == STATUS_FINISHED

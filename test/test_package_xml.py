@@ -18,7 +18,7 @@ OWN = {'adp_tracker', 'sim_node'}
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
                'matplotlib': 'python3-matplotlib', 'tqdm': 'python3-tqdm'}
 #: no rosdep key: installed with pip (requirements.txt), documented in package.xml
-PIP_ONLY = {'rosbags', 'mcap', 'mcap_ros2', 'dask'}
+PIP_ONLY = {'rosbags', 'mcap', 'mcap_ros2', 'dask', 'osqp'}
 #: ROS packages not on PyPI: imported where available (adp_tracker.optional)
 OPTIONAL = {'tf2_msgs', 'ackermann_msgs', 'launch', 'launch_ros'}
 #: on PyPI, but installed with rclpy (no line of their own in requirements.txt)
