@@ -28,6 +28,7 @@ from adp_tracker.controllers.baseline_settings import (
     RppSettings,
 )
 from adp_tracker.controllers.critic import BOUND_MODES, NORMALIZATIONS
+from adp_tracker.controllers.plugins import PLUGIN_PATTERN, is_plugin, load_plugin
 from adp_tracker.controllers.settings import (
     SPEC_KEY,
     CheckedSection,
@@ -197,7 +198,9 @@ class ControllerConfig:
     ``model`` is the controller's internal model of the robot (wheelbase, actuator limits).
     """
 
-    controller: str = setting('robust_adp', 'which controller runs', choices=CONTROLLERS)
+    controller: str = setting('robust_adp', 'which controller runs (or a plugin: '
+                              'package.module:ClassName)', choices=CONTROLLERS,
+                              also_pattern=PLUGIN_PATTERN.pattern)
     model: VehicleConfig = field(default_factory=VehicleConfig)
     critic: CriticSettings = field(default_factory=CriticSettings)
     robust: RobustSettings = field(default_factory=RobustSettings)
@@ -212,6 +215,8 @@ class ControllerConfig:
 
     def __post_init__(self) -> None:
         check_fields(self)  # first: a bad 'controller' is named before the sections' types
+        if is_plugin(self.controller):
+            load_plugin(self.controller)  # a plugin that cannot be used is refused now
         for name, cls in (('model', VehicleConfig), ('critic', CriticSettings),
                           ('robust', RobustSettings), ('paper', PaperSettings),
                           ('finish', FinishSettings), ('geometric', GeometricSettings),

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Mapping
 from dataclasses import Field, dataclass, field, fields, is_dataclass, replace
 import math
+import re
 from typing import ClassVar, Protocol, TypeGuard, TypeVar
 
 __all__ = ['SPEC_KEY', 'CheckedSection', 'ConfigSection', 'FieldSpec', 'SettingValue',
@@ -53,6 +54,8 @@ class FieldSpec:
     finite: bool = False
     choices: tuple[str, ...] = ()
     lengths: tuple[int, ...] = ()
+    #: a string matching this (e.g. a plugin's ``module:Class``) is allowed besides choices
+    also_pattern: str = ''
 
     def range_text(self) -> str:
         """The allowed range in words: '> 0', 'in (0, 1]', '' when unbounded."""
@@ -83,10 +86,11 @@ class FieldSpec:
 
 def setting(default: _T, description: str, unit: str = '', *, min_value: float | None = None,
             max_value: float | None = None, min_exclusive: bool = False, finite: bool = False,
-            choices: tuple[str, ...] = (), lengths: tuple[int, ...] = ()) -> _T:
+            choices: tuple[str, ...] = (), lengths: tuple[int, ...] = (),
+            also_pattern: str = '') -> _T:
     """A dataclass field with its default and :class:`FieldSpec` (see there for the options)."""
     spec = FieldSpec(description, unit, min_value, max_value, min_exclusive, finite, choices,
-                     lengths)
+                     lengths, also_pattern)
     value: _T = field(default=default, metadata={SPEC_KEY: spec})
     return value
 
@@ -101,8 +105,13 @@ def check_value(name: str, value: object, default: object, spec: FieldSpec) -> N
         if not isinstance(value, bool):
             raise ValueError(f'{name}: must be true or false, got {value!r}')
     elif isinstance(default, str):
-        if not isinstance(value, str) or (spec.choices and value not in spec.choices):
-            raise ValueError(f'{name}: must be one of {list(spec.choices)}, got {value!r}')
+        allowed = isinstance(value, str) and (
+            not spec.choices or value in spec.choices
+            or bool(spec.also_pattern and re.fullmatch(spec.also_pattern, value)))
+        if not allowed:
+            extra = ' or package.module:ClassName' if spec.also_pattern else ''
+            raise ValueError(f'{name}: must be one of {list(spec.choices)}{extra}, '
+                             f'got {value!r}')
     elif isinstance(default, float):
         if not _is_number(value):
             raise ValueError(f'{name}: must be a number, got {value!r}')
