@@ -12,6 +12,8 @@ updates rejected and weight resets) and the suite's verdict against the targets 
 from __future__ import annotations
 
 import argparse
+from concurrent.futures import ProcessPoolExecutor
+import os
 from pathlib import Path
 import statistics
 import time
@@ -19,7 +21,9 @@ import time
 import numpy as np
 
 from adp_tracker import sweep as sweeps
+from adp_tracker.batch import evaluate
 from adp_tracker.controllers import riccati_warm_start
+from adp_tracker.controllers.learning import convergence_summary
 from adp_tracker.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,6 +45,22 @@ def cases(nominal_w0: list[float]) -> dict[str, dict[str, object]]:
     }
 
 
+def run_case(spec: sweeps.RunSpec) -> tuple[dict[str, object], dict[str, float]]:
+    """One run (in a worker): its label and headline numbers, the weights' settling."""
+    result = evaluate(spec.scenario, spec.label)
+    row, run = result.row(), result.run
+    settle = (convergence_summary(run.weights_t_s, run.weights) if run is not None
+              else convergence_summary([], []))
+    w = run.weights if run is not None else np.zeros((0, 0))
+    # a safety reset puts the weights back to the warm start: count the returns to it
+    resets = (float(np.sum(np.all(w[1:] == w[0], axis=1) & ~np.all(w[:-1] == w[0], axis=1)))
+              if w.shape[0] > 1 else float('nan'))
+    return dict(spec.label), {
+        'rmse': row['cross_track_rmse_slip_m'], 'max': row['cross_track_max_slip_m'],
+        'dw': settle['relative_change'], 'settled': settle['settled_share'],
+        'resets': resets, 'lost': float(result.lost)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seeds', type=int, default=3)
@@ -59,22 +79,18 @@ def main() -> None:
                 specs.append(sweeps.RunSpec(len(specs), {'case': name, 'controller': controller,
                                                          'seed': seed}, scenario))
     t0 = time.perf_counter()
-    results = sweeps.run_specs(specs, jobs=args.jobs)
+    jobs = args.jobs if args.jobs > 0 else (os.cpu_count() or 1)
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        results = list(pool.map(run_case, specs))
     wall = time.perf_counter() - t0
     table: dict[tuple[str, str], list[dict[str, float]]] = {}
-    for result in results:
-        row = result.row()
-        weights = result.metrics.get('weights', {})
-        table.setdefault((result.label['case'], result.label['controller']), []).append({
-            'rmse': row['cross_track_rmse_slip_m'], 'max': row['cross_track_max_slip_m'],
-            'dw': weights.get('relative_change', float('nan')),
-            'rejected': weights.get('n_rejected', float('nan')),
-            'resets': weights.get('n_resets', float('nan')), 'lost': float(result.lost)})
+    for label, entry in results:
+        table.setdefault((label['case'], label['controller']), []).append(entry)
     print(f'{len(results)} runs ({args.seeds} seeds each, {base.duration_s:g} s) in {wall:.0f} s')
     print()
     print('| case | learning RMSE cm | frozen RMSE cm | change | learning max cm | '
-          'frozen max cm | ‖ΔW‖/‖W₀‖ | lost (learning/frozen) |')
-    print('|---|---|---|---|---|---|---|---|')
+          'frozen max cm | ‖ΔW‖/‖W₀‖ | last 60 s / total ΔW | resets | lost (learning/frozen) |')
+    print('|---|---|---|---|---|---|---|---|---|---|')
     changes = []
     for name in cases(w0):
         learn, frozen = table[(name, 'robust_adp')], table[(name, 'frozen_adp')]
@@ -86,6 +102,8 @@ def main() -> None:
               f'{100 * max(r["max"] for r in learn):.2f} | '
               f'{100 * max(r["max"] for r in frozen):.2f} | '
               f'{statistics.mean(r["dw"] for r in learn):.2g} | '
+              f'{statistics.mean(r["settled"] for r in learn):.2g} | '
+              f'{sum(r["resets"] for r in learn):.0f} | '
               f'{sum(r["lost"] for r in learn):.0f}/{sum(r["lost"] for r in frozen):.0f} |')
     mean_change = float(np.mean(changes))
     print()

@@ -144,3 +144,31 @@ def test_bad_initial_arrays_are_rejected():
         Critic(CriticConfig(), np.zeros(9))
     with pytest.raises(ValueError, match='e0'):
         Critic(CriticConfig(), np.zeros(10), e0=np.eye(9))
+
+
+def test_step_weights_is_the_backward_euler_step_with_the_guards():
+    """update_ab = filter update + step_weights (the paper's path is unchanged by the split)."""
+    config = CriticConfig(gamma=0.5, eta=100.0, xi=50.0)
+    rng = np.random.default_rng(7)
+    w0 = weights_from_quadratic_form(np.eye(4) * 2.0)
+    critic = Critic(config, w0)
+    a, b, dt = rng.normal(size=10), 3.0, 0.02
+    decay = np.exp(-config.eta * dt)
+    gain = (1.0 - decay) / config.eta
+    e_f = gain * np.outer(a, a)
+    o_f = gain * b * a
+    expected = np.linalg.solve(np.eye(10) + config.xi * dt * e_f, w0 - config.xi * dt * o_f)
+    critic.update_ab(a, b, dt)
+    np.testing.assert_allclose(critic.weights, expected, rtol=1e-10)
+    direct = Critic(config, w0)
+    direct.step_weights(e_f, o_f, dt, config.xi)
+    np.testing.assert_allclose(direct.weights, expected, rtol=1e-10)
+    # a step that would make V̂ indefinite is skipped and counted
+    guarded = Critic(CriticConfig(require_positive_definite=True), w0)
+    guarded.step_weights(np.eye(10), 1.0e3 * w0, 1.0, 1.0)
+    assert guarded.n_rejected == 1
+    np.testing.assert_array_equal(guarded.weights, w0)
+    # a runaway step resets
+    bounded = Critic(CriticConfig(weight_norm_max=10.0), w0)
+    assert bounded.step_weights(np.zeros((10, 10)), -1.0e3 * np.ones(10), 1.0, 1.0)
+    assert bounded.n_resets == 1

@@ -290,13 +290,24 @@ class Critic:
         o_f = self.o_filter
         o_f *= decay
         o_f += (gain * b) * a
-        step = cfg.xi * dt_s
+        return self.step_weights(e_f, o_f, dt_s, cfg.xi)
+
+    def step_weights(self, e_mat: FloatArray, o_vec: FloatArray, dt_s: float,
+                     xi: float) -> bool:
+        """One backward-Euler step of Ŵ̇ = −ξ(EŴ + O) over ``dt_s`` [s], with every guard.
+
+        ``e_mat`` (k, k) must be positive semidefinite, ``o_vec`` (k,). A non-finite or too
+        large result resets the weights (returns True); with ``require_positive_definite`` an
+        update that makes V̂ indefinite is skipped (``n_rejected`` counts it).
+        """
+        cfg = self.config
+        step = xi * dt_s
         if step > 0.0:
-            # (I + ξΔt·E⁺) is symmetric positive definite: Cholesky solve (LAPACK dposv)
+            # (I + ξΔt·E) is symmetric positive definite: Cholesky solve (LAPACK dposv)
             lhs = self._lhs
-            np.multiply(e_f, step, out=lhs)
+            np.multiply(e_mat, step, out=lhs)
             lhs.flat[::lhs.shape[0] + 1] += 1.0
-            _, w_new, info = lapack.dposv(lhs, self.weights - step * o_f)
+            _, w_new, info = lapack.dposv(lhs, self.weights - step * o_vec)
             if info != 0:
                 return self._reset_weights('non-finite or indefinite filter state')
         else:
@@ -333,6 +344,15 @@ class Critic:
             a *= scale
             b *= scale
         return self.update_ab(a, b, dt_s)
+
+    def check_weights(self) -> bool:
+        """Reset the weights if they are non-finite or above the bound; True if reset."""
+        norm_sq = float(np.dot(self.weights, self.weights))
+        if not math.isfinite(norm_sq):
+            return self._reset_weights('non-finite weights')
+        if norm_sq > self.config.weight_norm_max ** 2:
+            return self._reset_weights('weight norm above weight_norm_max')
+        return False
 
     def _reset_weights(self, reason: str) -> bool:
         self.n_resets += 1
