@@ -66,9 +66,12 @@ def main() -> None:
     parser.add_argument('--seeds', type=int, default=3)
     parser.add_argument('--jobs', type=int, default=0, help='processes (0 = every core)')
     parser.add_argument('--quick', action='store_true', help='40 s runs (a smoke test)')
+    parser.add_argument('--mode', choices=('model', 'measured'), default='model',
+                        help='the learning law of robust_adp (controller.learning.mode)')
     args = parser.parse_args()
     base = load_scenario([ROOT / 'config' / 'vineyard.yaml'],
-                         {'duration_s': 40.0} if args.quick else {})
+                         {'duration_s': 40.0, 'controller.learning.mode': args.mode}
+                         if args.quick else {'controller.learning.mode': args.mode})
     w0 = [float(w) for w in riccati_warm_start(base.controller_config())]
     specs = []
     for name, overrides in cases(w0).items():

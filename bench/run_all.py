@@ -30,6 +30,7 @@ SCRIPTS = {  # block name -> command (relative to the repo)
     'sweep': ['bench/bench_sweep.py'],
     'analyze': ['bench/bench_analyze.py'],
     'learning': ['bench/learning_suite.py'],
+    'learning_measured': ['bench/learning_suite.py', '--mode', 'measured'],
 }
 
 
@@ -56,7 +57,7 @@ def main() -> int:
             print(proc.stderr[-3000:], file=sys.stderr)
             return proc.returncode
         if not args.no_docs:
-            body = text if name in ('compare', 'learning') else f'```\n{text}\n```'
+            body = text if name in ('compare', 'learning', 'learning_measured') else f'```\n{text}\n```'
             replace_block(doc, name, f'`{" ".join(SCRIPTS[name])}` ({machine}, {wall:.0f} s)'
                           f'\n\n{body}')
     return 0

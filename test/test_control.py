@@ -333,7 +333,8 @@ def test_deprecated_flat_name_warns_once_each():
 def test_every_old_flat_name_maps_to_a_setting():
     parameters = ControllerConfig().to_parameters()
     # every setting but 'controller' and those born after the flat names (no old spelling)
-    new = {n for n in parameters if n.startswith(('rpp.', 'lqr_i.', 'mpc.', 'approach.'))} | {
+    new = {n for n in parameters
+           if n.startswith(('rpp.', 'lqr_i.', 'mpc.', 'approach.', 'learning.'))} | {
         'controller', 'geometric.slip_compensation'}
     assert set(DEPRECATED_NAMES.values()) == set(parameters) - new
     assert len(DEPRECATED_NAMES) == len(set(DEPRECATED_NAMES.values()))  # one to one

@@ -28,6 +28,7 @@ from adp_tracker.controllers.baseline_settings import (
     RppSettings,
 )
 from adp_tracker.controllers.critic import BOUND_MODES, NORMALIZATIONS
+from adp_tracker.controllers.learning import LearningSettings
 from adp_tracker.controllers.plugins import PLUGIN_PATTERN, is_plugin, load_plugin
 from adp_tracker.controllers.settings import (
     SPEC_KEY,
@@ -212,6 +213,7 @@ class ControllerConfig:
     rpp: RppSettings = field(default_factory=RppSettings)
     lqr_i: LqrISettings = field(default_factory=LqrISettings)
     mpc: MpcSettings = field(default_factory=MpcSettings)
+    learning: LearningSettings = field(default_factory=LearningSettings)
 
     def __post_init__(self) -> None:
         check_fields(self)  # first: a bad 'controller' is named before the sections' types
@@ -221,7 +223,8 @@ class ControllerConfig:
                           ('robust', RobustSettings), ('paper', PaperSettings),
                           ('finish', FinishSettings), ('geometric', GeometricSettings),
                           ('pure_pursuit', PurePursuitSettings), ('stanley', StanleySettings),
-                          ('rpp', RppSettings), ('lqr_i', LqrISettings), ('mpc', MpcSettings)):
+                          ('rpp', RppSettings), ('lqr_i', LqrISettings), ('mpc', MpcSettings),
+                          ('learning', LearningSettings)):
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f'{name}: must be a {cls.__name__}, got {getattr(self, name)!r}')
 
