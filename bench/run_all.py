@@ -57,7 +57,8 @@ def main() -> int:
             print(proc.stderr[-3000:], file=sys.stderr)
             return proc.returncode
         if not args.no_docs:
-            body = text if name in ('compare', 'learning', 'learning_measured') else f'```\n{text}\n```'
+            markdown = name in ('compare', 'learning', 'learning_measured')
+            body = text if markdown else f'```\n{text}\n```'
             replace_block(doc, name, f'`{" ".join(SCRIPTS[name])}` ({machine}, {wall:.0f} s)'
                           f'\n\n{body}')
     return 0

@@ -251,7 +251,8 @@ def test_reset_and_set_adaptation():
 
 # ------------------------------------------------------------------------ config
 @pytest.mark.parametrize('values, field', [
-    ({'controller': 'casadi_mpc'}, 'controller'), ({'model.wheelbase_m': 0.0}, 'model.wheelbase_m'),
+    ({'controller': 'casadi_mpc'}, 'controller'),
+    ({'model.wheelbase_m': 0.0}, 'model.wheelbase_m'),
     ({'critic.q_diag': (1.0, 2.0)}, 'critic.q_diag'),
     ({'critic.r_diag': (1.0, 0.0)}, 'critic.r_diag'),
     ({'critic.w0': (1.0,) * 9}, 'critic.w0'), ({'critic.eta': -1.0}, 'critic.eta'),
