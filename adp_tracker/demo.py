@@ -172,8 +172,8 @@ def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
     wall_run = time.perf_counter() - wall0
     run = read_run(bag, wheelbase_m=scenario.vehicle['wheelbase_m'],
                    speed_m_s=scenario.path['speed_m_s'])
-    metrics = analyze_run(run, out, windows=scenario.windows, plots=plots,
-                          quiet=not progress, label=scenario.name)
+    metrics = analyze_run(run, out, windows=scenario.windows, plots=plots, quiet=True,
+                          label=scenario.name)
     wall = time.perf_counter() - wall0
     diverged = counts.pop('diverged_at_s', None)
     metrics['demo'] = {'scenario': scenario.source, 'wall_s_run': wall_run,
@@ -182,19 +182,70 @@ def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
     stored['demo'] = metrics['demo']
     (out / 'metrics.json').write_text(json.dumps(stored, indent=2) + '\n')
     if progress:
-        if diverged is not None:
-            print(f'{scenario.name}: the simulated state DIVERGED at t = {diverged:.3f} s '
-                  f'(controller {scenario.controller["controller"]}); the run ended there')
-        for window in ('during_slip', *scenario.windows):
-            block = metrics['windows'].get(window, {}).get('errors', {}).get('cross_track')
-            if block:
-                w = metrics['windows'][window]
-                print(f'cross-track {window} ({w["t0_s"]:g}-{w["t1_s"]:g} s): RMSE '
-                      f'{100 * block["rmse"]:.2f} cm, max {100 * block["max_abs"]:.2f} cm')
-        print(f'{scenario.name}: {run.end_s:g} s of sim time in {wall_run:.1f} s '
-              f'wall (ROS run + recording), {wall:.1f} s with analysis and figures')
-        print(f'bag: {bag}\nmetrics: {out / "metrics.json"}\nfigures: {out / "figures"}')
+        print(demo_summary(scenario, metrics, run.end_s, bag))
     return metrics
+
+
+#: the rows of the printed error table: (error, title with its unit u)
+SUMMARY_ROWS = (('cross_track', 'cross-track [m]'), ('along_track', 'along-track [m]'),
+                ('heading', 'heading − path [rad]'), ('e_x', 'e_x [m]'), ('e_y', 'e_y [m]'),
+                ('e_theta', 'e_θ [rad]'), ('e_delta', 'e_δ [rad]'))
+
+
+def _number(value: float | None) -> str:
+    if value is None or value != value:
+        return '–'
+    return f'{value:.4g}' if abs(value) < 1e5 else f'{value:.3e}'
+
+
+def demo_summary(scenario: Scenario, metrics: dict[str, Any], end_s: float, bag: Path) -> str:
+    """What the demo prints after a run: the slip window's errors first, every unit named.
+
+    A divergence note, the error table of the slip window (of the whole run without slip;
+    each row's unit u gives the columns' units), cross-track and heading per window, the
+    wall times and where the files are.
+    """
+    demo = metrics.get('demo', {})
+    windows = metrics['windows']
+    lines = []
+    if demo.get('diverged_at_s') is not None:
+        lines.append(f'{scenario.name}: the simulated state DIVERGED at t = '
+                     f'{demo["diverged_at_s"]:.3f} s (controller '
+                     f'{scenario.controller["controller"]}); the run ended there')
+    lead = 'during_slip' if windows.get('during_slip', {}).get('errors') else 'whole'
+    block = windows.get(lead, {'t0_s': float('nan'), 't1_s': float('nan'), 'errors': {}})
+    lines.append(f'{scenario.name}: tracking errors {lead.replace("_", " ")} '
+                 f'[{_number(block["t0_s"])}, {_number(block["t1_s"])}] s '
+                 '(u = the row\'s unit, τ = t − run start)')
+    lines.append('| error [u] | RMSE [u] | max abs [u] | IE [u·s] | IAE [u·s] | ITAE [u·s²] | '
+                 'ISE [u²·s] | ITSE [u²·s²] |')
+    lines.append('|---|' + '---:|' * 7)
+    for name, title in SUMMARY_ROWS:
+        m = block['errors'].get(name)
+        if m:
+            cells = [_number(m[k]) for k in ('rmse', 'max_abs', 'ie', 'iae', 'itae', 'ise',
+                                             'itse')]
+            lines.append(f'| {title} | ' + ' | '.join(cells) + ' |')
+    lines.append('| window | [t0, t1] [s] | cross-track RMSE [cm] | cross-track max [cm] | '
+                 'heading − path RMSE [rad] |')
+    lines.append('|---|---|---:|---:|---:|')
+    order = ['during_slip', *scenario.windows, 'before_slip', 'whole']
+    for name in dict.fromkeys(order):
+        errors = windows.get(name, {}).get('errors', {})
+        if 'cross_track' in errors:
+            w, ct = windows[name], errors['cross_track']
+            lines.append(f'| {name.replace("_", " ")} | [{_number(w["t0_s"])}, '
+                         f'{_number(w["t1_s"])}] | {_number(100 * ct["rmse"])} | '
+                         f'{_number(100 * ct["max_abs"])} | '
+                         f'{_number(errors.get("heading", {}).get("rmse"))} |')
+    lines.append(f'{scenario.name}: {end_s:g} s of sim time in {demo.get("wall_s_run", 0.0):.1f}'
+                 f' s wall (ROS run + recording), {demo.get("wall_s_total", 0.0):.1f} s with '
+                 'analysis and figures')
+    out = bag.parent
+    lines.append(f'bag: {bag}\nmetrics: {out / "metrics.json"} (all windows: metrics.md)')
+    if metrics.get('figures'):
+        lines.append(f'figures: {out / "figures"}')
+    return '\n'.join(lines)
 
 
 def _external_shutdown() -> type[BaseException]:

@@ -3,6 +3,9 @@
 # formulation with the Eq. 29 parameters, no actuator limits, perfect odometry.
 # The paper's gains are ~1e3 (R^-1 = 100) and its Simulink run is continuous-time: the
 # control period must be short for the loop to be stable, so control runs at 1 kHz here.
+# Q and R are left to each formulation: paper_adp's defaults are Eq. 29's Q = I, R = 0.01 I;
+# `--controller robust_adp` then runs with its own Q, R (setting the paper's here made it
+# diverge at the slip onset). docs/reproduction.md reports both formulations on this file.
 scenario:
   name: paper
   duration_s: 140.0
@@ -36,9 +39,7 @@ scenario:
     noise_heading_rad: 0.0
   controller:
     controller: paper_adp
-    critic:                      # Eq. 29
+    critic:                      # Eq. 29 (Q = I and R = 0.01 I: paper_adp's defaults)
       gamma: 0.5
       eta: 100.0
       xi: 50.0
-      q_diag: [1.0, 1.0, 1.0, 1.0]
-      r_diag: [0.01, 0.01]
