@@ -11,284 +11,326 @@ latched, published when it changes).
 stamp, as soon as the steering angle of the same stamp is in, which with the simulator's
 lockstep mode makes a ROS run reproduce the batch runner exactly.
 
-The controller configuration is one parameter per dotted setting of
-:class:`~adp_tracker.controllers.ControllerConfig` (``critic.eta``, ``model.wheelbase_m``, ...;
-nested mappings in a params file become these names), each with its unit, range and choices
-in ``ros2 param describe``. The old flat names (``eta``, ``wheelbase_m``, ...) are accepted for
-one release: a warning, and the value is applied to the dotted name. A bad value is refused
-with the reason, at start-up and at runtime.
+Parameters: one per dotted setting of :class:`~adp_tracker.controllers.ControllerConfig`
+(``critic.eta``, ``model.limits.speed_max_m_s``, ...; nested mappings in a params file become
+these names) with unit, range and choices; the old flat names (``eta``, ...) are accepted for
+one release (warning; applied to the dotted name). Bad values are refused with the reason.
+
+Safety (:mod:`adp_tracker.governor`): every command is finite and within ``model.limits.*``
+and ``governor.accel_max_m_s2`` (inside the read-only ``robot.*``; status ``clipped`` when
+limited) unless ``unbounded_commands`` (the literal ``paper_adp``); odometry jumps give
+``odometry_jump``, odometry stale on the node clock or in wall time ``stale_odometry``, both
+with a zero command; other frames than ``frame_id`` are warned once and counted. The reference
+is decoded and built in a worker thread (the old one tracked meanwhile; the swap is atomic).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 import math
+import sys
+import threading
+import time
 from typing import Any
 
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import Twist, Vector3
 from nav_msgs.msg import Odometry, Path
 import numpy as np
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 
+from adp_tracker import governor as gov
 from adp_tracker import interfaces as itf
+from adp_tracker import rosutil as ru
 from adp_tracker.controllers import (
     DEPRECATED_NAMES,
     PARAMETER_SPECS,
     SETTING_DEFAULTS,
     STATUS_NO_PATH,
+    STATUS_SATURATED,
     STATUS_STALE_ODOMETRY,
+    STATUS_TRACKING,
     ControllerConfig,
     ControlOutput,
     TrackingController,
     make_controller,
 )
 from adp_tracker.controllers.settings import SettingValue, coerce
-from adp_tracker.msgconv import path_to_arrays, quaternion_to_yaw, stamp_to_s
-from adp_tracker.path import PathError, ReferencePath, path_from_arrays
-from adp_tracker.rosutil import (
-    LATCHED_QOS,
-    RELIABLE_QOS,
-    Param,
-    declare_params,
-    labelled_array,
-    on_set_validator,
-    spin_node,
-)
+from adp_tracker.msgconv import quaternion_to_yaw, stamp_to_s
+from adp_tracker.path import ReferencePath, path_from_arrays
 
 __all__ = ['CONTROLLER_PARAMS', 'DEPRECATED_PARAMS', 'NODE_PARAMS', 'TIME_JUMP_BACK_S',
-           'TRIGGERS', 'ControllerNode', 'main']
+           'TRIGGERS', 'WATCHDOG_PERIOD_S', 'ControllerNode', 'main']
 
 TRIGGERS = ('timer', 'odometry')
 #: odometry older than the last one by more than this [s] means time restarted
 TIME_JUMP_BACK_S = 1.0
+#: period of the wall-clock check for odometry that stopped arriving [s]
+WATCHDOG_PERIOD_S = 0.05
 #: the controller configuration, one parameter per dotted setting (``critic.eta``, ...)
 CONTROLLER_PARAMS = tuple(
-    Param(spec.name, spec.default, spec.summary, spec.from_value, spec.to_value, spec.choices,
-          unit=spec.unit)
-    for spec in PARAMETER_SPECS.values())
+    ru.Param(spec.name, spec.default, spec.summary, spec.from_value, spec.to_value, spec.choices,
+             unit=spec.unit) for spec in PARAMETER_SPECS.values())
 #: the old flat names, accepted for one release: a value set is applied to the dotted name
-DEPRECATED_PARAMS = tuple(
-    Param(old, (), f'deprecated (accepted for one release): use {new}')
-    for old, new in DEPRECATED_NAMES.items())
+DEPRECATED_PARAMS = tuple(ru.Param(old, (), f'deprecated (accepted for one release): use {new}')
+                          for old, new in DEPRECATED_NAMES.items())
 NODE_PARAMS = (
-    Param('control_rate_hz', 50.0, 'control loop rate (timer trigger)', 1.0, 2000.0, unit='Hz'),
-    Param('control_trigger', 'timer', 'timer: fixed rate on the node clock; odometry: once '
-          'per odometry stamp (deterministic with the simulator in lockstep)', choices=TRIGGERS),
-    Param('odom_timeout_s', 0.5, 'odometry older than this is stale: zero command', 0.001,
-          60.0, unit='s'),
-    Param('reference_speed_m_s', 0.5, 'speed profile for an unstamped reference path', 0.01,
-          10.0, unit='m/s'),
-)
+    ru.Param('control_rate_hz', 50.0, 'control loop rate (timer trigger)', 1.0, 2000.0, unit='Hz'),
+    ru.Param('control_trigger', 'timer', 'timer: fixed rate on the node clock; odometry: once '
+             'per odometry stamp (deterministic with the simulator in lockstep)',
+             choices=TRIGGERS),
+    ru.Param('odom_timeout_s', 0.5, 'odometry older than this on the node clock is stale: '
+             'zero command', 0.001, 60.0, unit='s'),
+    ru.Param('reference_speed_m_s', 0.5, 'speed profile for an unstamped reference path', 0.01,
+             10.0, unit='m/s'),
+) + tuple(ru.Param(p.name, p.default, p.description, p.min_value, p.max_value,
+                   read_only=p.read_only, unit=p.unit) for p in gov.SAFETY_PARAMETERS)
 _ALL_PARAMS = CONTROLLER_PARAMS + NODE_PARAMS + DEPRECATED_PARAMS
+#: parameters that cannot change while the node runs
+_AT_START_ONLY = ('control_trigger', 'control_rate_hz', 'unbounded_commands')
+_QUIET_STATUSES = frozenset((STATUS_TRACKING, STATUS_SATURATED, gov.STATUS_CLIPPED))
 
 
 def _finite(values: object) -> bool:
     return bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
 
 
-def _deprecated_value(old: str, value: object) -> tuple[str, SettingValue]:
-    """(dotted name, value as its type) of the old flat parameter ``old`` set to ``value``."""
+def _deprecated_value(old: str, value: object) -> SettingValue:
+    """The value for the dotted name of the old flat parameter ``old`` set to ``value``."""
     new = DEPRECATED_NAMES[old]
-    return new, coerce(f'{new} (given as {old})', value, SETTING_DEFAULTS[new])
-
-
-def _as_parameter(name: str, value: SettingValue) -> Parameter:
-    return Parameter(name, value=list(value) if isinstance(value, tuple) else value)
+    return coerce(f'{new} (given as {old})', value, SETTING_DEFAULTS[new])
 
 
 class ControllerNode(Node):
-    """Runs a :class:`TrackingController` (critic ADP by default) against the reference."""
+    """Runs a :class:`TrackingController` (critic ADP by default) against the reference.
+
+    ``governor`` counts what it clipped, ``gate`` holds the last accepted odometry and counts
+    the rejected, ``frames`` the messages in another frame; ``received`` counts the messages
+    per topic, ``commands_published`` the commands; ``path_worker`` builds the reference.
+    """
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('controller', **kwargs)
-        self._values = declare_params(self, _ALL_PARAMS)
-        self._apply_deprecated_at_start()
+        self._values = ru.declare_params(self, _ALL_PARAMS)
+        self._aliases = ru.ParamAliases(self, DEPRECATED_NAMES, _deprecated_value)
+        self._aliases.apply_at_start(self._values)
         self.config = self._make_config(self._values)
+        limits, check = gov.safety_settings(self._values)
+        self.governor = gov.CommandGovernor(limits)
+        self.gate = gov.OdometryGate(check, TIME_JUMP_BACK_S)
         self.controller: TrackingController = make_controller(self.config)
         self.path: ReferencePath | None = None
-        self._odom: tuple[float, np.ndarray] | None = None  # (stamp, [x, y, θ])
+        self._lock = threading.RLock()  # the controller and its path: steps vs path swaps
+        self._log = ru.ThrottledLog(self.get_logger())
+        self._odom_wall: float | None = None  # wall time of the last finite odometry
         self._steer: dict[float, float] = {}  # stamp -> δ (the last few)
         self._steer_latest: tuple[float, float] | None = None
         self._pending_odom: tuple[float, np.ndarray] | None = None
         self._last_step_t: float | None = None
-        self._last_output: ControlOutput | None = None
         self._last_status = ''
+        self._last_publish_wall = -math.inf
         self._weight_resets = 0
-        self.add_pre_set_parameters_callback(self._mirror_deprecated)
+        self.received = dict.fromkeys((itf.TOPIC_ODOM, itf.TOPIC_JOINT_STATES,
+                                       itf.TOPIC_REFERENCE_PATH), 0)  # messages per topic
+        self.commands_published = 0
+        self.frames = gov.FrameCheck(self._values['frame_id'])
+        self.path_worker: ru.LatestWorker[bytes] = ru.LatestWorker(
+            self._build_path, lambda exc: self.get_logger().error(
+                f'reference path refused, keeping the last one: {exc}'), 'reference_path')
+        self.add_pre_set_parameters_callback(self._aliases.pre_set)
         self.add_on_set_parameters_callback(
-            on_set_validator(self, _ALL_PARAMS, self._validate))
+            ru.on_set_validator(self, _ALL_PARAMS, self._validate))
         self.add_post_set_parameters_callback(self._after_set)
 
-        self.cmd_pub = self.create_publisher(Twist, itf.TOPIC_CMD_VEL, RELIABLE_QOS)
-        self.weights_pub = self.create_publisher(Float64MultiArray, itf.TOPIC_CRITIC_WEIGHTS,
-                                                 RELIABLE_QOS)
-        self.error_pub = self.create_publisher(Float64MultiArray, itf.TOPIC_TRACKING_ERROR,
-                                               RELIABLE_QOS)
-        self.cross_pub = self.create_publisher(Float64, itf.TOPIC_CROSS_TRACK_ERROR,
-                                               RELIABLE_QOS)
+        pub, sub = self.create_publisher, self.create_subscription
+        self.cmd_pub = pub(Twist, itf.TOPIC_CMD_VEL, ru.RELIABLE_QOS)
+        self.weights_pub = pub(Float64MultiArray, itf.TOPIC_CRITIC_WEIGHTS, ru.RELIABLE_QOS)
+        self.error_pub = pub(Float64MultiArray, itf.TOPIC_TRACKING_ERROR, ru.RELIABLE_QOS)
+        self.cross_pub = pub(Float64, itf.TOPIC_CROSS_TRACK_ERROR, ru.RELIABLE_QOS)
         # status changes only: latched, so a late subscriber gets the current one
-        self.status_pub = self.create_publisher(String, itf.TOPIC_CONTROLLER_STATUS,
-                                                LATCHED_QOS)
-        self.create_subscription(Odometry, itf.TOPIC_ODOM, self._on_odom, RELIABLE_QOS)
-        self.create_subscription(JointState, itf.TOPIC_JOINT_STATES, self._on_joint,
-                                 RELIABLE_QOS)
-        self.create_subscription(Path, itf.TOPIC_REFERENCE_PATH, self._on_path, LATCHED_QOS)
+        self.status_pub = pub(String, itf.TOPIC_CONTROLLER_STATUS, ru.LATCHED_QOS)
+        sub(Odometry, itf.TOPIC_ODOM, self._on_odom, ru.RELIABLE_QOS)
+        sub(JointState, itf.TOPIC_JOINT_STATES, self._on_joint, ru.RELIABLE_QOS)
+        # serialized: decoded and built in the worker, never on the control loop's thread
+        sub(Path, itf.TOPIC_REFERENCE_PATH, self._on_path, ru.LATCHED_QOS, raw=True)
         self.create_service(Trigger, '~/reset_critic', self._on_reset)
         self.create_service(SetBool, '~/set_adaptation', self._on_set_adaptation)
-        self._timer = None
-        if self._values['control_trigger'] == 'timer':
-            self._timer = self.create_timer(1.0 / self._values['control_rate_hz'],
-                                            self._on_timer)
+        self._timer = self.create_timer(1.0 / self._values['control_rate_hz'], self._on_timer) \
+            if self._values['control_trigger'] == 'timer' else None
+        self._watchdog = self.create_timer(WATCHDOG_PERIOD_S, self._on_watchdog,
+                                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+        if self.governor.limits is None:
+            self.get_logger().error('unbounded_commands is true: commands are published WITHOUT '
+                                    'limits (only non-finite ones become zero). Never on a robot.')
         self.get_logger().info(
             f'controller {self.config.controller} ({self._values["control_trigger"]} trigger, '
-            f'{self._values["control_rate_hz"]:g} Hz); waiting for {itf.TOPIC_REFERENCE_PATH}')
+            f'{self._values["control_rate_hz"]:g} Hz, limits {self.governor.limits}); '
+            f'waiting for {itf.TOPIC_REFERENCE_PATH}')
+
+    def destroy_node(self) -> None:
+        """Stop the path worker, then destroy the node."""
+        self.path_worker.stop()
+        super().destroy_node()
 
     # -- parameters -------------------------------------------------------------------------
     @staticmethod
     def _make_config(values: Mapping[str, object]) -> ControllerConfig:
         return ControllerConfig.from_mapping({name: values[name] for name in PARAMETER_SPECS})
 
-    def _warn_deprecated(self, old: str) -> None:
-        self.get_logger().warning(
-            f'parameter {old!r} is deprecated (accepted for one release): its value is '
-            f'applied to {DEPRECATED_NAMES[old]!r}, use that name')
-
-    def _apply_deprecated_at_start(self) -> None:
-        """Old flat names given at start-up: their values set on the dotted parameters."""
-        mirrored = []
-        for old in DEPRECATED_NAMES:
-            if self._values[old] == ():
-                continue
-            self._warn_deprecated(old)
-            new, value = _deprecated_value(old, self._values[old])
-            mirrored.append(_as_parameter(new, value))
-            self._values[new] = value
-        for result, param in zip(self.set_parameters(mirrored), mirrored, strict=True):
-            if not result.successful:
-                raise ValueError(f'{param.name}: {result.reason}')
-
-    def _mirror_deprecated(self, changes: list[Parameter]) -> list[Parameter]:
-        """Pre-set callback: an old flat name being set also sets its dotted name."""
-        out = list(changes)
-        for change in changes:
-            if change.name in DEPRECATED_NAMES and change.value is not None:
-                self._warn_deprecated(change.name)
-                try:
-                    new, value = _deprecated_value(change.name, change.value)
-                except ValueError:
-                    continue  # refused with the reason by _validate
-                out.append(_as_parameter(new, value))
-        return out
-
     def _validate(self, values: dict[str, Any]) -> None:
-        for name in ('control_trigger', 'control_rate_hz'):
+        for name in _AT_START_ONLY:
             if values[name] != self._values[name]:
                 raise ValueError(f'{name}: cannot change while running (restart the node)')
-        for old in DEPRECATED_NAMES:
-            if values[old] != () and values[old] != self._values[old]:
-                _deprecated_value(old, values[old])
+        self._aliases.check(values, self._values)
         self._make_config(values)
+        gov.safety_settings(values)
 
     def _after_set(self, changes: list[Parameter]) -> None:
         for change in changes:
             if change.name in self._values:
                 self._values[change.name] = change.value if change.value is not None else ()
         config = self._make_config(self._values)
-        if config != self.config:
-            self.config = config
-            self.controller = make_controller(config)
-            self._weight_resets = 0
-            if self.path is not None:
-                self.controller.set_path(self.path)
-            self.get_logger().info(
-                f'gains updated: controller {config.controller} restarted from its warm start')
+        with self._lock:
+            limits, self.gate.check = gov.safety_settings(self._values)
+            self.governor.set_limits(limits)
+            self.frames.expected = self._values['frame_id']
+            if config != self.config:
+                self.config = config
+                self.controller = make_controller(config)
+                self._weight_resets = 0
+                self._track(self.path)
+                self.get_logger().info(f'gains updated: controller {config.controller} '
+                                       'restarted from its warm start')
         if self.path is not None and any(c.name == 'reference_speed_m_s' for c in changes):
             self.get_logger().info('reference_speed_m_s applies to the next unstamped path')
 
     # -- inputs -----------------------------------------------------------------------------
-    def _on_path(self, msg: Path) -> None:
-        try:
-            path = path_from_arrays(path_to_arrays(msg),
-                                    wheelbase_m=self.config.model.wheelbase_m,
-                                    speed_m_s=self._values['reference_speed_m_s'])
-        except PathError as exc:
-            self.get_logger().error(f'reference path refused, keeping the last one: {exc}')
-            return
-        self.path = path
-        self.controller.set_path(path)
+    def _check_frame(self, topic: str, frame_id: str) -> None:
+        if self.frames.first_wrong(topic, frame_id):
+            self.get_logger().warning(
+                f'{topic} in frame {frame_id!r}, expected {self.frames.expected!r}: used as if '
+                'it were (warned once per frame; counted)')
+
+    def _on_path(self, data: bytes) -> None:
+        self.received[itf.TOPIC_REFERENCE_PATH] += 1
+        self.path_worker.submit(data)
+
+    def _build_path(self, data: bytes) -> None:
+        """Worker: decode, build, swap in atomically (an exception: logged, the old path kept)."""
+        frame_id, arrays = ru.path_arrays_from_cdr(data)
+        path = path_from_arrays(arrays, wheelbase_m=self.config.model.wheelbase_m,
+                                speed_m_s=self._values['reference_speed_m_s'])
+        with self._lock:
+            self._check_frame(itf.TOPIC_REFERENCE_PATH, frame_id)
+            if not self._track(path):
+                self._track(self.path)  # back to the old one
+                return
+            self.path = path
         self.get_logger().info(
             f'reference: {path.length_m:.2f} m, t = {path.t_start_s:.2f} .. '
-            f'{path.t_end_s:.2f} s ({len(msg.poses)} poses)')
+            f'{path.t_end_s:.2f} s ({arrays["x_m"].size} poses)')
+
+    def _track(self, path: ReferencePath | None) -> bool:
+        """The controller tracks ``path`` (lock held); False (logged) if it refuses it."""
+        try:
+            if path is not None:
+                self.controller.set_path(path)
+            return True
+        except (ValueError, ArithmeticError, MemoryError) as exc:
+            self._log('error', 'set_path', f'the controller refused the reference path: {exc}')
+            return False
 
     def _on_joint(self, msg: JointState) -> None:
+        self.received[itf.TOPIC_JOINT_STATES] += 1
         try:
             delta = msg.position[list(msg.name).index(itf.STEERING_JOINT)]
         except (ValueError, IndexError):
             return
         if not math.isfinite(delta):
-            self.get_logger().warning('ignoring non-finite steering angle',
-                                      throttle_duration_sec=1.0)
+            self._log('warning', 'joint', 'ignoring non-finite steering angle')
             return
         t = stamp_to_s(msg.header.stamp)
-        self._steer_latest = (t, delta)
-        self._steer[t] = delta
-        if len(self._steer) > 20:
-            for key in sorted(self._steer)[:-10]:
-                del self._steer[key]
-        if self._pending_odom is not None and self._pending_odom[0] in self._steer:
-            pending, self._pending_odom = self._pending_odom, None
-            self._control(*pending)
+        with self._lock:
+            self._steer_latest = (t, delta)
+            self._steer[t] = delta
+            if len(self._steer) > 20:
+                for key in sorted(self._steer)[:-10]:
+                    del self._steer[key]
+            if self._pending_odom is not None and self._pending_odom[0] in self._steer:
+                pending, self._pending_odom = self._pending_odom, None
+                self._control(*pending)
 
     def _on_odom(self, msg: Odometry) -> None:
+        self.received[itf.TOPIC_ODOM] += 1
         pose = msg.pose.pose
         xy_theta = np.array([pose.position.x, pose.position.y,
                              quaternion_to_yaw(pose.orientation)])
         if not _finite(xy_theta):
-            self.get_logger().warning('ignoring odometry with NaN/inf',
-                                      throttle_duration_sec=1.0)
+            self._log('warning', 'odom', 'ignoring odometry with NaN/inf')
             return
         t = stamp_to_s(msg.header.stamp)
-        if self._odom is not None and t < self._odom[0] - TIME_JUMP_BACK_S:
-            # time went back (a restarted simulator or bag): start over from the warm start
-            self.get_logger().warning(
-                f'odometry time jumped back from {self._odom[0]:.3f} s to {t:.3f} s: '
-                f'restarting the controller')
-            self._restart()
-        elif self._odom is not None and t < self._odom[0]:
-            self.get_logger().warning(
-                f'ignoring out-of-order odometry (stamp {t:.3f} s < {self._odom[0]:.3f} s)',
-                throttle_duration_sec=1.0)
-            return
-        self._odom = (t, xy_theta)
-        if self._values['control_trigger'] != 'odometry':
-            return
-        if t in self._steer:
-            self._control(t, xy_theta)
-        else:
-            self._pending_odom = (t, xy_theta)
+        with self._lock:
+            self._check_frame(itf.TOPIC_ODOM, msg.header.frame_id)
+            self._odom_wall = time.monotonic()
+            last_t = self.gate.last[0] if self.gate.last is not None else math.nan
+            verdict = self.gate.offer((t, *xy_theta.tolist()), self.governor.limits,
+                                      self.config.model.wheelbase_m)
+            if verdict == 'out_of_order':
+                self._log('warning', 'order', f'ignoring out-of-order odometry (stamp {t:.3f} '
+                          f's < {last_t:.3f} s)')
+                return
+            if verdict == 'jump':
+                if self._values['control_trigger'] == 'odometry':
+                    self._hold(gov.STATUS_ODOMETRY_JUMP, f'{self.gate.rejected}: rejected')
+                return
+            if verdict == 'restart':
+                # time went back (a restarted simulator or bag): start over from the warm start
+                self._log('warning', 'restart', f'odometry time jumped back from {last_t:.3f} '
+                          f's to {t:.3f} s: restarting the controller')
+                self._restart()
+            if self._values['control_trigger'] != 'odometry':
+                return
+            if t in self._steer:
+                self._control(t, xy_theta)
+            else:
+                self._pending_odom = (t, xy_theta)
 
     def _restart(self) -> None:
         """Forget odometry, steering and step history; the controller back to its start."""
-        self._odom, self._pending_odom, self._steer_latest = None, None, None
+        self._pending_odom, self._steer_latest, self._last_step_t = None, None, None
         self._steer.clear()
-        self._last_step_t, self._last_output = None, None
         self.controller.reset()
-        if self.path is not None:
-            self.controller.set_path(self.path)
+        self._track(self.path)
 
     # -- control ----------------------------------------------------------------------------
+    def _wall_stale(self) -> bool:
+        """Odometry came once but not for ``odom_timeout_wall_s`` of wall time."""
+        return (self._odom_wall is not None and
+                time.monotonic() - self._odom_wall > self._values['odom_timeout_wall_s'])
+
+    def _on_watchdog(self) -> None:
+        """Steady clock: a zero command while odometry has stopped and nothing else publishes."""
+        if self._wall_stale() and time.monotonic() - self._last_publish_wall >= WATCHDOG_PERIOD_S:
+            with self._lock:
+                self._hold(STATUS_STALE_ODOMETRY, f'no odometry for '
+                           f'{self._values["odom_timeout_wall_s"]:g} s of wall time (is the '
+                           'simulator or driver alive?): commanding zero')
+
     def _on_timer(self) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9
-        if self._odom is None or self._steer_latest is None or \
-                now - self._odom[0] > self._values['odom_timeout_s']:
-            self._hold(STATUS_STALE_ODOMETRY if self.path is not None else STATUS_NO_PATH,
-                       'no fresh odometry/steering: commanding zero')
-            return
-        self._control(self._odom[0], self._odom[1], now)
+        with self._lock:
+            if self.gate.rejected:
+                self._hold(gov.STATUS_ODOMETRY_JUMP, f'{self.gate.rejected}: rejected')
+            elif (odom := self.gate.last) is None or self._steer_latest is None or \
+                    self._wall_stale() or now - odom[0] > self._values['odom_timeout_s']:
+                self._hold(STATUS_STALE_ODOMETRY if self.path is not None else STATUS_NO_PATH,
+                           'no fresh odometry/steering: commanding zero')
+            else:
+                self._control(odom[0], np.array(odom[1:]), now)
 
     def _control(self, t: float, xy_theta: np.ndarray, now: float | None = None) -> None:
         """One control step for the odometry at stamp ``t``; publishes everything."""
@@ -300,82 +342,103 @@ class ControllerNode(Node):
             # the same odometry again (a lockstep republish): it was answered already, and a
             # second answer would be taken by the simulator as the command for the next step
             return
-        dt = (1.0 / self._values['control_rate_hz'] if self._last_step_t is None
-              else clock_t - self._last_step_t)
+        period = 1.0 / self._values['control_rate_hz']
+        dt = period if self._last_step_t is None else clock_t - self._last_step_t
         delta = self._steer.get(t, self._steer_latest[1] if self._steer_latest else 0.0)
         q = np.array([xy_theta[0], xy_theta[1], xy_theta[2], delta])
         try:
             out = self.controller.step(t, q, dt)
-        except ValueError as exc:
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
             self._hold(STATUS_STALE_ODOMETRY, f'control step refused its input: {exc}')
             return
         if not (math.isfinite(out.speed_m_s) and math.isfinite(out.steer_rate_rad_s)):
-            self.get_logger().error('controller produced a non-finite command: resetting it')
+            self._log('error', 'nonfinite', 'controller produced a non-finite command: '
+                      'resetting it')
             self.controller.reset()
             self._hold(out.status, 'non-finite command replaced by zero')
             return
         self._last_step_t = clock_t
-        self._last_output = out
         resets = self.controller.n_weight_resets
         if resets > self._weight_resets:
             self._weight_resets = resets
-            self.get_logger().warning(
-                f'critic weights reset to the warm start ({resets} so far): '
-                f'{self.controller.last_reset_reason}')
-        self._publish(out)
+            self._log('warning', 'weights', f'critic weights reset to the warm start ({resets} '
+                      f'so far): {self.controller.last_reset_reason}')
+        # the odometry trigger holds a command until the next odometry, the timer one period
+        cmd = self.governor.govern(out.speed_m_s, out.steer_rate_rad_s, delta,
+                                   dt if now is None and 0.0 < dt <= 1.0 else period)
+        status = out.status
+        if cmd.limited:
+            self.controller.command_applied(cmd.speed_m_s, cmd.steer_rate_rad_s)
+            if status in (STATUS_TRACKING, STATUS_SATURATED):
+                status = gov.STATUS_CLIPPED
+            self._log('info', 'clipped', f'command limited ({", ".join(cmd.clipped)}): v '
+                      f'{out.speed_m_s:.4g} -> {cmd.speed_m_s:.4g} m/s, steering rate '
+                      f'{out.steer_rate_rad_s:.4g} -> {cmd.steer_rate_rad_s:.4g} rad/s')
+        self._publish(cmd, out, status)
 
     def _hold(self, status: str, why: str) -> None:
-        self.get_logger().warning(why, throttle_duration_sec=2.0)
-        self.cmd_pub.publish(Twist())
+        self._log('warning', status, why)
+        self._publish_command(self.governor.stop())
         # the slip observer must not read the zero as slip
         self.controller.command_applied(0.0, 0.0)
         self._publish_status(status)
 
-    def _publish(self, out: ControlOutput) -> None:
-        cmd = Twist()
-        cmd.linear.x = float(out.speed_m_s)
-        cmd.angular.z = float(out.steer_rate_rad_s)
-        self.cmd_pub.publish(cmd)
+    def _publish_command(self, cmd: gov.GovernedCommand) -> None:
+        self.cmd_pub.publish(Twist(linear=Vector3(x=cmd.speed_m_s),
+                                   angular=Vector3(z=cmd.steer_rate_rad_s)))
+        self._last_publish_wall = time.monotonic()
+        self.commands_published += 1
+
+    def _publish(self, cmd: gov.GovernedCommand, out: ControlOutput, status: str) -> None:
+        self._publish_command(cmd)
         if out.weights is not None and _finite(out.weights):
-            self.weights_pub.publish(labelled_array(self.controller.weight_labels,
-                                                    out.weights.tolist()))
+            self.weights_pub.publish(ru.labelled_array(self.controller.weight_labels,
+                                                       out.weights.tolist()))
         errors = np.asarray(out.errors, dtype=float)
         if _finite(errors[:6]):
-            self.error_pub.publish(labelled_array(itf.TRACKING_ERROR_LABELS, errors.tolist()))
+            self.error_pub.publish(ru.labelled_array(itf.TRACKING_ERROR_LABELS, errors.tolist()))
             self.cross_pub.publish(Float64(data=float(errors[4])))
-        self._publish_status(out.status)
+        self._publish_status(status)
 
     def _publish_status(self, status: str) -> None:
         """Publish the status when it changes (the topic is latched)."""
         if status == self._last_status:
             return
-        # saturation comes and goes every few steps: log it at debug level only
-        quiet = {status, self._last_status} <= {'tracking', 'saturated'}
+        # saturation and clipping come and go every few steps: log them at debug level only
+        quiet = {status, self._last_status} <= _QUIET_STATUSES
         (self.get_logger().debug if quiet else self.get_logger().info)(f'status: {status}')
         self._last_status = status
         self.status_pub.publish(String(data=status))
 
     # -- services ---------------------------------------------------------------------------
+    def _critic_call(self, response: Any, what: str, action: Callable[[], str]) -> Any:
+        """Answer a critic service: ``action()``'s message, or that it does nothing."""
+        with self._lock:
+            response.success = bool(self.controller.weight_labels)
+            response.message = action() if response.success else (
+                f'{self.config.controller} has no critic: {what} does nothing')
+        self._log('info' if response.success else 'warning', what, response.message)
+        return response
+
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response
                   ) -> Trigger.Response:
-        self.controller.reset()
-        response.success = True
-        response.message = f'{self.config.controller}: critic reset to its warm start'
-        self.get_logger().info(response.message)
-        return response
+        def reset() -> str:
+            self.controller.reset()
+            return f'{self.config.controller}: critic reset to its warm start'
+        return self._critic_call(response, 'reset_critic', reset)
 
     def _on_set_adaptation(self, request: SetBool.Request, response: SetBool.Response
                            ) -> SetBool.Response:
-        self.controller.set_adaptation(bool(request.data))
-        response.success = True
-        response.message = 'adaptation ' + ('resumed' if request.data else 'frozen')
-        self.get_logger().info(response.message)
-        return response
+        def adapt() -> str:
+            self.controller.set_adaptation(bool(request.data))
+            return 'adaptation ' + ('resumed' if request.data else 'frozen')
+        return self._critic_call(response, 'set_adaptation', adapt)
 
 
 def main(args: list[str] | None = None) -> None:
-    """`ros2 run adp_tracker controller`."""
-    spin_node(ControllerNode, args)
+    """`ros2 run adp_tracker controller` (threads switch every 0.5 ms: see the path worker)."""
+    sys.setswitchinterval(5e-4)
+    ru.spin_node(ControllerNode, args)
 
 
 if __name__ == '__main__':

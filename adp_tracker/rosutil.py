@@ -1,13 +1,25 @@
-"""Shared rclpy plumbing: QoS profiles, declared-and-validated parameters, `main()` runner."""
+"""Shared rclpy plumbing: QoS, validated parameters and aliases, `main()`, logs, workers.
+
+Also `nav_msgs/Path` decoding from CDR bytes (no Python object per pose: for 100 000 poses
+those take seconds of interpreter time).
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 import math
+import os
+import re
+import struct
 import sys
-from typing import Any
+import threading
+import time
+from typing import Any, Generic, Protocol, TypeVar
 
+from nav_msgs.msg import Path
+import numpy as np
+from numpy.typing import NDArray
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -20,10 +32,17 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-__all__ = ['LATCHED_QOS', 'RELIABLE_QOS', 'Param', 'ParamValue', 'declare_params',
-           'labelled_array', 'on_set_validator', 'spin_node']
+from adp_tracker.msgconv import path_to_arrays
+
+__all__ = ['LATCHED_QOS', 'RELIABLE_QOS', 'LatestWorker', 'Param', 'ParamAliases', 'ParamValue',
+           'ThrottledLog',
+           'declare_params', 'init_error', 'labelled_array', 'on_set_validator',
+           'path_arrays_from_cdr', 'spin_node']
+
+_T = TypeVar('_T')
 
 #: what a parameter holds once read back as plain Python (arrays as tuples, unset as ())
 ParamValue = bool | int | float | str | tuple[float, ...] | tuple[str, ...] | list[float]
@@ -154,6 +173,58 @@ def on_set_validator(
     return callback
 
 
+class ParamAliases:
+    """Old parameter names (declared unset) that set new ones, with a deprecation warning.
+
+    ``convert(old, value)`` gives the new name's value (ValueError to refuse). :meth:`pre_set`
+    is a pre-set-parameters callback; call :meth:`check` from the node's validation.
+    """
+
+    def __init__(self, node: Node, aliases: Mapping[str, str],
+                 convert: Callable[[str, object], Any]) -> None:
+        self._node, self._aliases, self._convert = node, aliases, convert
+
+    def _warn(self, old: str) -> None:
+        self._node.get_logger().warning(
+            f'parameter {old!r} is deprecated (accepted for one release): its value is '
+            f'applied to {self._aliases[old]!r}, use that name')
+
+    def apply_at_start(self, values: dict[str, Any]) -> None:
+        """Old names given at start-up: their values set on (and in ``values`` of) the new."""
+        mirrored = []
+        for old, new in self._aliases.items():
+            if values[old] != ():
+                self._warn(old)
+                values[new] = self._convert(old, values[old])
+                mirrored.append(_as_parameter(new, values[new]))
+        for result, param in zip(self._node.set_parameters(mirrored), mirrored, strict=True):
+            if not result.successful:
+                raise ValueError(f'{param.name}: {result.reason}')
+
+    def pre_set(self, changes: list[Parameter]) -> list[Parameter]:
+        """Pre-set callback: an old name being set also sets its new name."""
+        out = list(changes)
+        for change in changes:
+            if change.name in self._aliases and change.value is not None:
+                self._warn(change.name)
+                try:
+                    value = self._convert(change.name, change.value)
+                except ValueError:
+                    continue  # refused with the reason by check()
+                out.append(_as_parameter(self._aliases[change.name], value))
+        return out
+
+    def check(self, values: Mapping[str, Any], current: Mapping[str, Any]) -> None:
+        """ValueError (the reason) for an old name being set to a value its new one refuses."""
+        for old in self._aliases:
+            if values[old] != () and values[old] != current[old]:
+                self._convert(old, values[old])
+
+
+def _as_parameter(name: str, value: object) -> Parameter:
+    return Parameter(name, value=list(value) if isinstance(value, tuple) else value)
+
+
 def labelled_array(labels: Sequence[str], values: Sequence[float]) -> Float64MultiArray:
     """A Float64MultiArray whose single dimension's label lists the entries' names."""
     msg = Float64MultiArray()
@@ -163,13 +234,27 @@ def labelled_array(labels: Sequence[str], values: Sequence[float]) -> Float64Mul
     return msg
 
 
+def init_error(exc: BaseException, args: Sequence[str] | None = None) -> str:
+    """Why ``rclpy.init`` failed (a bad ``--params-file``...) in one line, no C locations."""
+    argv = list(sys.argv if args is None else args)
+    for flag, value in zip(argv, argv[1:], strict=False):
+        if flag == '--params-file' and not os.path.isfile(value):
+            return f'--params-file {value}: no such file'
+    text = re.sub(r',? at [^\s,]+:\d+', '', str(exc)).strip()
+    return text.replace('failed to initialize rcl: ', '') or type(exc).__name__
+
+
 def spin_node(node_factory: Callable[[], Node], args: list[str] | None = None) -> None:
     """Jazzy `main()`: init, spin until Ctrl-C or external shutdown, then clean up.
 
-    A node that refuses its parameters (ValueError, rclpy's ParameterException) ends the
-    process with one line naming the reason and exit status 2, not a traceback.
+    A bad command line or params file (refused by ``rclpy.init``) or parameter (ValueError,
+    ParameterException) ends the process with one line and exit status 2, no traceback.
     """
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except RuntimeError as exc:  # rclpy's RCLError (not in its public API)
+        print(f'error: {init_error(exc, args)}', file=sys.stderr)
+        raise SystemExit(2) from None
     node = None
     try:
         node = node_factory()
@@ -188,3 +273,173 @@ def spin_node(node_factory: Callable[[], Node], args: list[str] | None = None) -
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+class _Logger(Protocol):
+    def info(self, message: str) -> Any: ...
+    def warning(self, message: str) -> Any: ...
+    def error(self, message: str) -> Any: ...
+
+
+class ThrottledLog:
+    """Log a message per ``key`` at most once every ``period_s`` of wall time.
+
+    The next message logged for a key says how many were suppressed since the last one, so a
+    warning raised every control step shows up every few seconds with its count.
+    """
+
+    def __init__(self, logger: _Logger, period_s: float = 5.0) -> None:
+        self._logger = logger
+        self._period_s = period_s
+        self._lock = threading.Lock()
+        self._last: dict[str, tuple[float, int]] = {}  # key -> (wall time, suppressed)
+
+    def __call__(self, level: str, key: str, message: str) -> bool:
+        """Log ``message`` at ``level`` (info, warning, error) unless throttled; True if logged."""
+        now = time.monotonic()
+        with self._lock:
+            last, suppressed = self._last.get(key, (-math.inf, 0))
+            if now - last < self._period_s:
+                self._last[key] = (last, suppressed + 1)
+                return False
+            self._last[key] = (now, 0)
+        if suppressed:
+            message += f' ({suppressed} more like it in the last {now - last:.0f} s)'
+        # one call site per severity: rclpy refuses a call site whose severity changes
+        if level == 'error':
+            self._logger.error(message)
+        elif level == 'warning':
+            self._logger.warning(message)
+        else:
+            self._logger.info(message)
+        return True
+
+
+class LatestWorker(Generic[_T]):
+    """Runs ``job(item)`` in a background thread, on the latest submitted item only.
+
+    An item submitted while the job runs waits; a newer one replaces it. ``job`` must not
+    raise: an exception is passed to ``on_error`` and the next item is processed.
+    """
+
+    def __init__(self, job: Callable[[_T], None], on_error: Callable[[Exception], None],
+                 name: str = 'worker') -> None:
+        self._job, self._on_error, self._name = job, on_error, name
+        self._lock = threading.Lock()
+        self._pending: list[_T] = []
+        self._thread: threading.Thread | None = None  # alive while there is work
+        self._stopped = False
+
+    def submit(self, item: _T) -> None:
+        """Run the job on ``item`` soon, unless a newer item comes first."""
+        with self._lock:
+            if self._stopped:
+                return
+            self._pending[:] = [item]
+            if self._thread is None:
+                self._thread = threading.Thread(target=self._drain, name=self._name,
+                                                daemon=True)
+                self._thread.start()
+
+    @property
+    def idle(self) -> bool:
+        """Nothing pending and the job not running."""
+        with self._lock:
+            return self._thread is None
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        """Drop what is pending; wait up to ``timeout_s`` for a running job to finish."""
+        with self._lock:
+            self._stopped = True
+            self._pending.clear()
+            thread = self._thread
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(timeout_s)
+
+    def _drain(self) -> None:
+        while True:
+            with self._lock:
+                if not self._pending:
+                    self._thread = None
+                    return
+                item = self._pending.pop()
+            try:
+                self._job(item)
+            except Exception as exc:  # noqa: BLE001  # the worker must outlive a bad item
+                self._on_error(exc)
+
+
+def _align(p: int, n: int) -> int:
+    return (p + n - 1) & -n
+
+
+def _pose_offsets(body: memoryview, p: int, count: int
+                  ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Payload offsets of each pose (its stamp) and of its 7 doubles (position, orientation).
+
+    After the first pose (which may start off the 8-byte grid) poses whose frame_ids have one
+    length follow at one stride: checked with numpy; otherwise walked one at a time.
+    """
+    unpack = struct.Struct('<I').unpack_from
+    starts, dstarts = np.empty(count, np.int64), np.empty(count, np.int64)
+    for i in range(count):
+        (n_id,) = unpack(body, p + 8)
+        starts[i], d = p, _align(p + 12 + n_id, 8)
+        dstarts[i], p = d, d + 56
+        rest = count - i - 1
+        if i == 0 and rest:
+            (n_id,) = unpack(body, p + 8)
+            stride = _align(12 + n_id, 8) + 56
+            if p + rest * stride <= len(body) and np.all(np.ndarray(
+                    (rest,), '<u4', body, p + 8, (stride,)) == n_id):
+                starts[1:] = p + stride * np.arange(rest, dtype=np.int64)
+                dstarts[1:] = starts[1:] + _align(12 + n_id, 8)
+                return starts, dstarts
+    if count and p > len(body):
+        raise ValueError('poses run past the end of the message')
+    return starts, dstarts
+
+
+def _path_fast(data: bytes) -> tuple[str, dict[str, NDArray[np.float64]]]:
+    """Little-endian plain CDR (XCDR1) `nav_msgs/Path` to its frame_id and pose arrays.
+
+    Offsets are relative to the payload after the 4-byte encapsulation header. Raises
+    ValueError (or struct.error) for anything else; :func:`path_arrays_from_cdr` falls back.
+    """
+    if data[:2] != b'\x00\x01':
+        raise ValueError('not little-endian plain CDR')
+    body = memoryview(data)[4:]
+    (n_frame,) = struct.unpack_from('<I', body, 8)
+    frame_id = bytes(body[12:12 + max(n_frame - 1, 0)]).decode()
+    p = _align(12 + n_frame, 4)
+    (count,) = struct.unpack_from('<I', body, p)
+    starts, dstarts = _pose_offsets(body, p + 4, count)
+    words = np.frombuffer(body, '<u4', len(body) // 4)
+    sec, nanosec = words[starts // 4].view('<i4').astype(np.int64), words[starts // 4 + 1]
+    values = np.frombuffer(body, '<f8', len(body) // 8)[dstarts[:, None] // 8 + np.arange(7)]
+    qx, qy, qz, qw = values[:, 3], values[:, 4], values[:, 5], values[:, 6]
+    with np.errstate(all='ignore'):  # NaN/inf in a bad message: refused by the path check
+        num, den = 2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz)
+    # math.atan2 as msgconv.quaternion_to_yaw (numpy's arctan2 differs in the last bit)
+    yaw = np.array([math.atan2(a, b) for a, b in zip(num.tolist(), den.tolist(), strict=True)])
+    t_s = (sec * 1_000_000_000 + nanosec.astype(np.int64)) / 1e9
+    return frame_id, {'t_s': t_s, 'x_m': values[:, 0].copy(), 'y_m': values[:, 1].copy(),
+                      'yaw_rad': yaw}
+
+
+def path_arrays_from_cdr(data: bytes) -> tuple[str, dict[str, NDArray[np.float64]]]:
+    """(header frame_id, arrays ``t_s, x_m, y_m, yaw_rad``) of a serialized `nav_msgs/Path`.
+
+    The same values as :func:`adp_tracker.msgconv.path_to_arrays` of the deserialized message,
+    read straight from the CDR bytes (numpy, no Python object per pose) in the usual layout;
+    anything else goes through rclpy's deserialization. ValueError if the bytes are no Path.
+    """
+    try:
+        return _path_fast(data)
+    except (ValueError, struct.error, UnicodeDecodeError):
+        pass
+    try:
+        msg = deserialize_message(data, Path)
+    except Exception as exc:  # noqa: BLE001  # rclpy raises assorted types on bad bytes
+        raise ValueError(f'not a nav_msgs/Path: {exc}') from None
+    return str(msg.header.frame_id), path_to_arrays(msg)

@@ -57,14 +57,42 @@ class Probe:
             self.path_pub.publish(path_msg(self.path.to_arrays(0.05)))
 
 
-def make_loop(ros_context, executor, initial=(0.0, 0.0, math.pi / 2, 0.0), **sim_params):
+class Feeder:
+    """Publishes odometry and steering joint states to ``controller`` as a simulator would."""
+
+    def __init__(self, probe, executor, controller):
+        self.executor, self.controller = executor, controller
+        self.odom_pub = probe.node.create_publisher(Odometry, 'odom', RELIABLE_QOS)
+        self.joint_pub = probe.node.create_publisher(JointState, 'joint_states', RELIABLE_QOS)
+        assert spin_until(executor, lambda: self.odom_pub.get_subscription_count() > 0
+                          and self.joint_pub.get_subscription_count() > 0, 10.0)
+
+    def send(self, t, x, y, yaw, steer=0.0, frame='odom', wait=True):
+        """Steering then odometry stamped ``t``; with ``wait``, until the node has both."""
+        received = dict(self.controller.received)
+        joint = JointState(name=['steering_joint'], position=[steer])
+        joint.header.stamp.sec, joint.header.stamp.nanosec = s_to_sec_nanosec(t)
+        self.joint_pub.publish(joint)
+        odom = Odometry()
+        odom.header.stamp, odom.header.frame_id = joint.header.stamp, frame
+        odom.pose.pose.position.x, odom.pose.pose.position.y = x, y
+        _, _, odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = yaw_to_quaternion(yaw)
+        self.odom_pub.publish(odom)
+        if wait:
+            assert spin_until(self.executor, lambda: all(
+                self.controller.received[k] > received[k] for k in ('odom', 'joint_states')))
+
+
+def make_loop(ros_context, executor, initial=(0.0, 0.0, math.pi / 2, 0.0), controller_params=(),
+              **sim_params):
     sim_overrides = {
         'real_time_factor': 0.0, 'lockstep': True, 'slip_model': 'none',
         'noise_position_m': 0.0, 'noise_heading_rad': 0.0,
         'initial_x_m': initial[0], 'initial_y_m': initial[1],
         'initial_heading_rad': initial[2], 'initial_steer_rad': initial[3], **sim_params}
     controller = ControllerNode(context=ros_context, parameter_overrides=[
-        Parameter('use_sim_time', value=True), Parameter('control_trigger', value='odometry')])
+        Parameter('use_sim_time', value=True), Parameter('control_trigger', value='odometry'),
+        *(Parameter(k, value=v) for k, v in dict(controller_params).items())])
     executor.add_node(controller)
     sim = SimNode(context=ros_context, parameter_overrides=[
         Parameter(k, value=v) for k, v in sim_overrides.items()])
@@ -159,7 +187,7 @@ def test_bad_gain_is_refused_and_good_one_applied(ros_context, executor):
     executor.add_node(controller)
     result = controller.set_parameters([Parameter('critic.q_diag', value=[1.0, 2.0, 3.0])])[0]
     assert not result.successful and 'critic.q_diag' in result.reason
-    result = controller.set_parameters([Parameter('controller', value='mpc')])[0]
+    result = controller.set_parameters([Parameter('controller', value='no_such_controller')])[0]
     assert not result.successful
     assert controller.set_parameters([Parameter('critic.xi', value=10.0)])[0].successful
     assert controller.config.critic.xi == 10.0
@@ -249,10 +277,10 @@ def test_stale_odometry_commands_zero_with_a_warning(ros_context, executor):
     odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = yaw_to_quaternion(math.pi / 2)[2:]
     odom_pub.publish(odom)
     # fresh odometry: the controller tracks (the robot sits at the path start, 0.5 m/s ahead)
-    assert spin_until(executor, lambda: any(c.linear.x > 0.0 for c in probe.cmd), 5.0)
+    assert spin_until(executor, lambda: any(c.linear.x > 0.0 for c in probe.cmd)
+                      and probe.status[-1:] in (['tracking'], ['saturated']), 5.0)
     # then nothing more arrives: after 0.2 s of node-clock time the command is zero
-    assert spin_until(executor, lambda: probe.status and probe.status[-1] == 'stale_odometry',
-                      5.0)
+    assert spin_until(executor, lambda: probe.status[-1:] == ['stale_odometry'], 5.0)
     n = len(probe.cmd)
     assert spin_until(executor, lambda: len(probe.cmd) >= n + 3, 5.0)
     assert all(c.linear.x == 0.0 and c.angular.z == 0.0 for c in probe.cmd[n:])
