@@ -15,6 +15,7 @@ import argparse
 from collections.abc import Sequence
 from datetime import datetime
 import json
+import math
 import os
 from pathlib import Path
 import sys
@@ -41,10 +42,24 @@ class DemoError(RuntimeError):
     """The demo could not run (the message says why)."""
 
 
+def robot_parameters(scenario: Scenario) -> dict[str, float]:
+    """The controller node's read-only ``robot.*``: what the scenario's robot declares.
+
+    Only the finite limits (the node keeps its defaults for the others; a scenario without
+    limits, like the paper's, runs only with ``unbounded_commands``).
+    """
+    return {f'robot.{key}': float(value) for key, value in scenario.vehicle.items()
+            if key != 'wheelbase_m' and math.isfinite(value)}
+
+
 def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
             timeout_s: float | None = None, context: Any = None,
-            progress: bool = True, domain_id: int | None = None) -> dict[str, float]:
+            progress: bool = True, domain_id: int | None = None,
+            unbounded_commands: bool = False) -> dict[str, float]:
     """Run ``scenario`` through the four nodes on one executor; record to ``bag_path``.
+
+    ``unbounded_commands`` lets the controller node publish without the command governor
+    (the paper's literal method, which has no limits): never on a robot.
 
     Returns the recorder's message counts per topic (and ``diverged_at_s`` when the simulated
     state diverged and the run ended early). Raises DemoError on a stall.
@@ -83,7 +98,9 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
             controller = ControllerNode(context=context, parameter_overrides=_overrides(
                 dict(scenario.controller), control_trigger='odometry',
                 control_rate_hz=scenario.control_rate_hz,
-                reference_speed_m_s=scenario.path['speed_m_s'], **sim_time))
+                reference_speed_m_s=scenario.path['speed_m_s'],
+                unbounded_commands=unbounded_commands, **robot_parameters(scenario),
+                **sim_time))
             nodes.append(controller)
             reference = ReferenceNode(context=context, parameter_overrides=_overrides(
                 dict(scenario.path), wheelbase_m=scenario.vehicle['wheelbase_m'], **sim_time))
@@ -92,7 +109,9 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
                 {}, bag_path=str(bag_path), **sim_time))
             nodes.append(recorder)
         except (ValueError, ParameterException) as exc:
-            raise DemoError(f'a node refused the scenario: {type(exc).__name__}: {exc}') \
+            hint = (' (demo: --unbounded-commands)' if 'unbounded_commands' in str(exc)
+                    and not unbounded_commands else '')
+            raise DemoError(f'a node refused the scenario: {type(exc).__name__}: {exc}{hint}') \
                 from exc
         for node in nodes:
             executor.add_node(node)
@@ -156,7 +175,7 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
 
 def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
              plots: bool = True, context: Any = None, progress: bool = True,
-             domain_id: int | None = None) -> dict[str, Any]:
+             domain_id: int | None = None, unbounded_commands: bool = False) -> dict[str, Any]:
     """Run, record, analyse. Returns the metrics dict (also written to ``out_dir``)."""
     from adp_tracker.analysis import analyze_run
     from adp_tracker.bag import read_run
@@ -165,10 +184,14 @@ def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
     bag = out / 'bag'
     if bag.exists():
         raise DemoError(f'{bag} exists: choose another --out (bags are never overwritten)')
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DemoError(f'--out {out}: cannot create the directory: {exc.strerror or exc}') \
+            from None
     wall0 = time.perf_counter()
     counts = run_ros(scenario, bag, real_time=real_time, context=context, progress=progress,
-                     domain_id=domain_id)
+                     domain_id=domain_id, unbounded_commands=unbounded_commands)
     wall_run = time.perf_counter() - wall0
     run = read_run(bag, wheelbase_m=scenario.vehicle['wheelbase_m'],
                    speed_m_s=scenario.path['speed_m_s'])
@@ -264,6 +287,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--out', help='output directory (default runs/<scenario>_<time>)')
     parser.add_argument('--real-time', action='store_true', help='pace by the wall clock')
     parser.add_argument('--no-plots', action='store_true', help='skip the figures')
+    parser.add_argument('--unbounded-commands', action='store_true',
+                        help='let the controller publish without the command governor (the '
+                             "paper's literal method, which has no limits; never on a robot)")
     parser.add_argument('--domain-id', type=int, choices=range(0, 233), metavar='N',
                         help='ROS domain of the run (default: one of its own, 150-229)')
     return parser
@@ -293,6 +319,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f'demo: controller model mismatch (deliberate): {scenario.mismatch_text()}',
                   file=sys.stderr)
         metrics = run_demo(scenario, out, real_time=args.real_time, plots=not args.no_plots,
+                           unbounded_commands=args.unbounded_commands,
                            domain_id=domain)
     except (ScenarioError, DemoError) as exc:
         print(f'demo: {exc}', file=sys.stderr)

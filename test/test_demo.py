@@ -52,3 +52,16 @@ def test_demo_command_line_refuses_bad_input_with_exit_2(tmp_path, capfd):
     assert main(['--set', 'sim.wheelbase_m=25.0', '--set', 'controller.wheelbase_m=25.0',
                  '--set', 'duration_s=1.0', '--out', str(tmp_path / 'b'), '--no-plots']) == 2
     assert 'wheelbase_m' in capfd.readouterr().err
+
+
+def test_demo_errors_are_one_line_with_exit_2(tmp_path, capfd):
+    from adp_tracker.demo import main
+    a_file = tmp_path / 'a_file'
+    a_file.write_text('')
+    # on the landed main: a NotADirectoryError traceback
+    assert main(['--out', str(a_file / 'run'), '--set', 'duration_s=1.0', '--no-plots']) == 2
+    assert 'cannot create the directory' in capfd.readouterr().err
+    # the paper's scenario has no limits: refused unless the unbounded commands are asked for
+    assert main(['--scenario', 'config/paper.yaml', '--set', 'duration_s=0.1',
+                 '--out', str(tmp_path / 'p'), '--no-plots']) == 2
+    assert '--unbounded-commands' in capfd.readouterr().err
