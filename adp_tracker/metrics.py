@@ -18,6 +18,16 @@ up exactly to the integral over their union. Non-finite samples are dropped
 before anything is computed; ``n`` counts the finite samples used, ``n_nonfinite`` the
 dropped ones (the trapezoid then spans the gap). Without a finite sample in the window every
 metric is NaN; with a single sample the integrals are 0.
+
+Completion (:func:`completion_metrics`), so that a standstill cannot pass for good tracking:
+the robot's arc length s(t) is its projection on the path (``along_track`` + s_ref(t)),
+counted only while it is within ``near_m`` of the path. ``progress`` = max s / path length,
+``completed`` = it came within ``end_tolerance_m`` of the end (``t_complete_s`` the first
+time), ``stalled`` = before completing, while the reference was ahead of the robot (the
+schedule asked for progress: a robot waiting ahead of its schedule is not stalled), it gained
+less than ``stall_progress_m`` of arc length for more than ``stall_s`` standing (it moved less
+than that) or for more than ``STALL_MOVING_FACTOR``·``stall_s`` moving (circling: a joining
+manoeuvre that loops back to the path takes a few seconds without progress).
 """
 
 from __future__ import annotations
@@ -31,11 +41,26 @@ import numpy as np
 from adp_tracker.interfaces import TRACKING_ERROR_LABELS
 from adp_tracker.rundata import RunData
 
-__all__ = ['METRIC_NAMES', 'EFFORT_NAMES', 'error_metrics', 'run_errors', 'effort_metrics',
-           'default_windows', 'compute_metrics']
+__all__ = ['COMPLETION_NAMES', 'EFFORT_NAMES', 'END_TOLERANCE_M', 'METRIC_NAMES', 'NEAR_PATH_M',
+           'STALL_MOVING_FACTOR', 'STALL_PROGRESS_M', 'STALL_S', 'completion_metrics',
+           'compute_metrics', 'default_windows', 'effort_metrics', 'error_metrics',
+           'headline_errors', 'is_lost', 'robot_arc_length', 'run_errors']
 
 METRIC_NAMES = ('rmse', 'ie', 'iae', 'itae', 'ise', 'itse', 'max_abs')
 EFFORT_NAMES = ('int_v2', 'int_steer_rate2', 'rms_v', 'rms_steer_rate', 'max_abs_steer_rate')
+COMPLETION_NAMES = ('completed', 'progress', 't_complete_s', 'stalled', 't_stall_s')
+#: completed within this of the path end (arc length) [m]: the controllers stop within their
+#: finish tolerance (0.1 m) of the end as they measure it, odometry errors come on top
+END_TOLERANCE_M = 0.25
+#: the robot's arc length counts only while it is this close to the path [m] (the batch
+#: runner's lost threshold: farther is off the row)
+NEAR_PATH_M = 1.0
+#: no progress for longer than this while the schedule asks for it is a stall [s]
+STALL_S = 5.0
+#: less arc length gained (or distance moved) than this in ``STALL_S`` is no progress [m]
+STALL_PROGRESS_M = 0.05
+#: a moving robot stalls after this many times ``stall_s`` without progress
+STALL_MOVING_FACTOR = 4.0
 
 
 def _trapz(y: np.ndarray, t: np.ndarray) -> float:
@@ -105,8 +130,10 @@ def run_errors(run: RunData) -> dict[str, np.ndarray]:
     Names follow ``interfaces.TRACKING_ERROR_LABELS`` (e_x, e_y, e_theta, e_delta,
     cross_track, along_track, heading), computed per state sample as
     ``path.tracking_errors(q, path.sample(t), path.project(x, y, θ, s_hint))`` with the
-    previous projection's arc length as the hint (progress-aware: no jumping rows). Samples
-    with a non-finite position give NaN errors. Empty dict without a path or samples.
+    previous projection's arc length as the hint (progress-aware: no jumping rows). The first
+    projection is global when it lands within ``NEAR_PATH_M`` of the path, else at the
+    path's start (as the controllers do: a robot off the path joins it at its beginning).
+    Samples with a non-finite position give NaN errors. Empty dict without a path or samples.
     """
     if run.path is None or run.t_s.size == 0:
         return {}
@@ -124,11 +151,135 @@ def run_errors(run: RunData) -> dict[str, np.ndarray]:
         ref = path.sample(float(run.t_s[i]))
         try:
             proj = path.project(float(x), float(y), theta_arg, s_hint_m=s_hint)
+            if s_hint is None and abs(proj.cross_track_m) > NEAR_PATH_M:
+                proj = path.project(float(x), float(y), theta_arg, s_hint_m=0.0)
         except ValueError:  # a position out of any sensible range (a diverged run)
             continue
         s_hint = proj.s_m
         out[i] = tracking_errors(run.q[i], ref, proj)
     return {name: out[:, j] for j, name in enumerate(TRACKING_ERROR_LABELS)}
+
+
+def robot_arc_length(run: RunData, errors: Mapping[str, np.ndarray],
+                     near_m: float = NEAR_PATH_M) -> np.ndarray:
+    """(N,) arc length of the robot's projection on the path [m]; NaN farther than ``near_m``.
+
+    s = along_track + s_ref(t) (:func:`run_errors`); NaN also where the errors are unknown.
+    """
+    if run.path is None or 'along_track' not in errors:
+        return np.full(run.t_s.size, np.nan)
+    s_ref = np.array([run.path.sample(float(t)).s_m for t in run.t_s])
+    s = np.asarray(errors['along_track'], dtype=float) + s_ref
+    cross = np.asarray(errors['cross_track'], dtype=float)
+    with np.errstate(invalid='ignore'):
+        return np.where(np.abs(cross) <= near_m, s, np.nan)
+
+
+def _window_sums(flags: np.ndarray, j: np.ndarray, i: np.ndarray) -> np.ndarray:
+    """Number of True ``flags`` in each index window [j, i] (inclusive)."""
+    c = np.concatenate(([0], np.cumsum(flags)))
+    return np.asarray(c[i + 1] - c[j])
+
+
+def _first_stall(t: np.ndarray, reached: np.ndarray, demanded: np.ndarray, q: np.ndarray,
+                 window_s: float, progress_m: float, moving: bool) -> float:
+    """Start [s] of the first stall, NaN if none.
+
+    A stall: a window of at least ``window_s`` with the schedule ahead throughout
+    (``demanded``) and less than ``progress_m`` of arc length gained (``reached`` is the
+    running maximum), the robot standing in it (or, ``moving``, anyhow).
+    """
+    n = t.size
+    i = np.arange(n)
+    j = np.searchsorted(t, t - window_s, side='right') - 1
+    ok = j >= 0
+    i, j = i[ok], j[ok]
+    if i.size == 0:
+        return math.nan
+    stall = ((_window_sums(demanded, j, i) == i - j + 1)
+             & (reached[i] - reached[j] < progress_m))
+    if not moving:
+        moved = np.hypot(*(q[i, :2] - q[j, :2]).T)
+        with np.errstate(invalid='ignore'):
+            stall &= ~(moved >= progress_m)   # NaN positions count as standing
+    return float(t[j[int(np.argmax(stall))]]) if np.any(stall) else math.nan
+
+
+def completion_metrics(run: RunData, errors: Mapping[str, np.ndarray] | None = None, *,
+                       end_tolerance_m: float = END_TOLERANCE_M, near_m: float = NEAR_PATH_M,
+                       stall_s: float = STALL_S,
+                       stall_progress_m: float = STALL_PROGRESS_M) -> dict[str, Any]:
+    """``completed``, ``progress`` (0-1), ``t_complete_s``, ``stalled``, ``t_stall_s`` of ``run``.
+
+    Definitions in the module docstring; ``t_stall_s`` is the start of the first stall [s]
+    (NaN: none, as ``t_complete_s`` when not completed). Without a path or samples: not
+    completed, progress NaN, not stalled.
+    """
+    out: dict[str, Any] = {'completed': False, 'progress': math.nan,
+                           't_complete_s': math.nan, 'stalled': False, 't_stall_s': math.nan}
+    if errors is None:
+        errors = run_errors(run)
+    path = run.path
+    if path is None or not errors or run.t_s.size == 0:
+        return out
+    t = run.t_s
+    s = robot_arc_length(run, errors, near_m)
+    near = np.isfinite(s)
+    reached = np.fmax.accumulate(np.where(near, s, 0.0))   # furthest arc length so far
+    length = max(path.length_m, 1e-9)
+    out['progress'] = float(min(reached[-1] / length, 1.0))
+    done = near & (s >= path.length_m - end_tolerance_m)
+    n_active = t.size
+    if np.any(done):
+        first = int(np.argmax(done))
+        out.update(completed=True, t_complete_s=float(t[first]))
+        n_active = first
+    s_ref = np.array([path.sample(float(tk)).s_m for tk in t[:n_active]])
+    demanded = s_ref > reached[:n_active] + stall_progress_m   # the schedule is ahead
+    starts = [_first_stall(t[:n_active], reached, demanded, run.q, window, stall_progress_m,
+                           moving)
+              for window, moving in ((stall_s, False), (STALL_MOVING_FACTOR * stall_s, True))]
+    if not all(math.isnan(t_s) for t_s in starts):
+        out.update(stalled=True, t_stall_s=float(np.nanmin(starts)))
+    return out
+
+
+def is_lost(run: RunData, errors: Mapping[str, np.ndarray], completion: Mapping[str, Any], *,
+            after_s: float, cross_track_max_m: float = NEAR_PATH_M,
+            duration_s: float | None = None) -> bool:
+    """Whether the run lost the path: stalled, ended early, or strayed off the path.
+
+    Lost = it stalled, or ended before ``duration_s``, or was more than ``cross_track_max_m``
+    off the path after ``after_s`` and before it completed (a finished robot standing at the
+    end is not tracking any more). ``completion`` is :func:`completion_metrics` of the run;
+    times [s], distances [m].
+    """
+    if completion.get('stalled'):
+        return True
+    if duration_s is not None and (run.t_s.size == 0 or run.t_s[-1] < duration_s - 1e-6):
+        return True
+    cross = errors.get('cross_track')
+    if cross is None:
+        return False
+    t_done = completion.get('t_complete_s', math.nan)
+    window = run.t_s >= after_s
+    if math.isfinite(t_done):
+        window &= run.t_s <= t_done
+    with np.errstate(invalid='ignore'):
+        return bool(np.any(np.abs(np.asarray(cross)[window]) > cross_track_max_m))
+
+
+def headline_errors(metrics: Mapping[str, Any]) -> dict[str, Any]:
+    """The cross-track RMSE and max [m] a results row shows, and the window they cover.
+
+    ``window`` is 'during_slip' when the run has slip (``slip_intervals_s``), else 'whole'
+    (a run without slip never reports under a slip label). NaN without errors.
+    """
+    name = 'during_slip' if metrics.get('slip_intervals_s') else 'whole'
+    block = metrics.get('windows', {}).get(name, {})
+    cross = block.get('errors', {}).get('cross_track', {})
+    return {'window': name, 'cross_track_rmse_m': cross.get('rmse', math.nan),
+            'cross_track_max_m': cross.get('max_abs', math.nan)}
 
 
 def effort_metrics(t_s: np.ndarray, cmd: np.ndarray, t_end_s: float | None = None,
@@ -193,7 +344,9 @@ def compute_metrics(run: RunData, windows: Mapping[str, tuple[float, float]] | N
 
     Returns ``{'source', 'missing', 't0_s', 't1_s', 'n_samples', 'slip_intervals_s',
     'errors': {name: {metric: value}} (the whole run), 'effort': {...} (only with commands),
-    'windows': {window: {'t0_s', 't1_s', 'errors': {...}, 'effort': {...}}}}``.
+    'windows': {window: {'t0_s', 't1_s', 'errors': {...}, 'effort': {...}}},
+    'completion': {completed, progress, t_complete_s, stalled, t_stall_s}}``
+    (:func:`completion_metrics`).
     """
     if errors is None:
         errors = run_errors(run)
@@ -225,4 +378,5 @@ def compute_metrics(run: RunData, windows: Mapping[str, tuple[float, float]] | N
     if has_cmd:
         out['effort'] = whole.get(
             'effort', effort_metrics(run.cmd_t_s, run.cmd, run.end_s))
+    out['completion'] = completion_metrics(run, errors)
     return out

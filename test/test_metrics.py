@@ -183,3 +183,17 @@ def test_rundata_validates_and_derives() -> None:
         make_run(weights_t_s=[0.0], weights=np.ones((1, 2)), weight_labels=('a',))
     with pytest.raises(ValueError, match='finite'):
         RunData(t_s=[0.0, np.nan], q=np.zeros((2, 4)))
+
+
+def test_compute_metrics_reports_completion_of_every_run() -> None:
+    from adp_tracker.metrics import COMPLETION_NAMES
+
+    path_mod = pytest.importorskip('adp_tracker.path')
+    ref = path_mod.vineyard_path(path_mod.VineyardConfig(n_rows=1))
+    t = np.arange(0.0, ref.t_end_s + 2.0, 0.02)
+    q = np.array([ref.sample(ti).q for ti in t])
+    m = compute_metrics(RunData(t_s=t, q=q, path=ref))
+    assert set(m['completion']) == set(COMPLETION_NAMES)
+    assert m['completion']['completed'] and not m['completion']['stalled']
+    standing = compute_metrics(RunData(t_s=t, q=np.repeat(q[:1], t.size, axis=0), path=ref))
+    assert standing['completion']['stalled'] and not standing['completion']['completed']

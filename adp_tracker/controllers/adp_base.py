@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 
 from adp_tracker.controllers.api import FloatArray
@@ -38,7 +40,12 @@ def initial_filters(filter_init: str, paper_by_default: bool
 
 
 class AdpController(ControllerBase):
-    """A controller with a critic: weights in the output, adaptation that can be frozen."""
+    """A controller with a critic: weights in the output, adaptation that can be frozen.
+
+    No approach manoeuvre unless the formulation asks for it (``paper_adp`` stays literal).
+    """
+
+    uses_approach: ClassVar[bool] = False
 
     def __init__(self, config: ControllerConfig, critic: Critic) -> None:
         super().__init__(config)

@@ -15,9 +15,9 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from adp_tracker.path import ReferencePath
 
-__all__ = ['STATUSES', 'STATUS_FINISHED', 'STATUS_NO_PATH', 'STATUS_SATURATED',
-           'STATUS_STALE_ODOMETRY', 'STATUS_TRACKING', 'ControlOutput', 'FloatArray',
-           'TrackingController']
+__all__ = ['FAULT_STATUSES', 'STATUSES', 'STATUS_APPROACHING', 'STATUS_BLOCKED',
+           'STATUS_FINISHED', 'STATUS_NO_PATH', 'STATUS_SATURATED', 'STATUS_STALE_ODOMETRY',
+           'STATUS_TRACKING', 'ControlOutput', 'FloatArray', 'TrackingController']
 
 #: a float64 numpy array (states, errors, weights)
 FloatArray = NDArray[np.float64]
@@ -27,9 +27,17 @@ STATUS_NO_PATH = 'no_path'
 STATUS_STALE_ODOMETRY = 'stale_odometry'
 STATUS_SATURATED = 'saturated'
 STATUS_FINISHED = 'finished'
+#: driving the joining manoeuvre to the path (off the path, or recovering from a stall)
+STATUS_APPROACHING = 'approaching'
+#: a fault: the robot cannot proceed (commanded to move, it has not moved for
+#: ``approach.blocked_s``; or it gained no arc length for ``finish.timeout_s`` after the
+#: schedule ended and was stopped short of the end)
+STATUS_BLOCKED = 'blocked'
 #: every value of ``ControlOutput.status`` (and of the node's ``controller_status`` topic)
 STATUSES = (STATUS_TRACKING, STATUS_NO_PATH, STATUS_STALE_ODOMETRY, STATUS_SATURATED,
-            STATUS_FINISHED)
+            STATUS_FINISHED, STATUS_APPROACHING, STATUS_BLOCKED)
+#: the statuses that report a fault (the robot cannot follow the path)
+FAULT_STATUSES = (STATUS_BLOCKED,)
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,25 @@
 """The bookkeeping every tracking controller shares (ROS-free).
 
 :class:`ControllerBase` holds the path, the progress hint of the projection, the end-of-path
-detection, the saturation count and the output/status; a controller implements
-:meth:`ControllerBase._command` (and the optional hooks) and gets the whole
-:class:`~adp_tracker.controllers.api.TrackingController` protocol.
+detection, the saturation count, the approach and recovery manoeuvre
+(:mod:`~adp_tracker.controllers.approach`, settings ``approach.*``), the blocked-robot watch
+and the output/status; a controller implements :meth:`ControllerBase._command` (and the
+optional hooks) and gets the whole :class:`~adp_tracker.controllers.api.TrackingController`
+protocol.
+
+Corners of the path beyond the steering limit are rounded at the turning radius
+(:func:`~adp_tracker.path.feasible.feasible_path`): the controller tracks the rounded path
+(``path``; the given one is ``given_path``), and its errors are against it.
+
+Progress on a new path starts where the robot is when it is on the path (within
+``approach.leave_distance_m`` and ``approach.leave_heading_rad``), else at the path's start:
+a robot off the path joins it at its beginning, not at whatever stretch happens to be nearest.
+The path is finished once the schedule is over and the robot is within
+``finish.tolerance_m`` of its end, or when it has gained no arc length for
+``finish.timeout_s`` after the schedule ended (``paper_adp``: once that timeout is over,
+as before); stopped short of the end the status is ``blocked``, the fault status, as while
+a robot commanded to move has not moved for ``approach.blocked_s`` or when the speed limit
+allows no forward motion.
 """
 
 from __future__ import annotations
@@ -14,6 +30,8 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from adp_tracker.controllers.api import (
+    STATUS_APPROACHING,
+    STATUS_BLOCKED,
     STATUS_FINISHED,
     STATUS_NO_PATH,
     STATUS_SATURATED,
@@ -21,13 +39,18 @@ from adp_tracker.controllers.api import (
     ControlOutput,
     FloatArray,
 )
+from adp_tracker.controllers.approach import Approach, ApproachSettings
 from adp_tracker.controllers.config import ControllerConfig
 from adp_tracker.path import tracking_errors
+from adp_tracker.path.feasible import feasible_path
 
 if TYPE_CHECKING:
     from adp_tracker.path import Projection, ReferencePath, ReferenceSample
 
-__all__ = ['ControllerBase', 'checked_state']
+__all__ = ['ControllerBase', 'MotionWatch', 'approach_settings', 'checked_state']
+
+_MOVING_M_S = 0.02    # commands slower than this do not ask the robot to move
+_MOVED_M = 0.05       # the robot has moved once this far from where it stood
 
 
 def checked_state(q: FloatArray) -> FloatArray:
@@ -40,13 +63,43 @@ def checked_state(q: FloatArray) -> FloatArray:
     raise ValueError(f'q: need 4 finite values [x, y, theta, delta], got {q!r}')
 
 
+def approach_settings(config: ControllerConfig) -> ApproachSettings:
+    """The ``approach`` section of ``config`` (its defaults while the config has none)."""
+    settings = getattr(config, 'approach', None)
+    return settings if isinstance(settings, ApproachSettings) else ApproachSettings()
+
+
+class MotionWatch:
+    """Whether a robot commanded to move has not moved for ``blocked_s`` [s] (a fault)."""
+
+    def __init__(self, blocked_s: float) -> None:
+        self.blocked_s = blocked_s
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget where the robot stood."""
+        self._x_m = self._y_m = math.nan
+        self._t_s = math.nan
+        self._asked = False
+
+    def update(self, t_s: float, x_m: float, y_m: float, speed_m_s: float) -> bool:
+        """Position at ``t_s`` and this step's speed command; True while blocked."""
+        asked, self._asked = self._asked, abs(speed_m_s) >= _MOVING_M_S
+        if not asked or not math.hypot(x_m - self._x_m, y_m - self._y_m) < _MOVED_M:
+            self._x_m, self._y_m, self._t_s = x_m, y_m, t_s
+            return False
+        return t_s - self._t_s > self.blocked_s
+
+
 class ControllerBase:
-    """Path, progress hint, end of path, saturation count and status for one controller.
+    """Path, progress hint, end of path, approach, saturation count and status.
 
     ``step`` samples the reference, projects the robot on the path (searching around the
     last projection), computes the errors, runs :meth:`_observe`, stops at the end of the
-    path, otherwise asks :meth:`_command` for the clipped command. Attributes: ``config``,
-    ``n_saturated`` (steps whose command was clipped by the limits), ``n_steps``.
+    path, lets the approach manoeuvre drive when the robot is off the path or stalled,
+    otherwise asks :meth:`_command` for the clipped command. Attributes: ``config``,
+    ``approach`` (None when not used), ``n_saturated`` (steps whose command was clipped by
+    the limits), ``n_steps``, ``n_approach_steps``.
     """
 
     #: names of the entries of ``ControlOutput.weights`` (empty without a critic)
@@ -54,34 +107,71 @@ class ControllerBase:
     #: True: once finished, stay so until ``set_path``/``reset`` (the baselines); False:
     #: check again every step (the ADP controllers, which resume if pushed back in time)
     finish_latches: ClassVar[bool] = False
+    #: the approach and recovery manoeuvre may take over from this controller
+    uses_approach: ClassVar[bool] = True
 
     def __init__(self, config: ControllerConfig) -> None:
         self.config = config
         self._path: ReferencePath | None = None
+        self._given_path: ReferencePath | None = None
         self._s_hint: float | None = None
         self._finished = False
         self.n_saturated = 0
         self.n_steps = 0
+        self.n_approach_steps = 0
+        settings = approach_settings(config)
+        self.approach = (Approach(settings, config.model, config.robust)
+                         if settings.enabled and self.uses_approach else None)
+        self._watch = MotionWatch(settings.blocked_s)
+        #: the limits allow no forward motion: the path cannot be followed at all
+        self._cannot_move = config.model.limits.speed_max_m_s <= 0.0
+        self._best_s = -math.inf       # end-of-path watch: furthest arc length, and when
+        self._t_best_s = -math.inf
 
     # --- protocol ---------------------------------------------------------------------
     @property
     def path(self) -> ReferencePath | None:
-        """The path being tracked (None before ``set_path``)."""
+        """The path being tracked (None before ``set_path``).
+
+        The given one with its corners beyond the steering limit rounded
+        (``approach.round_corners``).
+        """
         return self._path
+
+    @property
+    def given_path(self) -> ReferencePath | None:
+        """The path as given to ``set_path`` (None before)."""
+        return self._given_path
 
     def set_path(self, path: ReferencePath) -> None:
         """Track ``path`` from now on (progress search restarts at its beginning)."""
+        self._given_path = path
+        settings = approach_settings(self.config)
+        if self.approach is not None and settings.round_corners:
+            limits = self.config.model.limits
+            try:
+                path = feasible_path(path, limits.steer_max_rad, limits.steer_rate_max_rad_s,
+                                     settings.corner_steer_margin)
+            except (ValueError, ArithmeticError):   # a geometry it cannot round: as given
+                path = self._given_path
         self._path = path
-        self._s_hint = None
-        self._finished = False
+        self._restart_progress()
 
     def reset(self) -> None:
         """Back to the initial state: progress, counters and the controller's own state."""
-        self._s_hint = None
-        self._finished = False
+        self._restart_progress()
         self.n_saturated = 0
         self.n_steps = 0
+        self.n_approach_steps = 0
         self._reset_state()
+
+    def _restart_progress(self) -> None:
+        self._s_hint = None
+        self._finished = False
+        self._best_s = self._t_best_s = -math.inf
+        self._watch.reset()
+        if self.approach is not None:
+            self.approach.reset()
 
     def set_adaptation(self, enabled: bool) -> None:
         """Freeze (False) or resume (True) online learning; a no-op without a critic."""
@@ -115,7 +205,9 @@ class ControllerBase:
                                  weights=self.weights)
         ref = path.sample(t_s)
         x, y, theta, _ = q.tolist()
-        proj = path.project(x, y, theta, self._s_hint)
+        hint = self._s_hint
+        proj = (path.project(x, y, theta, hint) if hint is not None
+                else self._first_projection(path, x, y, theta))
         self._s_hint = proj.s_m
         errors = tracking_errors(q, ref, proj)
         self.n_steps += 1
@@ -123,20 +215,54 @@ class ControllerBase:
         if self._finished or self._end_reached(t_s, proj, path):
             self._finished = self.finish_latches
             self._on_finished()
-            return ControlOutput(0.0, 0.0, STATUS_FINISHED, errors, False, self.weights)
-        v, rate, saturated = self._command(t_s, q, dt_s, ref, proj, errors)
-        self.n_saturated += saturated
-        return ControlOutput(v, rate, STATUS_SATURATED if saturated else STATUS_TRACKING,
-                             errors, saturated, self.weights)
+            self._watch.reset()
+            status = STATUS_BLOCKED if proj.s_m < self._end_s(path) else STATUS_FINISHED
+            return ControlOutput(0.0, 0.0, status, errors, False, self.weights)
+        approach = self.approach
+        if approach is not None and approach.update(t_s, q, dt_s, proj, path, ref.s_m):
+            v, rate, saturated = approach.command(q, path, dt_s)
+            self.command_applied(v, rate)
+            self.n_approach_steps += 1
+            status = STATUS_APPROACHING
+        else:
+            v, rate, saturated = self._command(t_s, q, dt_s, ref, proj, errors)
+            self.n_saturated += saturated
+            status = STATUS_SATURATED if saturated else STATUS_TRACKING
+        if self._watch.update(t_s, x, y, v) or self._cannot_move:
+            status = STATUS_BLOCKED
+        return ControlOutput(v, rate, status, errors, saturated, self.weights)
+
+    def _first_projection(self, path: ReferencePath, x: float, y: float, theta: float
+                          ) -> Projection:
+        """The first projection on a path: global, or at the path's start when that is off it.
+
+        Off = beyond the approach's leave distance or heading.
+        """
+        proj = path.project(x, y, theta)
+        if self.approach is not None:
+            st = self.approach.settings
+            if (abs(proj.cross_track_m) > st.leave_distance_m
+                    or abs(proj.heading_error_rad) > st.leave_heading_rad):
+                proj = path.project(x, y, theta, 0.0)
+        return proj
 
     # --- for the controllers ------------------------------------------------------------
+    def _end_s(self, path: ReferencePath) -> float:
+        """Arc length from which the path counts as finished [m]."""
+        return path.length_m - self.config.finish.tolerance_m
+
     def _end_reached(self, t_s: float, proj: Projection, path: ReferencePath) -> bool:
-        """Past the schedule and at the end of the path (or past the timeout)."""
+        """Past the schedule and at the end of the path, or no progress for the timeout."""
+        if proj.s_m > self._best_s + _MOVED_M:
+            self._best_s, self._t_best_s = proj.s_m, t_s
         if t_s < path.t_end_s:
             return False
-        finish = self.config.finish
-        return (proj.s_m >= path.length_m - finish.tolerance_m
-                or t_s >= path.t_end_s + finish.timeout_s)
+        timeout = self.config.finish.timeout_s
+        if proj.s_m >= self._end_s(path):
+            return True
+        # past the timeout: stop if no progress (with the approach) or anyway (paper_adp)
+        return t_s >= path.t_end_s + timeout and (self.approach is None
+                                                  or t_s - self._t_best_s >= timeout)
 
     def _command(self, t_s: float, q: FloatArray, dt_s: float, ref: ReferenceSample,
                  proj: Projection, errors: FloatArray) -> tuple[float, float, bool]:

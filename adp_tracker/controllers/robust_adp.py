@@ -12,7 +12,7 @@ with adaptation off (the ablation). See docs/controller.md.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 import scipy.linalg
@@ -27,7 +27,17 @@ from adp_tracker.controllers.adp_base import (
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.config import ControllerConfig
 from adp_tracker.controllers.critic import Critic, weights_from_quadratic_form
+from adp_tracker.controllers.learning import (
+    CONVERGENCE_LABELS,
+    MeasuredLearner,
+    learning_settings,
+)
 from adp_tracker.controllers.slip_observer import SlipObserver
+from adp_tracker.controllers.turn_margin import (
+    HEADROOM_SHARE,
+    speed_floor_m_s,
+    turn_tan_max_1_m,
+)
 
 if TYPE_CHECKING:
     from adp_tracker.path import Projection, ReferenceSample
@@ -40,8 +50,9 @@ __all__ = ['ROBUST_Q_DIAG', 'ROBUST_R_DIAG', 'RobustAdpController', 'linearized_
 ROBUST_Q_DIAG = (1.0, 20.0, 1.0, 0.1)
 ROBUST_R_DIAG = (1.0, 0.5)
 _PSI_MAX_RAD = 1.3      # largest crab angle the feed-forward asks for (~75 deg)
-_TURN_STEER_MAX_RAD = 1.5   # the turn-speed floor never assumes more steering than this
 _DENOM_MIN = 0.1        # floor of 1 − κ·e_c (the along-track rate's denominator)
+_CATCH_UP_GAIN_1_S = 1.0   # how fast the robot closes an along-track lag, for the crab [1/s]
+_CATCH_UP_DEADBAND_M = 0.25   # ... once it is this far behind the schedule [m]
 
 
 def linearized_error_model(speed_m_s: float, wheelbase_m: float
@@ -75,8 +86,10 @@ class RobustAdpController(AdpController):
     """Path-frame ADP with feed-forward, limits, Riccati warm start and slip compensation.
 
     ``observer`` holds the slip estimate (also as ``slip_forward_m_s``, ``slip_left_m_s``,
-    ``slip_steer_rate_rad_s``).
+    ``slip_steer_rate_rad_s``). Off the path or stalled, the approach manoeuvre drives.
     """
+
+    uses_approach: ClassVar[bool] = True
 
     def __init__(self, config: ControllerConfig | None = None) -> None:
         config = config or ControllerConfig()
@@ -87,18 +100,26 @@ class RobustAdpController(AdpController):
                                       require_positive_definite=settings.require_positive_definite),
                         w0, e0, o0)
         super().__init__(config, critic)
+        learning = learning_settings(config)
+        #: the measured-residual law (learning.mode = 'measured'); None: the model's ė
+        self.learner = (MeasuredLearner(learning, critic) if learning.mode == 'measured'
+                        else None)
         model, robust = config.model, config.robust
         self._limits = model.limits
         self._wheelbase_m = model.wheelbase_m
+        self._speed_max_m_s = model.limits.speed_max_m_s
         self._observing = robust.slip_compensation == 'observer'
         self._crab_policy = robust.policy_input_matrix == 'crab'
         self._adapt_when_saturated = settings.adapt_when_saturated
         self._adapt_error_sq_max = settings.adapt_error_norm_max ** 2
-        # in a turn the yaw rate needs tan(δ)/L with |δ| ≤ margin·δmax: this bound of tan(δ)/L
-        turn_steer_rad = min(robust.turn_steer_margin * model.limits.steer_max_rad,
-                             _TURN_STEER_MAX_RAD)
-        self._turn_tan_max_1_m = math.tan(turn_steer_rad) / model.wheelbase_m
-        self.observer = SlipObserver(robust, model.limits.steer_rate_max_rad_s)
+        # in a turn under slip the feed-forward takes this share of the steering headroom
+        self._headroom_share = getattr(robust, 'turn_headroom_share', HEADROOM_SHARE)
+        self._turn_kappa = math.nan        # the curvature tan(δ_turn)/L was last set for
+        self._turn_tan_1_m = 0.0
+        self.observer = SlipObserver(robust, model.limits.steer_rate_max_rad_s,
+                                     wheelbase_m=model.wheelbase_m,
+                                     steer_max_rad=model.limits.steer_max_rad,
+                                     frame=getattr(robust, 'slip_frame', 'body'))
         self._g = np.zeros((N_ERRORS, 2))
         self._g[3, 1] = 1.0
         self._e = np.zeros(N_ERRORS)
@@ -149,7 +170,8 @@ class RobustAdpController(AdpController):
         kappa = proj.curvature_1_m
         observer = self.observer
         d_fwd, d_left = observer.slip_forward_m_s, observer.slip_left_m_s
-        v_ff, rate_ff, delta_ff, psi_ff, v_floor = self._feed_forward(ref, kappa, d_fwd, d_left)
+        v_ff, rate_ff, delta_ff, psi_ff, v_floor = self._feed_forward(ref, kappa, d_fwd, d_left,
+                                                                      errors.item(5))
         psi, denom = self._path_frame_errors(x, y, theta, delta, proj, ref.s_m, psi_ff,
                                              delta_ff)
         cos_psi, sin_psi, tan_delta = math.cos(psi), math.sin(psi), math.tan(delta)
@@ -163,12 +185,15 @@ class RobustAdpController(AdpController):
                         tan_delta, kappa, ref.speed_m_s, dt_s)
         return v, rate, saturated
 
-    def _feed_forward(self, ref: ReferenceSample, kappa: float, d_fwd: float, d_left: float
-                      ) -> tuple[float, float, float, float, float]:
+    def _feed_forward(self, ref: ReferenceSample, kappa: float, d_fwd: float, d_left: float,
+                      along_m: float) -> tuple[float, float, float, float, float]:
         """Stage 1, the reference feed-forward under the estimated slip (d_fwd, d_left).
 
         Crab: a body velocity (vx, d_left) of magnitude v_d along the path; in a turn under
-        slip vx ≥ |κ·d| / sqrt(tan²(δm)/L² − κ²), faster than the schedule if need be.
+        slip vx at least the floor of :func:`speed_floor_m_s` (the steering the turn may
+        take derived from κ and δmax), faster than the schedule if need be; the steering
+        tan δ = L·(κ·V/vx − c) with the yaw slip c. Behind the schedule the crab is set for
+        the faster catching-up speed.
         Returns the speed [m/s], steering rate [rad/s], steering angle [rad], crab angle
         [rad] and the lowest speed that still makes the turn [m/s] (-inf: no floor).
         """
@@ -176,16 +201,27 @@ class RobustAdpController(AdpController):
         vx_ff = math.sqrt(max(v_d * v_d - d_left * d_left, 0.04 * v_d * v_d))
         vx_floor = -math.inf
         if v_d > 0.0 and kappa != 0.0 and d_left != 0.0:
-            tan_m = self._turn_tan_max_1_m
-            den = tan_m * tan_m - kappa * kappa
-            if den > 0.0:
-                vx_floor = abs(kappa * d_left) / math.sqrt(den)
-                vx_ff = max(vx_ff, vx_floor)
+            if kappa != self._turn_kappa:   # the curvature is piecewise constant: cache
+                self._turn_kappa = kappa
+                self._turn_tan_1_m = turn_tan_max_1_m(kappa, self._limits.steer_max_rad,
+                                                      self._wheelbase_m, self._headroom_share)
+            vx_floor = speed_floor_m_s(kappa, d_left, self.observer.slip_curvature_1_m,
+                                       self._turn_tan_1_m)
+            vx_ff = max(vx_ff, vx_floor)
         rate_ff = ref.q_dot.item(3) - self.observer.slip_steer_rate_rad_s
         if v_d > 0.0:
-            v_path = math.sqrt(vx_ff * vx_ff + d_left * d_left)
-            psi_ff = min(max(-math.atan2(d_left, vx_ff), -_PSI_MAX_RAD), _PSI_MAX_RAD)
-            delta_ff = math.atan(self._wheelbase_m * kappa * v_path / vx_ff)
+            # behind the schedule the robot catches up faster (about v_d − e_s/s, as the warm
+            # start's along-track gain): the crab for that speed, the slip velocity turns a
+            # faster velocity over ground less
+            vx = vx_ff
+            lag = -along_m - _CATCH_UP_DEADBAND_M
+            if lag > 0.0:
+                v_up = min(v_d + _CATCH_UP_GAIN_1_S * lag, self._speed_max_m_s + d_fwd)
+                vx = max(vx, math.sqrt(max(v_up * v_up - d_left * d_left, 0.0)))
+            v_path = math.sqrt(vx * vx + d_left * d_left)
+            psi_ff = min(max(-math.atan2(d_left, vx), -_PSI_MAX_RAD), _PSI_MAX_RAD)
+            delta_ff = math.atan(self._wheelbase_m * (kappa * v_path / vx
+                                                      - self.observer.slip_curvature_1_m))
             return vx_ff - d_fwd, rate_ff, delta_ff, psi_ff, vx_floor - d_fwd
         return 0.0, rate_ff, ref.q.item(3), 0.0, vx_floor - d_fwd
 
@@ -236,17 +272,35 @@ class RobustAdpController(AdpController):
     def _learn(self, du_speed: float, du_rate: float, vx: float, d_left: float,
                cos_psi: float, sin_psi: float, denom: float, tan_delta: float, kappa: float,
                v_d: float, dt_s: float) -> None:
-        """Stage 6, one adaptive-law step with the applied deviation u and the model's ė.
+        """Stage 6, one adaptive-law step with the applied deviation u.
 
-        ``vx`` is the forward speed over ground (command + forward slip) [m/s].
+        learning.mode 'measured': the residual from the observed error increment
+        (:class:`~adp_tracker.controllers.learning.MeasuredLearner`); 'model': from the
+        model's ė. ``vx`` is the forward speed over ground (command + forward slip) [m/s].
         """
         u = self._u
         u[0] = du_speed
         u[1] = du_rate
+        if self.learner is not None:
+            self.learner.sample(self._e, u, dt_s, self.n_steps, kappa)
+            return
         s_dot = (vx * cos_psi - d_left * sin_psi) / denom
         e_dot = self._e_dot
         e_dot[0] = s_dot - v_d
         e_dot[1] = vx * sin_psi + d_left * cos_psi
-        e_dot[2] = vx * tan_delta / self._wheelbase_m - kappa * s_dot
+        e_dot[2] = vx * (tan_delta / self._wheelbase_m + self.observer.slip_curvature_1_m) \
+            - kappa * s_dot
         e_dot[3] = du_rate
         self.critic.update(self._e, e_dot, u, dt_s)
+
+    def convergence(self) -> tuple[tuple[str, ...], tuple[float, ...]]:
+        """(labels, values) of the learning's convergence (``critic_convergence`` topic).
+
+        See :meth:`MeasuredLearner.convergence`; with learning.mode 'model' only the
+        counters are meaningful (the rest nan).
+        """
+        if self.learner is not None:
+            return self.learner.convergence()
+        nan = float('nan')
+        return CONVERGENCE_LABELS, (nan, nan, nan, nan, float(self.critic.n_rejected),
+                                    float(self.critic.n_resets), nan)

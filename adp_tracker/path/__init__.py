@@ -15,13 +15,15 @@ Conventions (see docs/reference.md):
 
 Modules: :mod:`.reference` (:class:`ReferencePath`, projection, :func:`tracking_errors`),
 :mod:`.vineyard` (the generator), :mod:`.poses` (from pose arrays), :mod:`.waypoints` (files),
-:mod:`.feasibility` (steering-limit check), :mod:`.geometry`, :mod:`.profiles`.
+:mod:`.feasibility` (steering-limit check), :mod:`.feasible` (corners beyond the limit
+rounded), :mod:`.geometry`, :mod:`.profiles`.
 """
 
 from __future__ import annotations
 
 from adp_tracker.path.errors import PathError
-from adp_tracker.path.feasibility import check_feasible
+from adp_tracker.path.feasibility import check_feasible, infeasible_warning
+from adp_tracker.path.feasible import feasible_path, first_infeasible_s, infeasible_runs
 from adp_tracker.path.poses import DUPLICATE_TOL_M, path_from_arrays, path_is_stamped
 from adp_tracker.path.reference import (
     MAX_COORDINATE_M,
@@ -46,6 +48,10 @@ __all__ = [
     'ReferenceSample',
     'VineyardConfig',
     'check_feasible',
+    'feasible_path',
+    'first_infeasible_s',
+    'infeasible_runs',
+    'infeasible_warning',
     'load_waypoints',
     'path_from_arrays',
     'path_is_stamped',

@@ -1,12 +1,32 @@
-"""Feasibility of a reference with a steering limit (ROS-free): :func:`check_feasible`."""
+"""Feasibility of a reference with a steering limit (ROS-free).
+
+:func:`check_feasible` describes every stretch beyond the limit, :func:`infeasible_warning`
+is the one line the reference node logs: where the path first needs more steering than the
+robot has (the controllers round such corners, :mod:`adp_tracker.path.feasible`).
+"""
 
 from __future__ import annotations
 
 import math
 
+from adp_tracker.path.feasible import infeasible_runs
 from adp_tracker.path.reference import ReferencePath
 
-__all__ = ['check_feasible']
+__all__ = ['check_feasible', 'infeasible_warning']
+
+
+def infeasible_warning(path: ReferencePath, steer_max_rad: float) -> str | None:
+    """'path needs more steering than ... from s = 9.85 m ...', or None when feasible."""
+    runs = infeasible_runs(path, steer_max_rad)
+    if not runs:
+        return None
+    k_max = max(abs(k) for a, b, k in path.curvature_pieces()
+                if a >= runs[0][0] - 1e-9 and b <= runs[0][1] + 1e-9)
+    return (f'path needs more steering than steer_max_rad {steer_max_rad:.3f} from s = '
+            f'{runs[0][0]:.2f} m (to {runs[0][1]:.2f} m: curvature up to {k_max:.3f} 1/m, '
+            f'|delta| {math.atan(path.wheelbase_m * k_max):.3f} rad; {len(runs)} such '
+            f'stretch{"es" if len(runs) > 1 else ""}): the controller rounds its corners, '
+            'slows and rejoins')
 
 
 def check_feasible(path: ReferencePath, steer_max_rad: float) -> list[str]:

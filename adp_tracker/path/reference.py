@@ -98,6 +98,11 @@ class ReferencePath:
         """The geometry over arc length (read only)."""
         return self._geo
 
+    @property
+    def profile(self) -> TimeProfile:
+        """The time profile s(t) (read only)."""
+        return self._prof
+
     def _make(self, t: float, s: float, v: float) -> ReferenceSample:
         x, y, th, k, dk = self._geo.eval(s)
         lk = self.wheelbase_m * k

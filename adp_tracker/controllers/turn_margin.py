@@ -1,0 +1,70 @@
+"""How much steering a turn's slip feed-forward may take, and the speed that needs (ROS-free).
+
+Under a lateral slip d [m/s] the robot crabs: its body velocity (v_x, d) has the path speed
+V = sqrt(v_x² + d²) along the path, and on a curvature κ [1/m] with a yaw slip c [1/m]
+(:class:`~adp_tracker.controllers.slip_observer.SlipObserver`) the feed-forward steering is
+tan δ = L·(κ·V / v_x − c): the slower the robot, the more steering the turn needs. The
+steering the feed-forward may take, :func:`turn_steer_rad`, is derived from the path and the
+limit instead of a fixed share of the limit: the path's own steering atan(L·|κ|) plus a share
+(default half) of the headroom left to δmax, so the feedback always keeps the rest whatever
+the curvature. :func:`turn_speed_floor_m_s` is the lowest forward speed that stays within it,
+v_x ≥ |κ·d| / sqrt(T'² − κ²) with T' = tan(δ_turn)/L + sign(κ)·c (none when T' ≤ |κ|: then
+the turn is beyond the steering at any speed and the controller turns at what it has).
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ['HEADROOM_SHARE', 'speed_floor_m_s', 'turn_speed_floor_m_s', 'turn_steer_rad',
+           'turn_tan_max_1_m']
+
+#: share of the headroom (δmax − the path's own steering) the slip feed-forward may take
+HEADROOM_SHARE = 0.5
+_STEER_MAX_RAD = 1.5   # never assume more steering than this (unlimited steering)
+
+
+def turn_steer_rad(curvature_1_m: float, steer_max_rad: float, wheelbase_m: float,
+                   headroom_share: float = HEADROOM_SHARE) -> float:
+    """Steering [rad] a turn of curvature κ [1/m] may use for its feed-forward under slip."""
+    limit = min(steer_max_rad, _STEER_MAX_RAD)
+    own = math.atan(wheelbase_m * abs(curvature_1_m))
+    if own >= limit:
+        return limit
+    return own + headroom_share * (limit - own)
+
+
+def turn_tan_max_1_m(curvature_1_m: float, steer_max_rad: float, wheelbase_m: float,
+                     headroom_share: float = HEADROOM_SHARE) -> float:
+    """tan(δ_turn) / L [1/m] of :func:`turn_steer_rad`: the largest yaw rate per speed."""
+    return math.tan(turn_steer_rad(curvature_1_m, steer_max_rad, wheelbase_m,
+                                   headroom_share)) / wheelbase_m
+
+
+def speed_floor_m_s(curvature_1_m: float, slip_left_m_s: float, slip_curvature_1_m: float,
+                    tan_max_1_m: float) -> float:
+    """Lowest forward speed [m/s] whose crab needs at most ``tan_max_1_m`` (-inf: none).
+
+    tan δ / L = κ·V/v_x − c must stay within ±T: on a left turn c adds to T, on a right one
+    it takes from it; no floor when straight, without lateral slip or beyond T.
+    """
+    kappa = curvature_1_m
+    if kappa == 0.0 or slip_left_m_s == 0.0:
+        return -math.inf
+    t_eff = tan_max_1_m + (slip_curvature_1_m if kappa > 0.0 else -slip_curvature_1_m)
+    den = t_eff * t_eff - kappa * kappa
+    if t_eff <= 0.0 or den <= 0.0:
+        return -math.inf
+    return abs(kappa * slip_left_m_s) / math.sqrt(den)
+
+
+def turn_speed_floor_m_s(curvature_1_m: float, slip_left_m_s: float, slip_curvature_1_m: float,
+                         steer_max_rad: float, wheelbase_m: float,
+                         headroom_share: float = HEADROOM_SHARE) -> float:
+    """Lowest forward speed over ground [m/s] whose crab stays within :func:`turn_steer_rad`.
+
+    -inf when there is no floor (straight, no lateral slip, or a turn beyond the steering).
+    """
+    return speed_floor_m_s(curvature_1_m, slip_left_m_s, slip_curvature_1_m,
+                           turn_tan_max_1_m(curvature_1_m, steer_max_rad, wheelbase_m,
+                                            headroom_share))
