@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from adp_tracker.controllers import make_controller
-from adp_tracker.metrics import compute_metrics, run_errors
+from adp_tracker.metrics import compute_metrics, headline_errors, is_lost, run_errors
 from adp_tracker.msgconv import ns_to_s, s_to_sec_nanosec
 from adp_tracker.path import ReferencePath, path_from_arrays
 from adp_tracker.rundata import RunData
@@ -145,14 +145,20 @@ class RunResult:
     def row(self) -> dict[str, Any]:
         """Flat row: the swept values, then the headline numbers."""
         whole = self.metrics['errors']
-        slip = self.metrics['windows'].get('during_slip', {}).get('errors', whole)
+        head = headline_errors(self.metrics)  # during slip when the run has slip, else whole
+        done = self.metrics.get('completion', {})
         effort = self.metrics.get('effort', {})
         return {
             **self.label,
             'lost': self.lost,
+            'completed': bool(done.get('completed', False)),
+            'progress': round(float(done.get('progress', math.nan)), 4),
+            't_complete_s': done.get('t_complete_s', math.nan),
+            'stalled': bool(done.get('stalled', False)),
             't_end_s': round(self.metrics['t1_s'], 3),
-            'cross_track_rmse_slip_m': slip['cross_track']['rmse'],
-            'cross_track_max_slip_m': slip['cross_track']['max_abs'],
+            'error_window': head['window'],
+            'cross_track_rmse_m': head['cross_track_rmse_m'],
+            'cross_track_max_m': head['cross_track_max_m'],
             'cross_track_iae_m_s': whole['cross_track']['iae'],
             'cross_track_itae_m_s2': whole['cross_track']['itae'],
             'along_track_rmse_m': whole['along_track']['rmse'],
@@ -171,10 +177,8 @@ def evaluate(scenario: Scenario, label: Mapping[str, Any] | None = None,
     run = run_scenario(scenario, stop_when_lost=stop_when_lost)
     errors = run_errors(run)
     metrics = compute_metrics(run, scenario.windows, errors)
-    cross = errors['cross_track']
-    after = run.t_s >= scenario.sim_config().slip.onset_s
-    lost = bool(run.t_s[-1] < scenario.duration_s - 1e-6 or (
-        np.any(after) and np.nanmax(np.abs(cross[after])) > LOST_CROSS_TRACK_M))
+    lost = is_lost(run, errors, metrics['completion'], after_s=scenario.sim_config().slip.onset_s,
+                   cross_track_max_m=LOST_CROSS_TRACK_M, duration_s=scenario.duration_s)
     metrics['warnings'] = list(run.warnings)
     return RunResult(dict(label or {}), metrics, lost, time.perf_counter() - t0, run)
 
@@ -192,8 +196,8 @@ def sweep(scenario: Scenario, axes: Mapping[str, Sequence[Any]],
         if progress is not None:
             row = result.row()
             progress(f'[{i}/{len(combos)}] {label or scenario.name}: cross-track RMSE '
-                     f'{100 * row["cross_track_rmse_slip_m"]:.2f} cm, max '
-                     f'{100 * row["cross_track_max_slip_m"]:.2f} cm'
+                     f'{100 * row["cross_track_rmse_m"]:.2f} cm, max '
+                     f'{100 * row["cross_track_max_m"]:.2f} cm'
                      f'{" LOST" if result.lost else ""} ({result.wall_s:.1f} s)')
     return results
 
@@ -369,8 +373,8 @@ def _progress_printer(say: Callable[[str], None], per_run: bool
             return
         row = result.row()
         say(f'[{done}/{total}] {result.label or "run"}: cross-track RMSE '
-            f'{100 * row["cross_track_rmse_slip_m"]:.2f} cm, max '
-            f'{100 * row["cross_track_max_slip_m"]:.2f} cm'
+            f'{100 * row["cross_track_rmse_m"]:.2f} cm, max '
+            f'{100 * row["cross_track_max_m"]:.2f} cm'
             f'{" LOST" if result.lost else ""} ({result.wall_s:.1f} s)')
     return progress
 

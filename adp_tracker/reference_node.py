@@ -30,6 +30,7 @@ from adp_tracker.path import (
     VineyardConfig,
     check_feasible,
 )
+from adp_tracker.path.feasibility import infeasible_warning
 from adp_tracker.path.source import reference_from_settings
 from adp_tracker.rosutil import (
     LATCHED_QOS,
@@ -162,6 +163,9 @@ class ReferenceNode(Node):
             self.get_logger().warning(f'path: {warning}')
         for warning in check_feasible(self.path, self._values['steer_max_rad']):
             self.get_logger().warning(f'path not feasible with the steering limit: {warning}')
+        first = infeasible_warning(self.path, self._values['steer_max_rad'])
+        if first:
+            self.get_logger().warning(first)
         self.path_msg = path_message(self.path, self._values['spacing_m'],
                                      self.get_clock().now().to_msg())
         self._path_pub.publish(self.path_msg)

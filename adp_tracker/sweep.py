@@ -36,7 +36,7 @@ __all__ = ['SEED_KEY', 'RunSpec', 'group_stats', 'parse_axis', 'parse_seeds', 'p
 #: the field a seed sweep varies (the simulator's odometry noise seed)
 SEED_KEY = 'sim.noise_seed'
 #: result-row columns summarised per group (the rest are labels or bookkeeping)
-STAT_COLUMNS = ('lost', 'cross_track_rmse_slip_m', 'cross_track_max_slip_m',
+STAT_COLUMNS = ('lost', 'cross_track_rmse_m', 'cross_track_max_m',
                 'cross_track_iae_m_s', 'along_track_rmse_m', 'int_v2', 'int_steer_rate2')
 
 
@@ -240,7 +240,7 @@ def write_stats(stats: Sequence[Mapping[str, Any]], out_dir: str | Path) -> Path
 
 
 def plot_sweep(stats: Sequence[Mapping[str, Any]], x_key: str, path: str | Path,
-               metric: str = 'cross_track_rmse_slip_m') -> Path | None:
+               metric: str = 'cross_track_rmse_m') -> Path | None:
     """The mean of ``metric`` [cm] with its 95 % interval against the numeric field ``x_key``.
 
     One line per combination of the other swept fields; None when ``x_key`` is not numeric.

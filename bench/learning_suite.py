@@ -56,7 +56,7 @@ def run_case(spec: sweeps.RunSpec) -> tuple[dict[str, object], dict[str, float]]
     resets = (float(np.sum(np.all(w[1:] == w[0], axis=1) & ~np.all(w[:-1] == w[0], axis=1)))
               if w.shape[0] > 1 else float('nan'))
     return dict(spec.label), {
-        'rmse': row['cross_track_rmse_slip_m'], 'max': row['cross_track_max_slip_m'],
+        'rmse': row['cross_track_rmse_m'], 'max': row['cross_track_max_m'],
         'dw': settle['relative_change'], 'settled': settle['settled_share'],
         'resets': resets, 'lost': float(result.lost)}
 

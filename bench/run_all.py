@@ -29,6 +29,8 @@ SCRIPTS = {  # block name -> command (relative to the repo)
     'compare': ['bench/compare_controllers.py'],
     'sweep': ['bench/bench_sweep.py'],
     'analyze': ['bench/bench_analyze.py'],
+    'envelope': ['bench/envelope.py'],
+    'large_path': ['bench/bench_large_path.py'],
     'learning': ['bench/learning_suite.py'],
     'learning_measured': ['bench/learning_suite.py', '--mode', 'measured'],
 }

@@ -209,7 +209,11 @@ class SlipConfig:
                              f'{self.ref_speed_m_s}')
         profile = parse_slip_profile(self.profile)  # checks items, order and overlap
         object.__setattr__(self, 'profile', profile)  # a YAML string or list given: parsed
-        if not profile and self.model != 'none' and self.stop_s > self.start_s:
+        # the shorthand is one step segment; with nothing that acts it is no slip at all (so a
+        # run without slip never reports a slip window)
+        acts = (self.amplitude != 0.0 or (self.model == 'paper' and self.paper_steer_rate_rad_s)
+                or (self.model == 'sideslip' and self.slip_ratio != 0.0))
+        if not profile and self.model != 'none' and self.stop_s > self.start_s and acts:
             profile = (SlipSegment(self.start_s, self.stop_s, self.model, self.amplitude),)
         object.__setattr__(self, 'segments', profile)
 

@@ -37,9 +37,9 @@ def test_sweep_of_two_amplitudes_by_two_controllers_gives_four_rows(tmp_path):
     assert (tmp_path / 'results.csv').read_text().count('\n') == 5
     by = {(r['sim.slip_amplitude'], r['controller.controller']): r for r in rows}
     # Stanley has no slip compensation: more slip, more cross-track error
-    assert by[(0.3, 'stanley')]['cross_track_rmse_slip_m'] > \
-        by[(0.1, 'stanley')]['cross_track_rmse_slip_m']
-    assert all(math.isfinite(r['cross_track_rmse_slip_m']) for r in rows)
+    assert by[(0.3, 'stanley')]['cross_track_rmse_m'] > \
+        by[(0.1, 'stanley')]['cross_track_rmse_m']
+    assert all(math.isfinite(r['cross_track_rmse_m']) for r in rows)
 
 
 def test_run_records_every_step_with_ground_truth():
@@ -97,3 +97,20 @@ def test_cli_checks_every_sweep_value_before_running(tmp_path, capsys):
     assert main(['--seeds', '1,x', '--out', str(tmp_path)]) == 2
     assert '--seeds' in capsys.readouterr().err
     assert not (tmp_path / 'results.json').exists()
+
+
+def test_a_run_without_slip_reports_the_whole_run_not_a_slip_window():
+    # on the landed main the whole-run errors were filed under the slip column
+    result = evaluate(build_scenario({'duration_s': 20.0, 'sim': {'slip_amplitude': 0.0}}))
+    row = result.row()
+    assert row['error_window'] == 'whole' and 'during_slip' not in result.metrics['windows']
+    assert row['cross_track_rmse_m'] == result.metrics['errors']['cross_track']['rmse']
+
+
+def test_a_robot_that_cannot_move_is_lost_not_a_success():
+    # speed limited to ~0: on the landed main this standstill was 'lost = False'
+    result = evaluate(build_scenario({'duration_s': 30.0, 'vehicle': {'speed_max_m_s': 0.001},
+                                      'sim': {'slip_amplitude': 0.0}}))
+    row = result.row()
+    assert row['stalled'] and not row['completed'] and row['progress'] < 0.05
+    assert result.lost

@@ -217,7 +217,8 @@ def test_runaway_weights_are_reset_to_the_warm_start():
 def test_saturation_is_flagged_and_limits_hold():
     ctrl = make_controller(ControllerConfig())
     ctrl.set_path(_straight_path())
-    out = ctrl.step(2.0, np.array([-2.0, -1.0, math.pi / 2, 0.0]), DT)
+    # within the approach's 1 m: the tracking law itself saturates (2 m off is an approach)
+    out = ctrl.step(2.0, np.array([-0.8, -1.0, math.pi / 2, 0.0]), DT)
     assert out.status == STATUS_SATURATED and out.saturated
     assert 0.0 <= out.speed_m_s <= 1.0 and abs(out.steer_rate_rad_s) <= 1.0
 
@@ -336,7 +337,8 @@ def test_every_old_flat_name_maps_to_a_setting():
     # every setting but 'controller' and those born after the flat names (no old spelling)
     new = {n for n in parameters
            if n.startswith(('rpp.', 'lqr_i.', 'mpc.', 'approach.', 'learning.'))} | {
-        'controller', 'geometric.slip_compensation'}
+        'controller', 'geometric.slip_compensation', 'robust.turn_headroom_share',
+        'robust.slip_frame'}
     assert set(DEPRECATED_NAMES.values()) == set(parameters) - new
     assert len(DEPRECATED_NAMES) == len(set(DEPRECATED_NAMES.values()))  # one to one
 

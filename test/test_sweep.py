@@ -61,15 +61,15 @@ def test_list_keys_names_every_section_with_defaults_and_units(capsys):
 def test_group_statistics_match_a_hand_computation():
     specs = sweeps.sweep_specs(short_scenario(), {'sim.noise_seed': [0, 1, 2]})
     results = sweeps.run_specs(specs)
-    rmse = [r.row()['cross_track_rmse_slip_m'] for r in results]
+    rmse = [r.row()['cross_track_rmse_m'] for r in results]
     (stats,) = sweeps.group_stats(results)
     mean = sum(rmse) / 3
     std = math.sqrt(sum((v - mean) ** 2 for v in rmse) / 2)
     assert stats['n'] == 3
-    assert stats['cross_track_rmse_slip_m_mean'] == pytest.approx(mean, rel=1e-12)
-    assert stats['cross_track_rmse_slip_m_std'] == pytest.approx(std, rel=1e-12)
+    assert stats['cross_track_rmse_m_mean'] == pytest.approx(mean, rel=1e-12)
+    assert stats['cross_track_rmse_m_std'] == pytest.approx(std, rel=1e-12)
     # Student t, 2 degrees of freedom: t(0.975) = 4.302653
-    assert stats['cross_track_rmse_slip_m_ci95'] == pytest.approx(4.302653 * std / math.sqrt(3),
+    assert stats['cross_track_rmse_m_ci95'] == pytest.approx(4.302653 * std / math.sqrt(3),
                                                                   rel=1e-6)
     assert std > 0.0  # the seeds do differ
 

@@ -21,6 +21,7 @@ import warnings
 
 import numpy as np
 
+from adp_tracker.controllers.approach import ApproachSettings
 from adp_tracker.controllers.baseline_settings import (
     SLIP_COMPENSATIONS,
     LqrISettings,
@@ -43,6 +44,7 @@ from adp_tracker.controllers.settings import (
     rebuild,
     setting,
 )
+from adp_tracker.controllers.slip_observer import OBSERVER_FRAMES
 from adp_tracker.vehicle import VehicleConfig
 
 __all__ = ['ADP_CONTROLLERS', 'CONTROLLERS', 'DEPRECATED_NAMES', 'FILTER_INITS',
@@ -134,8 +136,13 @@ class RobustSettings(CheckedSection):
         'exact', 'input matrix g of the policy: at the heading error (exact) or at e_ψ (crab)',
         choices=POLICY_INPUT_MATRICES)
     turn_steer_margin: float = setting(
-        0.85, 'share of the steering limit a turn under slip may need (speeds up if more)', '-',
-        min_value=0.0, max_value=1.0, min_exclusive=True)
+        0.85, 'unused since the turn margin is derived (turn_headroom_share); kept for one '
+        'release', '-', min_value=0.0, max_value=1.0, min_exclusive=True)
+    turn_headroom_share: float = setting(
+        0.5, "share of a turn's steering headroom (steering limit minus the path's own "
+        'steering) the slip feed-forward may take', '-', min_value=0.0, max_value=1.0)
+    slip_frame: str = setting('body', 'frame the velocity slip is held constant in: body or '
+                              'world', choices=OBSERVER_FRAMES)
 
 
 @dataclass(frozen=True)
@@ -151,7 +158,8 @@ class FinishSettings(CheckedSection):
 
     tolerance_m: float = setting(0.1, 'finished within this of the path end', 'm',
                                  min_value=0.0, min_exclusive=True)
-    timeout_s: float = setting(10.0, 'finished this long after the schedule ended anyway', 's',
+    timeout_s: float = setting(10.0, 'stop this long after the schedule ended if no progress '
+                               '(paper_adp: anyway)', 's',
                                min_value=0.0, finite=True)
 
 
@@ -214,6 +222,7 @@ class ControllerConfig:
     lqr_i: LqrISettings = field(default_factory=LqrISettings)
     mpc: MpcSettings = field(default_factory=MpcSettings)
     learning: LearningSettings = field(default_factory=LearningSettings)
+    approach: ApproachSettings = field(default_factory=ApproachSettings)
 
     def __post_init__(self) -> None:
         check_fields(self)  # first: a bad 'controller' is named before the sections' types
@@ -224,7 +233,7 @@ class ControllerConfig:
                           ('finish', FinishSettings), ('geometric', GeometricSettings),
                           ('pure_pursuit', PurePursuitSettings), ('stanley', StanleySettings),
                           ('rpp', RppSettings), ('lqr_i', LqrISettings), ('mpc', MpcSettings),
-                          ('learning', LearningSettings)):
+                          ('learning', LearningSettings), ('approach', ApproachSettings)):
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f'{name}: must be a {cls.__name__}, got {getattr(self, name)!r}')
 
