@@ -379,4 +379,8 @@ def compute_metrics(run: RunData, windows: Mapping[str, tuple[float, float]] | N
         out['effort'] = whole.get(
             'effort', effort_metrics(run.cmd_t_s, run.cmd, run.end_s))
     out['completion'] = completion_metrics(run, errors)
+    if run.weights.size and run.weights.ndim == 2:
+        # how the critic learnt: total and last-60 s change of the weights (settling)
+        from adp_tracker.controllers.learning import convergence_summary  # noqa: PLC0415
+        out['weights'] = convergence_summary(run.weights_t_s, run.weights)
     return out

@@ -197,3 +197,16 @@ def test_compute_metrics_reports_completion_of_every_run() -> None:
     assert m['completion']['completed'] and not m['completion']['stalled']
     standing = compute_metrics(RunData(t_s=t, q=np.repeat(q[:1], t.size, axis=0), path=ref))
     assert standing['completion']['stalled'] and not standing['completion']['completed']
+
+
+def test_the_weights_settling_is_in_the_metrics() -> None:
+    # weights that move for 20 s and then hold: the last 60 s hold none of the change
+    t = np.arange(0.0, 100.0, 1.0)
+    w = np.ones((t.size, 10))
+    w[:, 0] += np.minimum(t, 20.0) / 20.0
+    m = compute_metrics(make_run(weights_t_s=t, weights=w,
+                                 weight_labels=tuple(f'w{i}' for i in range(10))))
+    assert m['weights']['total_change'] == pytest.approx(1.0)
+    assert m['weights']['relative_change'] == pytest.approx(1.0 / math.sqrt(10.0))
+    assert m['weights']['settled_share'] == pytest.approx(0.0)
+    assert 'weights' not in compute_metrics(make_run())
