@@ -1,20 +1,19 @@
 """The `controller` node: odometry + reference path in, (v, δ̇) commands out.
 
-Subscribes `odom` (nav_msgs/Odometry), `joint_states` (the steering angle) and
-`reference_path` (nav_msgs/Path, latched). Publishes `cmd_vel` (Twist: linear.x = speed,
-angular.z = steering rate), `critic_weights`, `tracking_error` (labelled Float64MultiArray),
-`cross_track_error` (Float64, positive = left of the path) and `controller_status` (String,
-latched, published when it changes).
+In: `odom`, `joint_states` (steering angle), `reference_path` (latched). Out: the command of
+``command_type`` (:mod:`adp_tracker.commands`; TwistStamped on `cmd_vel` stamped with the
+odometry stamp it answers by default), `critic_weights`, `critic_convergence` (controllers
+with ``convergence()``), `tracking_error`, `cross_track_error` (positive = left of the path),
+`controller_status` (latched, on change), `/diagnostics` (:mod:`.controller_diagnostics`).
 
 ``control_trigger``: ``timer`` runs the control step at ``control_rate_hz`` on the node clock
 (sim time with use_sim_time) using the latest odometry; ``odometry`` runs it once per odometry
 stamp, as soon as the steering angle of the same stamp is in, which with the simulator's
 lockstep mode makes a ROS run reproduce the batch runner exactly.
 
-Parameters: one per dotted setting of :class:`~adp_tracker.controllers.ControllerConfig`
-(``critic.eta``, ``model.limits.speed_max_m_s``, ...; nested mappings in a params file become
-these names) with unit, range and choices; the old flat names (``eta``, ...) are accepted for
-one release (warning; applied to the dotted name). Bad values are refused with the reason.
+Parameters: :mod:`adp_tracker.controller_params` (dotted controller settings, old flat names
+for one release, the node's own); unknown params-file keys are warned about. Services
+(``~/reset_critic``, ``~/set_adaptation``): :mod:`adp_tracker.controller_services`.
 
 Safety (:mod:`adp_tracker.governor`): every command is finite and within ``model.limits.*``
 and ``governor.accel_max_m_s2`` (inside the read-only ``robot.*``; status ``clipped`` when
@@ -26,14 +25,13 @@ is decoded and built in a worker thread (the old one tracked meanwhile; the swap
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 import math
 import sys
 import threading
 import time
 from typing import Any
 
-from geometry_msgs.msg import Twist, Vector3
 from nav_msgs.msg import Odometry, Path
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -46,10 +44,22 @@ from std_srvs.srv import SetBool, Trigger
 from adp_tracker import governor as gov
 from adp_tracker import interfaces as itf
 from adp_tracker import rosutil as ru
+from adp_tracker.commands import COMMAND_TOPICS, build_command
+from adp_tracker.controller_diagnostics import ControllerHealth
+from adp_tracker.controller_params import (
+    ALL_PARAMS,
+    AT_START_ONLY,
+    CONTROLLER_PARAMS,
+    DEPRECATED_PARAMS,
+    NODE_PARAMS,
+    TRIGGERS,
+    command_message_class,
+    deprecated_value,
+)
+from adp_tracker.controller_services import CriticServices
 from adp_tracker.controllers import (
     DEPRECATED_NAMES,
     PARAMETER_SPECS,
-    SETTING_DEFAULTS,
     STATUS_NO_PATH,
     STATUS_SATURATED,
     STATUS_STALE_ODOMETRY,
@@ -59,39 +69,18 @@ from adp_tracker.controllers import (
     TrackingController,
     make_controller,
 )
-from adp_tracker.controllers.settings import SettingValue, coerce
+from adp_tracker.diagnostics import DiagnosticsPublisher, Status
 from adp_tracker.msgconv import quaternion_to_yaw, stamp_to_s
+from adp_tracker.param_overrides import warn_unknown_parameters
 from adp_tracker.path import ReferencePath, path_from_arrays
 
 __all__ = ['CONTROLLER_PARAMS', 'DEPRECATED_PARAMS', 'NODE_PARAMS', 'TIME_JUMP_BACK_S',
            'TRIGGERS', 'WATCHDOG_PERIOD_S', 'ControllerNode', 'main']
 
-TRIGGERS = ('timer', 'odometry')
 #: odometry older than the last one by more than this [s] means time restarted
 TIME_JUMP_BACK_S = 1.0
 #: period of the wall-clock check for odometry that stopped arriving [s]
 WATCHDOG_PERIOD_S = 0.05
-#: the controller configuration, one parameter per dotted setting (``critic.eta``, ...)
-CONTROLLER_PARAMS = tuple(
-    ru.Param(spec.name, spec.default, spec.summary, spec.from_value, spec.to_value, spec.choices,
-             unit=spec.unit) for spec in PARAMETER_SPECS.values())
-#: the old flat names, accepted for one release: a value set is applied to the dotted name
-DEPRECATED_PARAMS = tuple(ru.Param(old, (), f'deprecated (accepted for one release): use {new}')
-                          for old, new in DEPRECATED_NAMES.items())
-NODE_PARAMS = (
-    ru.Param('control_rate_hz', 50.0, 'control loop rate (timer trigger)', 1.0, 2000.0, unit='Hz'),
-    ru.Param('control_trigger', 'timer', 'timer: fixed rate on the node clock; odometry: once '
-             'per odometry stamp (deterministic with the simulator in lockstep)',
-             choices=TRIGGERS),
-    ru.Param('odom_timeout_s', 0.5, 'odometry older than this on the node clock is stale: '
-             'zero command', 0.001, 60.0, unit='s'),
-    ru.Param('reference_speed_m_s', 0.5, 'speed profile for an unstamped reference path', 0.01,
-             10.0, unit='m/s'),
-) + tuple(ru.Param(p.name, p.default, p.description, p.min_value, p.max_value,
-                   read_only=p.read_only, unit=p.unit) for p in gov.SAFETY_PARAMETERS)
-_ALL_PARAMS = CONTROLLER_PARAMS + NODE_PARAMS + DEPRECATED_PARAMS
-#: parameters that cannot change while the node runs
-_AT_START_ONLY = ('control_trigger', 'control_rate_hz', 'unbounded_commands')
 _QUIET_STATUSES = frozenset((STATUS_TRACKING, STATUS_SATURATED, gov.STATUS_CLIPPED))
 
 
@@ -99,13 +88,7 @@ def _finite(values: object) -> bool:
     return bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
 
 
-def _deprecated_value(old: str, value: object) -> SettingValue:
-    """The value for the dotted name of the old flat parameter ``old`` set to ``value``."""
-    new = DEPRECATED_NAMES[old]
-    return coerce(f'{new} (given as {old})', value, SETTING_DEFAULTS[new])
-
-
-class ControllerNode(Node):
+class ControllerNode(CriticServices, Node):
     """Runs a :class:`TrackingController` (critic ADP by default) against the reference.
 
     ``governor`` counts what it clipped, ``gate`` holds the last accepted odometry and counts
@@ -115,8 +98,11 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('controller', **kwargs)
-        self._values = ru.declare_params(self, _ALL_PARAMS)
-        self._aliases = ru.ParamAliases(self, DEPRECATED_NAMES, _deprecated_value)
+        #: params-file / override keys the node does not declare (warned about, ignored)
+        self.unknown_parameters = warn_unknown_parameters(
+            self, (p.name for p in ALL_PARAMS), kwargs)
+        self._values = ru.declare_params(self, ALL_PARAMS)
+        self._aliases = ru.ParamAliases(self, DEPRECATED_NAMES, deprecated_value)
         self._aliases.apply_at_start(self._values)
         self.config = self._make_config(self._values)
         limits, check = gov.safety_settings(self._values)
@@ -129,7 +115,8 @@ class ControllerNode(Node):
         self._odom_wall: float | None = None  # wall time of the last finite odometry
         self._steer: dict[float, float] = {}  # stamp -> δ (the last few)
         self._steer_latest: tuple[float, float] | None = None
-        self._pending_odom: tuple[float, np.ndarray] | None = None
+        self._pending_odom: tuple[float, np.ndarray, Any] | None = None  # (t, pose, stamp)
+        self._odom_stamp: Any = None  # header stamp of the odometry being answered
         self._last_step_t: float | None = None
         self._last_status = ''
         self._last_publish_wall = -math.inf
@@ -143,11 +130,17 @@ class ControllerNode(Node):
                 f'reference path refused, keeping the last one: {exc}'), 'reference_path')
         self.add_pre_set_parameters_callback(self._aliases.pre_set)
         self.add_on_set_parameters_callback(
-            ru.on_set_validator(self, _ALL_PARAMS, self._validate))
+            ru.on_set_validator(self, ALL_PARAMS, self._validate))
         self.add_post_set_parameters_callback(self._after_set)
 
         pub, sub = self.create_publisher, self.create_subscription
-        self.cmd_pub = pub(Twist, itf.TOPIC_CMD_VEL, ru.RELIABLE_QOS)
+        self.command_type: str = self._values['command_type']
+        #: the topic commands are published on
+        self.cmd_topic = COMMAND_TOPICS[self.command_type]
+        self.cmd_pub = pub(command_message_class(self.command_type), self.cmd_topic,
+                           ru.RELIABLE_QOS)
+        self.convergence_pub = pub(Float64MultiArray, itf.TOPIC_CRITIC_CONVERGENCE,
+                                   ru.RELIABLE_QOS)
         self.weights_pub = pub(Float64MultiArray, itf.TOPIC_CRITIC_WEIGHTS, ru.RELIABLE_QOS)
         self.error_pub = pub(Float64MultiArray, itf.TOPIC_TRACKING_ERROR, ru.RELIABLE_QOS)
         self.cross_pub = pub(Float64, itf.TOPIC_CROSS_TRACK_ERROR, ru.RELIABLE_QOS)
@@ -163,17 +156,22 @@ class ControllerNode(Node):
             if self._values['control_trigger'] == 'timer' else None
         self._watchdog = self.create_timer(WATCHDOG_PERIOD_S, self._on_watchdog,
                                            clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.health = ControllerHealth()
+        self.diagnostics = DiagnosticsPublisher(self, self._diagnostics,
+                                                self._values['diagnostics_period_s'])
         if self.governor.limits is None:
             self.get_logger().error('unbounded_commands is true: commands are published WITHOUT '
                                     'limits (only non-finite ones become zero). Never on a robot.')
         self.get_logger().info(
             f'controller {self.config.controller} ({self._values["control_trigger"]} trigger, '
-            f'{self._values["control_rate_hz"]:g} Hz, limits {self.governor.limits}); '
-            f'waiting for {itf.TOPIC_REFERENCE_PATH}')
+            f'{self._values["control_rate_hz"]:g} Hz, {self.command_type} on '
+            f'{self.cmd_topic}, limits {self.governor.limits}); waiting for '
+            f'{itf.TOPIC_REFERENCE_PATH}')
 
     def destroy_node(self) -> None:
         """Stop the path worker, then destroy the node."""
         self.path_worker.stop()
+        self.diagnostics.destroy()
         super().destroy_node()
 
     # -- parameters -------------------------------------------------------------------------
@@ -182,7 +180,7 @@ class ControllerNode(Node):
         return ControllerConfig.from_mapping({name: values[name] for name in PARAMETER_SPECS})
 
     def _validate(self, values: dict[str, Any]) -> None:
-        for name in _AT_START_ONLY:
+        for name in AT_START_ONLY:
             if values[name] != self._values[name]:
                 raise ValueError(f'{name}: cannot change while running (restart the node)')
         self._aliases.check(values, self._values)
@@ -202,6 +200,7 @@ class ControllerNode(Node):
                 self.config = config
                 self.controller = make_controller(config)
                 self._weight_resets = 0
+                self.health.controller_restarted()
                 self._track(self.path)
                 self.get_logger().info(f'gains updated: controller {config.controller} '
                                        'restarted from its warm start')
@@ -261,8 +260,8 @@ class ControllerNode(Node):
                 for key in sorted(self._steer)[:-10]:
                     del self._steer[key]
             if self._pending_odom is not None and self._pending_odom[0] in self._steer:
-                pending, self._pending_odom = self._pending_odom, None
-                self._control(*pending)
+                (t_odom, pose, self._odom_stamp), self._pending_odom = self._pending_odom, None
+                self._control(t_odom, pose)
 
     def _on_odom(self, msg: Odometry) -> None:
         self.received[itf.TOPIC_ODOM] += 1
@@ -283,6 +282,8 @@ class ControllerNode(Node):
                 self._log('warning', 'order', f'ignoring out-of-order odometry (stamp {t:.3f} '
                           f's < {last_t:.3f} s)')
                 return
+            if verdict != 'jump' or self._values['control_trigger'] == 'odometry':
+                self._odom_stamp = msg.header.stamp  # what the next command answers
             if verdict == 'jump':
                 if self._values['control_trigger'] == 'odometry':
                     self._hold(gov.STATUS_ODOMETRY_JUMP, f'{self.gate.rejected}: rejected')
@@ -297,7 +298,7 @@ class ControllerNode(Node):
             if t in self._steer:
                 self._control(t, xy_theta)
             else:
-                self._pending_odom = (t, xy_theta)
+                self._pending_odom = (t, xy_theta, msg.header.stamp)
 
     def _restart(self) -> None:
         """Forget odometry, steering and step history; the controller back to its start."""
@@ -374,23 +375,34 @@ class ControllerNode(Node):
             self._log('info', 'clipped', f'command limited ({", ".join(cmd.clipped)}): v '
                       f'{out.speed_m_s:.4g} -> {cmd.speed_m_s:.4g} m/s, steering rate '
                       f'{out.steer_rate_rad_s:.4g} -> {cmd.steer_rate_rad_s:.4g} rad/s')
-        self._publish(cmd, out, status)
+        self.health.stepped(status, clock_t)
+        self._publish(cmd, out, status, delta, period)
 
     def _hold(self, status: str, why: str) -> None:
         self._log('warning', status, why)
-        self._publish_command(self.governor.stop())
+        steer = self._steer_latest[1] if self._steer_latest else 0.0
+        self._publish_command(self.governor.stop(), steer, 1.0 / self._values['control_rate_hz'])
+        self.health.held(status)
         # the slip observer must not read the zero as slip
         self.controller.command_applied(0.0, 0.0)
         self._publish_status(status)
 
-    def _publish_command(self, cmd: gov.GovernedCommand) -> None:
-        self.cmd_pub.publish(Twist(linear=Vector3(x=cmd.speed_m_s),
-                                   angular=Vector3(z=cmd.steer_rate_rad_s)))
+    def _publish_command(self, cmd: gov.GovernedCommand, steer_rad: float,
+                         period_s: float) -> None:
+        """The command as ``command_type``, stamped with the odometry it answers."""
+        self.cmd_pub.publish(build_command(
+            self.command_type, cmd.speed_m_s, cmd.steer_rate_rad_s, stamp=self._odom_stamp,
+            frame_id=itf.BASE_FRAME, steer_rad=steer_rad, period_s=period_s))
         self._last_publish_wall = time.monotonic()
         self.commands_published += 1
 
-    def _publish(self, cmd: gov.GovernedCommand, out: ControlOutput, status: str) -> None:
-        self._publish_command(cmd)
+    def _publish(self, cmd: gov.GovernedCommand, out: ControlOutput, status: str,
+                 steer_rad: float, period_s: float) -> None:
+        self._publish_command(cmd, steer_rad, period_s)
+        convergence = getattr(self.controller, 'convergence', None)
+        if callable(convergence):
+            labels, values = convergence()
+            self.convergence_pub.publish(ru.labelled_array(labels, values))
         if out.weights is not None and _finite(out.weights):
             self.weights_pub.publish(ru.labelled_array(self.controller.weight_labels,
                                                        out.weights.tolist()))
@@ -410,29 +422,21 @@ class ControllerNode(Node):
         self._last_status = status
         self.status_pub.publish(String(data=status))
 
-    # -- services ---------------------------------------------------------------------------
-    def _critic_call(self, response: Any, what: str, action: Callable[[], str]) -> Any:
-        """Answer a critic service: ``action()``'s message, or that it does nothing."""
+    def _diagnostics(self) -> list[Status]:
         with self._lock:
-            response.success = bool(self.controller.weight_labels)
-            response.message = action() if response.success else (
-                f'{self.config.controller} has no critic: {what} does nothing')
-        self._log('info' if response.success else 'warning', what, response.message)
-        return response
-
-    def _on_reset(self, request: Trigger.Request, response: Trigger.Response
-                  ) -> Trigger.Response:
-        def reset() -> str:
-            self.controller.reset()
-            return f'{self.config.controller}: critic reset to its warm start'
-        return self._critic_call(response, 'reset_critic', reset)
-
-    def _on_set_adaptation(self, request: SetBool.Request, response: SetBool.Response
-                           ) -> SetBool.Response:
-        def adapt() -> str:
-            self.controller.set_adaptation(bool(request.data))
-            return 'adaptation ' + ('resumed' if request.data else 'frozen')
-        return self._critic_call(response, 'set_adaptation', adapt)
+            return [self.health.status(
+                f'{self.get_name()}: controller', self._last_status or STATUS_NO_PATH,
+                self.controller, {
+                    'controller': self.config.controller, 'command_type': self.command_type,
+                    'command_topic': self.cmd_topic,
+                    'control_trigger': self._values['control_trigger'],
+                    'control_rate_hz': self._values['control_rate_hz'],
+                    'commands_published': self.commands_published,
+                    'odometry_received': self.received[itf.TOPIC_ODOM],
+                    'odometry_jumps_rejected': self.gate.n_rejected,
+                    'odometry_rejected_why': self.gate.rejected,
+                    'wrong_frame_messages': sum(self.frames.counts.values()),
+                    'has_path': self.path is not None})]
 
 
 def main(args: list[str] | None = None) -> None:

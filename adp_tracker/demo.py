@@ -97,6 +97,7 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
             nodes.append(sim)
             controller = ControllerNode(context=context, parameter_overrides=_overrides(
                 dict(scenario.controller), control_trigger='odometry',
+                command_type=sim.command_type,
                 control_rate_hz=scenario.control_rate_hz,
                 reference_speed_m_s=scenario.path['speed_m_s'],
                 unbounded_commands=unbounded_commands, **robot_parameters(scenario),
@@ -106,7 +107,7 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
                 dict(scenario.path), wheelbase_m=scenario.vehicle['wheelbase_m'], **sim_time))
             nodes.append(reference)
             recorder = RecorderNode(context=context, parameter_overrides=_overrides(
-                {}, bag_path=str(bag_path), **sim_time))
+                {}, bag_path=str(bag_path), command_type=sim.command_type, **sim_time))
             nodes.append(recorder)
         except (ValueError, ParameterException) as exc:
             hint = (' (demo: --unbounded-commands)' if 'unbounded_commands' in str(exc)
@@ -128,13 +129,13 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
         spin_until(lambda: controller.path is not None, 'the reference path', 20.0)
         spin_until(lambda: sim.odom_pub.get_subscription_count() >= 2
                    and sim.truth_pub.get_subscription_count() >= 1
-                   and sim.count_publishers('cmd_vel') >= 1
+                   and sim.count_publishers(sim.cmd_topic) >= 1
                    and controller.cmd_pub.get_subscription_count() >= 2,
                    'the nodes to connect', 20.0)
         sim.start()
         n_steps = scenario.n_steps
         gt_topic = '/' + 'ground_truth/odom'
-        cmd_topic = '/cmd_vel'
+        cmd_topic = '/' + sim.cmd_topic
         wall0 = time.monotonic()
         limit = timeout_s if timeout_s is not None else (
             scenario.duration_s * 1.5 + 60.0 if real_time else 30.0 + 0.05 * n_steps)

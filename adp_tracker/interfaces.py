@@ -2,9 +2,12 @@
 
 ROS-free on purpose: the offline analysis imports it without rclpy.
 
-Command convention: `geometry_msgs/Twist` on `cmd_vel` carries ``linear.x`` = forward speed of
-the rear-axle reference point in m/s and ``angular.z`` = *steering rate* dδ/dt in rad/s (not
-yaw rate): the paper's input U = [v, δ̇] (Eq. 1).
+Command convention (:mod:`adp_tracker.commands`): by default `geometry_msgs/TwistStamped` on
+`cmd_vel` (``command_type`` twist_stamped; stamp = the odometry stamp answered) whose
+``twist.linear.x`` = forward speed of the rear-axle reference point in m/s and
+``twist.angular.z`` = *steering rate* dδ/dt in rad/s (not yaw rate): the paper's input
+U = [v, δ̇] (Eq. 1). ``twist`` sends the same as a plain `Twist` (non-standard); ``ackermann``
+an `ackermann_msgs/AckermannDriveStamped` on `ackermann_cmd`.
 """
 
 from __future__ import annotations
@@ -15,7 +18,8 @@ __all__ = ['ODOM_FRAME', 'BASE_FRAME', 'STEERING_JOINT', 'TOPIC_CMD_VEL', 'TOPIC
            'TOPIC_GROUND_TRUTH', 'TOPIC_JOINT_STATES', 'TOPIC_SLIP_STATE',
            'TOPIC_CLOCK', 'TOPIC_REFERENCE_PATH', 'TOPIC_REFERENCE_POSE',
            'TOPIC_CRITIC_WEIGHTS', 'TOPIC_TRACKING_ERROR', 'TOPIC_CROSS_TRACK_ERROR',
-           'TOPIC_CONTROLLER_STATUS', 'MSG_TYPES', 'SLIP_STATE_LABELS',
+           'TOPIC_CONTROLLER_STATUS', 'TOPIC_CRITIC_CONVERGENCE',
+           'MSG_TYPES', 'SLIP_STATE_LABELS',
            'TRACKING_ERROR_LABELS']
 
 ODOM_FRAME: Final = 'odom'
@@ -35,9 +39,11 @@ TOPIC_CRITIC_WEIGHTS: Final = 'critic_weights'
 TOPIC_TRACKING_ERROR: Final = 'tracking_error'
 TOPIC_CROSS_TRACK_ERROR: Final = 'cross_track_error'
 TOPIC_CONTROLLER_STATUS: Final = 'controller_status'
+#: the critic's convergence (labelled: controllers.learning.CONVERGENCE_LABELS)
+TOPIC_CRITIC_CONVERGENCE: Final = 'critic_convergence'
 
 MSG_TYPES: Final[dict[str, str]] = {
-    TOPIC_CMD_VEL: 'geometry_msgs/msg/Twist',
+    TOPIC_CMD_VEL: 'geometry_msgs/msg/TwistStamped',
     TOPIC_ODOM: 'nav_msgs/msg/Odometry',
     TOPIC_GROUND_TRUTH: 'nav_msgs/msg/Odometry',
     TOPIC_JOINT_STATES: 'sensor_msgs/msg/JointState',
@@ -48,6 +54,7 @@ MSG_TYPES: Final[dict[str, str]] = {
     TOPIC_TRACKING_ERROR: 'std_msgs/msg/Float64MultiArray',
     TOPIC_CROSS_TRACK_ERROR: 'std_msgs/msg/Float64',
     TOPIC_CONTROLLER_STATUS: 'std_msgs/msg/String',
+    TOPIC_CRITIC_CONVERGENCE: 'std_msgs/msg/Float64MultiArray',
 }
 
 # Labels of the Float64MultiArray topics (layout.dim[0].label holds them joined by ',').

@@ -5,6 +5,10 @@ Each message is written as received, stamped with the node clock (sim time with
 ``storage_chunk_size_bytes`` or are ``flush_period_s`` old (steady wall clock): a crash loses
 at most that last chunk. ``close()`` (idempotent, also called by ``destroy_node``) finishes the
 bag with its summary and ``metadata.yaml``. ``main()`` closes the bag on SIGINT and SIGTERM.
+
+The command: a ``topics`` entry naming a command topic (``cmd_vel``, ``ackermann_cmd``) without
+a type records the topic and type of ``command_type`` (the controller's and the simulator's).
+`/diagnostics` about once a second of wall time: messages written, dropped, bytes, per topic.
 """
 
 from __future__ import annotations
@@ -25,18 +29,31 @@ from rclpy.signals import SignalHandlerOptions
 
 from adp_tracker import interfaces as itf
 from adp_tracker.bag import BagError, BagWriter, make_qos
+from adp_tracker.commands import COMMAND_MSG_TYPES, COMMAND_TOPICS, COMMAND_TYPES
+from adp_tracker.diagnostics import ERROR, OK, DiagnosticsPublisher, Status, ValueLike
+from adp_tracker.param_overrides import warn_unknown_parameters
 from adp_tracker.rosutil import LATCHED_QOS, RELIABLE_QOS, Param, declare_params, on_set_validator
+
+__all__ = ['DEFAULT_TOPICS', 'PARAMS', 'RecorderNode', 'main', 'message_class', 'parse_topics',
+           'resolve_bag_path']
 
 DEFAULT_TOPICS = (
     itf.TOPIC_ODOM, itf.TOPIC_GROUND_TRUTH, itf.TOPIC_CMD_VEL, itf.TOPIC_REFERENCE_PATH,
     itf.TOPIC_JOINT_STATES, itf.TOPIC_CRITIC_WEIGHTS, itf.TOPIC_TRACKING_ERROR,
     itf.TOPIC_CROSS_TRACK_ERROR, itf.TOPIC_CONTROLLER_STATUS, itf.TOPIC_SLIP_STATE,
+    itf.TOPIC_CRITIC_CONVERGENCE,
 )
 
 PARAMS = (
     Param('topics', DEFAULT_TOPICS,
-          "topics to record: names from interfaces.MSG_TYPES, or 'name:pkg/msg/Type'",
+          "topics to record: names from interfaces.MSG_TYPES, or 'name:pkg/msg/Type' (a "
+          'command topic without a type: the one of command_type)', read_only=True),
+    Param('command_type', 'twist_stamped', 'the command recorded (as the controller and the '
+          'simulator): twist_stamped (TwistStamped on cmd_vel), twist (Twist on cmd_vel), '
+          'ackermann (AckermannDriveStamped on ackermann_cmd)', choices=COMMAND_TYPES,
           read_only=True),
+    Param('diagnostics_period_s', 1.0, 'wall time between /diagnostics arrays (0 = none)',
+          0.0, 60.0, unit='s', read_only=True),
     Param('bag_path', '', "bag directory to create; '' = adp_run_YYYYmmdd_HHMMSS in the cwd",
           read_only=True),
     Param('on_existing', 'error', 'what to do when bag_path exists: refuse, or pick a new '
@@ -64,15 +81,22 @@ def message_class(msgtype: str) -> type:
         raise ValueError(f'topics: message type {msgtype!r} not found ({exc})') from exc
 
 
-def parse_topics(entries: list[str]) -> dict[str, str]:
-    """``['odom', 'x:std_msgs/msg/String']`` → ``{topic: msgtype}``; unknown names raise."""
+def parse_topics(entries: list[str], command_type: str = 'twist_stamped') -> dict[str, str]:
+    """``['odom', 'x:std_msgs/msg/String']`` → ``{topic: msgtype}``; unknown names raise.
+
+    An untyped command topic (``cmd_vel``, ``ackermann_cmd``) becomes the topic and type of
+    ``command_type``.
+    """
     out: dict[str, str] = {}
     for entry in entries:
         name, _, msgtype = entry.partition(':')
         name = name.strip()
         if not name:
             raise ValueError(f'topics: empty topic name in {entry!r}')
-        if not msgtype:
+        if not msgtype and name.lstrip('/') in COMMAND_TOPICS.values():
+            name = ('/' if name.startswith('/') else '') + COMMAND_TOPICS[command_type]
+            msgtype = COMMAND_MSG_TYPES[command_type]
+        elif not msgtype:
             msgtype = itf.MSG_TYPES.get(name.lstrip('/'), '')
             if not msgtype:
                 raise ValueError(f"topics: no known message type for {name!r}; write it as "
@@ -104,9 +128,12 @@ class RecorderNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
         self._writer: BagWriter | None = None
+        #: params-file / override keys the node does not declare (warned about, ignored)
+        self.unknown_parameters = warn_unknown_parameters(self, (p.name for p in PARAMS),
+                                                          kwargs)
         values = declare_params(self, PARAMS)
         self.add_on_set_parameters_callback(on_set_validator(self, PARAMS))
-        topics = parse_topics(list(values['topics']))
+        topics = parse_topics(list(values['topics']), values['command_type'])
         classes = {topic: message_class(msgtype) for topic, msgtype in topics.items()}
         requested = values['bag_path']
         self.bag_path = resolve_bag_path(requested, values['on_existing'])
@@ -117,7 +144,10 @@ class RecorderNode(Node):
             self.bag_path, chunk_size_bytes=values['storage_chunk_size_bytes'],
             flush_period_s=values['flush_period_s'])
         self.message_counts: dict[str, int] = {}
+        #: bytes of message data written per topic (CDR, as received)
+        self.bytes_written: dict[str, int] = {}
         self.dropped = 0
+        self.dropped_counts: dict[str, int] = {}
         self._names: dict[str, str] = {}
         try:
             for topic, msgtype in topics.items():
@@ -135,7 +165,8 @@ class RecorderNode(Node):
                 self._writer.add_topic(resolved, msgtype, make_qos(
                     reliable=True, transient_local=latched, depth=qos.depth))
                 self._names[topic] = resolved
-                self.message_counts[resolved] = 0
+                self.message_counts[resolved] = self.bytes_written[resolved] = 0
+                self.dropped_counts[resolved] = 0
         except Exception:
             self.close()
             raise
@@ -144,6 +175,9 @@ class RecorderNode(Node):
         self._flush_timer = self.create_timer(
             values['flush_period_s'], self._flush_if_due,
             clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._last_error = ''
+        self.diagnostics = DiagnosticsPublisher(self, self._diagnostics,
+                                                values['diagnostics_period_s'])
         self.get_logger().info(f'recording {len(topics)} topics to {self.bag_path}')
 
     @property
@@ -161,11 +195,30 @@ class RecorderNode(Node):
                 writer.write(resolved, max(0, self.get_clock().now().nanoseconds), data)
             except (BagError, OSError) as exc:
                 self.dropped += 1
+                self.dropped_counts[resolved] += 1
+                self._last_error = f'cannot write {resolved} to the bag: {exc}'
                 if self.dropped == 1:
-                    self.get_logger().error(f'cannot write {resolved} to the bag: {exc}')
+                    self.get_logger().error(self._last_error)
                 return
             self.message_counts[resolved] += 1
+            self.bytes_written[resolved] += len(data)
         return callback
+
+    def _diagnostics(self) -> list[Status]:
+        """The recorder's health: written, dropped, bytes, per topic counts."""
+        closed = self._writer is None or self._writer.closed
+        level, message = OK, ('closed' if closed else 'recording')
+        if self.dropped:
+            level, message = ERROR, f'{self.dropped} message(s) dropped: {self._last_error}'
+        values: dict[str, ValueLike] = {
+            'bag_path': str(self.bag_path), 'messages_written': self.message_count,
+            'messages_dropped': self.dropped, 'bytes_written': sum(self.bytes_written.values()),
+            'topics': len(self.message_counts)}
+        for topic, count in self.message_counts.items():
+            values[f'{topic} messages'] = count
+            values[f'{topic} dropped'] = self.dropped_counts[topic]
+        return [Status(name=f'{self.get_name()}: recorder', level=level, message=message,
+                       hardware_id='adp_tracker/recorder', values=values)]
 
     def _flush_if_due(self) -> None:
         if self._writer is not None:
@@ -194,6 +247,8 @@ class RecorderNode(Node):
     def destroy_node(self) -> None:
         """Close the bag, then destroy the node."""
         self.close()
+        if getattr(self, 'diagnostics', None) is not None:
+            self.diagnostics.destroy()
         super().destroy_node()
 
 

@@ -24,6 +24,7 @@ from rclpy.timer import Timer
 
 from adp_tracker import interfaces
 from adp_tracker.msgconv import ns_to_s, s_to_sec_nanosec, yaw_to_quaternion
+from adp_tracker.param_overrides import warn_unknown_parameters
 from adp_tracker.path import (
     PathError,
     ReferencePath,
@@ -131,6 +132,8 @@ class ReferenceNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('reference', **kwargs)
+        #: params-file / override keys the node does not declare (warned about, ignored)
+        self.unknown_parameters = warn_unknown_parameters(self, (p.name for p in PARAMS), kwargs)
         self._values = declare_params(self, PARAMS)
         self.path: ReferencePath = build_reference(self._values)
         self.path_msg: Path | None = None

@@ -10,6 +10,9 @@ controller:
     #                            | mpc | lqr_i | rpp (docs/comparison.md)
     control_rate_hz: 50.0
     control_trigger: timer     # timer | odometry (deterministic with the sim in lockstep)
+    command_type: twist_stamped  # twist_stamped (cmd_vel) | twist (cmd_vel, non-standard)
+    #                              | ackermann (ackermann_cmd); the same as the sim's
+    diagnostics_period_s: 1.0  # wall time between /diagnostics arrays (0 = none)
     odom_timeout_s: 0.5
     reference_speed_m_s: 0.5   # for an unstamped reference path
     model:                     # the controller's model of the robot

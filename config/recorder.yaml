@@ -6,7 +6,7 @@ recorder:
     topics:                      # names from interfaces.MSG_TYPES, or 'name:pkg/msg/Type'
       - odom
       - ground_truth/odom
-      - cmd_vel
+      - cmd_vel                  # the command of command_type (ackermann: ackermann_cmd)
       - reference_path
       - joint_states
       - critic_weights
@@ -14,6 +14,9 @@ recorder:
       - cross_track_error
       - controller_status
       - slip_state
+      - critic_convergence
+    command_type: twist_stamped  # twist_stamped | twist | ackermann: as the controller's
+    diagnostics_period_s: 1.0    # wall time between /diagnostics arrays (0 = none)
     bag_path: ''                 # '' = adp_run_YYYYmmdd_HHMMSS in the working directory
     on_existing: error           # error | rename (bag_path_1, _2, ...; logged)
     queue_depth: 1000            # subscription history depth (no drops on bursts)

@@ -3,26 +3,18 @@
 Every parameter has a description and a unit, numbers a range, strings their choices
 (``ros2 param describe /sim <name>`` shows them).
 
-rclpy ignores a params-file key no node declares. :func:`override_names` finds the keys the
-node's ROS arguments set (``--params-file`` sections whose node key matches the node,
-``-p name:=value``) with public APIs only: rclpy has no public accessor for the overrides a
-node received, so the arguments are read from ``sys.argv`` (what ``ros2 run`` and
-``ros2 launch`` pass) and from the node's own ``cli_args``/``parameter_overrides``. Arguments
-given only to ``rclpy.init(args=...)`` of an in-process context are not seen.
+:func:`override_names` and :func:`unknown_overrides` (the keys a node's ROS arguments set,
+and those that name no declared parameter) live in :mod:`adp_tracker.param_overrides`;
+re-exported here.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
 import math
-import re
-import sys
-
-from rclpy.parameter import Parameter, parameter_dict_from_yaml_file
-import yaml
 
 from adp_tracker import interfaces as itf
 from adp_tracker.commands import COMMAND_TYPES
+from adp_tracker.param_overrides import override_names, unknown_overrides
 from adp_tracker.rosutil import Param
 from sim_node.model import NOISE_MODELS, SIM_PARAMETER_DEFAULTS, SLIP_MODELS
 
@@ -47,7 +39,7 @@ PARAMS = (
           '(0 = never)', 0.0, 60.0, unit='s'),
     Param('duration_s', 0.0, 'sim time at which the simulation holds (0 = run forever)',
           0.0, INF, unit='s'),
-    Param('command_type', 'twist', 'command message: twist (Twist on cmd_vel, angular.z = '
+    Param('command_type', 'twist_stamped', 'command message: twist (Twist on cmd_vel, angular.z = '
           'steering RATE, non-standard), twist_stamped (TwistStamped on cmd_vel, stamp = the '
           'odometry stamp answered), ackermann (AckermannDriveStamped on ackermann_cmd)',
           choices=COMMAND_TYPES, read_only=True),
@@ -125,66 +117,3 @@ PARAMS = (
           "('' = no truth transform; ground_truth/odom then names base_frame)",
           read_only=True),
 )
-
-
-def _node_key_matches(key: str, node_fqn: str) -> bool:
-    """Match a params-file node key as rcl does: ``/**`` any namespaces, ``*`` one token."""
-    key = key if key.startswith('/') else '/' + key
-    pattern = re.escape(key).replace(r'/\*\*', '(?:/[^/]+)*').replace(r'\*', '[^/]+')
-    return re.fullmatch(pattern, node_fqn) is not None
-
-
-def _ros_arguments(argv: Sequence[str]) -> list[str]:
-    """The arguments between each ``--ros-args`` and the next ``--`` (or the end)."""
-    out: list[str] = []
-    inside = False
-    for arg in argv:
-        if arg == '--ros-args':
-            inside = True
-        elif arg == '--':
-            inside = False
-        elif inside:
-            out.append(arg)
-    return out
-
-
-def _file_keys(path: str, node_fqn: str) -> set[str]:
-    try:
-        with open(path, encoding='utf-8') as stream:
-            sections = yaml.safe_load(stream)
-        keys = [key for key in sections if _node_key_matches(str(key), node_fqn)]
-        return set(parameter_dict_from_yaml_file(path, target_nodes=keys)) if keys else set()
-    except (OSError, RuntimeError, TypeError, yaml.YAMLError):
-        return set()  # rcl itself reports a file it cannot use
-
-
-def override_names(node_fqn: str, argv: Sequence[str],
-                   parameter_overrides: Iterable[Parameter] = ()) -> set[str]:
-    """Parameter names set for the node ``node_fqn`` (e.g. '/sim') by ``argv``'s ROS args."""
-    names = {param.name for param in parameter_overrides}
-    args = _ros_arguments(argv)
-    for flag, value in zip(args, args[1:], strict=False):
-        if flag == '--params-file':
-            names |= _file_keys(value, node_fqn)
-        elif flag in ('-p', '--param') and ':=' in value:
-            name = value.split(':=', 1)[0]
-            node, _, name = name.rpartition(':')
-            if not node or _node_key_matches(node, node_fqn):
-                names.add(name)
-    return names
-
-
-def unknown_overrides(node_fqn: str, known: Iterable[str], cli_args: Sequence[str] = (),
-                      parameter_overrides: Iterable[Parameter] = (),
-                      use_global_arguments: bool = True) -> list[str]:
-    """The override names not in ``known`` (sorted), from sys.argv and the node's arguments.
-
-    Every node's own ``use_sim_time``, ``start_type_description_service`` and
-    ``qos_overrides.*`` count as known.
-    """
-    names = override_names(node_fqn, list(cli_args), parameter_overrides)
-    if use_global_arguments:
-        names |= override_names(node_fqn, sys.argv)
-    known_names = set(known) | {'use_sim_time', 'start_type_description_service'}
-    return sorted(name for name in names
-                  if name not in known_names and not name.startswith('qos_overrides.'))

@@ -52,6 +52,7 @@ from adp_tracker.commands import (
 from adp_tracker.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, Status
 from adp_tracker.msgconv import s_to_sec_nanosec
 from adp_tracker.optional import OptionalModuleError, optional_import
+from adp_tracker.param_overrides import warn_unknown_parameters
 from adp_tracker.rosutil import (
     RELIABLE_QOS,
     declare_params,
@@ -66,7 +67,7 @@ from sim_node.messages import (
     transform_message,
 )
 from sim_node.model import DivergedError, Simulator, sim_config_from_params
-from sim_node.params import PARAMS, unknown_overrides
+from sim_node.params import PARAMS
 
 __all__ = ['SimNode', 'main', 'PARAMS']
 
@@ -89,14 +90,7 @@ class SimNode(Node):
             raise ValueError('use_sim_time: the simulator owns /clock; run it with '
                              'use_sim_time:=false')
         #: params-file / override keys the node does not declare (warned about, ignored)
-        self.unknown_parameters = unknown_overrides(
-            self.get_fully_qualified_name(), (p.name for p in PARAMS),
-            kwargs.get('cli_args') or (), kwargs.get('parameter_overrides') or (),
-            kwargs.get('use_global_arguments', True))
-        if self.unknown_parameters:
-            self.get_logger().warning(
-                f'ignoring unknown parameter(s) {", ".join(self.unknown_parameters)}: the sim '
-                'declares no such parameter (misspelt, or meant for another node?)')
+        self.unknown_parameters = warn_unknown_parameters(self, (p.name for p in PARAMS), kwargs)
         self._values = declare_params(self, PARAMS)
         self.sim = Simulator(sim_config_from_params(self._values))
         self.add_on_set_parameters_callback(

@@ -111,6 +111,12 @@ def path_msg(t_s: float, arrays: dict[str, np.ndarray]) -> PathMsg:
     return PathMsg(header=header(t_s), poses=poses)
 
 
+def twist_stamped_msg(t_s: float, speed_m_s: float, steer_rate_rad_s: float) -> TwistStamped:
+    """``cmd_vel`` as the controller publishes it by default (stamp = the odometry it answers)."""
+    return TwistStamped(header=header(t_s, itf.BASE_FRAME),
+                        twist=twist_msg(speed_m_s, steer_rate_rad_s))
+
+
 def pose_stamped_msg(t_s: float, x_m: float, y_m: float, yaw_rad: float) -> PoseStamped:
     """``geometry_msgs/PoseStamped`` as a rosbags message."""
     return PoseStamped(header=header(t_s), pose=pose(x_m, y_m, yaw_rad))
@@ -142,7 +148,7 @@ def _run_events(run: RunData, state_topic: str, path_arrays: dict[str, np.ndarra
         if np.isfinite(delta):
             events.append((t, 1, itf.TOPIC_JOINT_STATES, joint_state_msg(t, delta)))
     for t, u in zip(run.cmd_t_s, run.cmd, strict=True):
-        events.append((t, 2, itf.TOPIC_CMD_VEL, twist_msg(u[0], u[1])))
+        events.append((t, 2, itf.TOPIC_CMD_VEL, twist_stamped_msg(t, u[0], u[1])))
     for t, active in zip(run.slip_t_s, run.slip_active, strict=True):
         values = [float(active)] + [0.0] * (len(itf.SLIP_STATE_LABELS) - 1)
         events.append((t, 3, itf.TOPIC_SLIP_STATE,

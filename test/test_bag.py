@@ -30,7 +30,9 @@ def sample_messages() -> dict[str, object]:
     arrays = {'t_s': np.array([1.0, 1.5, 2.0]), 'x_m': np.array([0.0, 0.1, 0.2]),
               'y_m': np.array([0.0, 0.5, 1.0]), 'yaw_rad': np.array([1.2, 1.3, 1.4])}
     return {
-        itf.TOPIC_CMD_VEL: bm.twist_msg(0.45, -0.3),
+        itf.TOPIC_CMD_VEL: bm.twist_stamped_msg(3.25, 0.45, -0.3),
+        itf.TOPIC_CRITIC_CONVERGENCE: bm.labelled_array_msg(('dw_10s', 'residual_rms'),
+                                                            [0.01, 0.2]),
         itf.TOPIC_ODOM: bm.odometry_msg(3.25, 1.5, -2.0, 0.7, 0.5, 0.1),
         itf.TOPIC_GROUND_TRUTH: bm.odometry_msg(3.25, 1.49, -2.01, 0.69),
         itf.TOPIC_JOINT_STATES: bm.joint_state_msg(3.25, 0.123),
@@ -102,15 +104,15 @@ def test_mcap_package_reads_the_same_bag(all_types_bag: tuple[Path, dict]) -> No
     bag, msgs = all_types_bag
     got = {m.channel.topic: m for m in reader.read_ros2_messages(str(bag / 'all.mcap'))}
     assert set(got) == set(msgs)
-    assert got[itf.TOPIC_CMD_VEL].ros_msg.linear.x == 0.45
-    assert got[itf.TOPIC_CMD_VEL].ros_msg.angular.z == -0.3
+    assert got[itf.TOPIC_CMD_VEL].ros_msg.twist.linear.x == 0.45
+    assert got[itf.TOPIC_CMD_VEL].ros_msg.twist.angular.z == -0.3
     odom = got[itf.TOPIC_ODOM].ros_msg
     assert (odom.pose.pose.position.x, odom.header.stamp.sec) == (1.5, 3)
     assert got[itf.TOPIC_JOINT_STATES].ros_msg.name == [itf.STEERING_JOINT]
     assert list(got[itf.TOPIC_CRITIC_WEIGHTS].ros_msg.data) == list(np.arange(10.0))
     assert got[itf.TOPIC_CONTROLLER_STATUS].ros_msg.data == 'tracking'
     assert len(got[itf.TOPIC_REFERENCE_PATH].ros_msg.poses) == 3
-    assert got[itf.TOPIC_CMD_VEL].schema.name == 'geometry_msgs/msg/Twist'
+    assert got[itf.TOPIC_CMD_VEL].schema.name == 'geometry_msgs/msg/TwistStamped'
 
 
 def test_read_run_rebuilds_the_run(tmp_path: Path) -> None:

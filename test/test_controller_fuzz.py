@@ -14,7 +14,7 @@ import math
 import random
 
 from conftest import spin_until
-from geometry_msgs.msg import PoseStamped, Twist
+from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry, Path
 import pytest
 import rclpy
@@ -115,7 +115,8 @@ class Probe:
         self.node = node = rclpy.create_node('fuzz_probe', context=ros_context)
         executor.add_node(node)
         self.cmd: list = []
-        node.create_subscription(Twist, 'cmd_vel', self.cmd.append, RELIABLE_QOS)
+        node.create_subscription(TwistStamped, 'cmd_vel', lambda m: self.cmd.append(m.twist),
+                                 RELIABLE_QOS)
         self.path_pub = node.create_publisher(Path, 'reference_path', LATCHED_QOS)
         self.odom_pub = node.create_publisher(Odometry, 'odom', RELIABLE_QOS)
         self.joint_pub = node.create_publisher(JointState, 'joint_states', RELIABLE_QOS)

@@ -4,7 +4,7 @@ import math
 import pathlib
 
 from conftest import spin_until
-from geometry_msgs.msg import PoseStamped, Twist
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 import numpy as np
 import pytest
@@ -14,6 +14,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, String
 from std_srvs.srv import SetBool
 
+from adp_tracker.commands import COMMAND_TOPICS, command_class, stamp_ns
 from adp_tracker.controller_node import ControllerNode
 from adp_tracker.controllers import ControllerConfig
 from adp_tracker.msgconv import s_to_sec_nanosec, yaw_to_quaternion
@@ -39,12 +40,16 @@ def path_msg(arrays):
 class Probe:
     """Publishes the reference; records the controller's outputs."""
 
-    def __init__(self, ros_context, executor, n_rows=None, t_start_s=0.0):
+    def __init__(self, ros_context, executor, n_rows=None, t_start_s=0.0,
+                 command_type='twist_stamped'):
         self.node = rclpy.create_node('probe', context=ros_context)
         executor.add_node(self.node)
         self.cmd, self.cross, self.status, self.weights = [], [], [], []
         n = self.node
-        n.create_subscription(Twist, 'cmd_vel', self.cmd.append, RELIABLE_QOS)
+        # the twists kept (c.linear.x is the speed), ackermann messages as they are; stamps
+        self.stamps = []
+        n.create_subscription(command_class(command_type), COMMAND_TOPICS[command_type],
+                              self._on_cmd, RELIABLE_QOS)
         n.create_subscription(Float64, 'cross_track_error', lambda m: self.cross.append(m.data),
                               RELIABLE_QOS)
         n.create_subscription(String, 'controller_status', lambda m: self.status.append(m.data),
@@ -55,6 +60,11 @@ class Probe:
         if n_rows is not None:
             self.path = vineyard_path(VineyardConfig(n_rows=n_rows, t_start_s=t_start_s))
             self.path_pub.publish(path_msg(self.path.to_arrays(0.05)))
+
+    def _on_cmd(self, msg):
+        if hasattr(msg, 'header'):
+            self.stamps.append(stamp_ns(msg.header.stamp))
+        self.cmd.append(getattr(msg, 'twist', msg))
 
 
 class Feeder:

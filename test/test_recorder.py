@@ -21,7 +21,7 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 
 from builtin_interfaces.msg import Time  # noqa: E402
-from geometry_msgs.msg import PoseStamped, Twist  # noqa: E402
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from nav_msgs.msg import Path as PathMsg  # noqa: E402
 from rclpy.node import Node  # noqa: E402
@@ -33,6 +33,7 @@ from std_msgs.msg import Float64, String  # noqa: E402
 from adp_tracker import interfaces as itf  # noqa: E402
 from adp_tracker.bag import BagError, iter_messages, read_raw, read_run, typestore  # noqa: E402
 from adp_tracker.bag.writer import MESSAGE_RECORD_OVERHEAD_BYTES  # noqa: E402
+from adp_tracker.controllers.learning import CONVERGENCE_LABELS  # noqa: E402
 from adp_tracker.recorder_node import RecorderNode, parse_topics, resolve_bag_path  # noqa: E402
 from adp_tracker.rosutil import LATCHED_QOS, RELIABLE_QOS, labelled_array  # noqa: E402
 
@@ -46,8 +47,9 @@ def stamp(t_s: float) -> Time:
 
 def rclpy_messages() -> dict[str, object]:
     """One distinctive rclpy message per topic of interfaces.MSG_TYPES."""
-    twist = Twist()
-    twist.linear.x, twist.angular.z = 0.45, -0.3
+    twist = TwistStamped()   # the default command_type
+    twist.header.stamp, twist.header.frame_id = stamp(3.25), 'base_link'
+    twist.twist.linear.x, twist.twist.angular.z = 0.45, -0.3
     odom = Odometry()
     odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp(3.25), 'odom', 'base'
     odom.pose.pose.position.x, odom.pose.pose.position.y = 1.5, -2.0
@@ -83,6 +85,7 @@ def rclpy_messages() -> dict[str, object]:
                                                  np.linspace(-1.0, 1.0, 7)),
         itf.TOPIC_CROSS_TRACK_ERROR: Float64(data=-0.042),
         itf.TOPIC_CONTROLLER_STATUS: String(data='tracking'),
+        itf.TOPIC_CRITIC_CONVERGENCE: labelled_array(CONVERGENCE_LABELS, range(7)),
     }
 
 
@@ -157,7 +160,7 @@ def test_latched_path_published_before_the_recorder(ros_context, executor,
 
 def test_log_time_is_the_node_clock(ros_context, executor, tmp_path: Path) -> None:
     node = recorder(ros_context, tmp_path / 'sim', topics=[itf.TOPIC_CMD_VEL],
-                    use_sim_time=True)
+                    use_sim_time=True, command_type='twist')
     pub_node = Node('clock', context=ros_context)
     executor.add_node(node)
     executor.add_node(pub_node)
@@ -229,7 +232,8 @@ def start_recorder(ros_context, bag: Path, *params: str) -> subprocess.Popen:
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONPATH=str(REPO))
     cmd = [sys.executable, '-m', 'adp_tracker.recorder_node', '--ros-args',
            '-p', f'bag_path:={bag}', '-p', 'use_sim_time:=false',
-           '-p', f"topics:=['{itf.TOPIC_CMD_VEL}', '{itf.TOPIC_ODOM}']"]
+           '-p', f"topics:=['{itf.TOPIC_CMD_VEL}', '{itf.TOPIC_ODOM}']",
+           '-p', 'command_type:=twist']
     for param in params:
         cmd += ['-p', param]
     return subprocess.Popen(cmd, env=env, cwd=REPO, stdout=subprocess.PIPE,

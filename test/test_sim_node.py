@@ -39,7 +39,7 @@ class Driver:
     """A test node: records odometry and /clock; in lockstep answers each odom with a command."""
 
     def __init__(self, ros_context, executor, command=(0.5, 0.0), answer=True,
-                 command_type='twist'):
+                 command_type='twist_stamped'):
         self.node = executor_node = __import__('rclpy').create_node(
             'driver', context=ros_context)
         executor.add_node(executor_node)
@@ -249,7 +249,7 @@ def test_lockstep_republishes_an_unanswered_state_without_advancing(ros_context,
     def answer_all_but_the_first(msg):
         deliveries.append(msg)
         if len(deliveries) > 1:  # the controller "misses" the first state
-            driver.send(0.5, 0.0)
+            driver.send(0.5, 0.0, stamp=msg.header.stamp)
     driver.node.create_subscription(Odometry, 'odom', answer_all_but_the_first, RELIABLE_QOS)
     assert spin_until(executor, lambda: len(driver.odom) >= 12, timeout_s=20.0)
     stamps = [stamp_to_s(m.header.stamp) for m in driver.odom[:12]]
