@@ -14,7 +14,7 @@ Empty lists / 'default' mean "the formulation's default" (paper: Eq. 29; robust:
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 import math
 from types import MappingProxyType
 import warnings
@@ -228,14 +228,11 @@ class ControllerConfig:
         check_fields(self)  # first: a bad 'controller' is named before the sections' types
         if is_plugin(self.controller):
             load_plugin(self.controller)  # a plugin that cannot be used is refused now
-        for name, cls in (('model', VehicleConfig), ('critic', CriticSettings),
-                          ('robust', RobustSettings), ('paper', PaperSettings),
-                          ('finish', FinishSettings), ('geometric', GeometricSettings),
-                          ('pure_pursuit', PurePursuitSettings), ('stanley', StanleySettings),
-                          ('rpp', RppSettings), ('lqr_i', LqrISettings), ('mpc', MpcSettings),
-                          ('learning', LearningSettings), ('approach', ApproachSettings)):
-            if not isinstance(getattr(self, name), cls):
-                raise ValueError(f'{name}: must be a {cls.__name__}, got {getattr(self, name)!r}')
+        for section in fields(self):  # every section is of its declared class
+            cls = section.default_factory
+            if isinstance(cls, type) and not isinstance(getattr(self, section.name), cls):
+                raise ValueError(f'{section.name}: must be a {cls.__name__}, got '
+                                 f'{getattr(self, section.name)!r}')
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, object], *,
