@@ -22,8 +22,13 @@ __all__ = ['ALL_PARAMS', 'AT_START_ONLY', 'CONTROLLER_PARAMS', 'DEPRECATED_PARAM
 
 TRIGGERS: Final = ('timer', 'odometry')
 #: the controller configuration, one parameter per dotted setting (``critic.eta``, ...)
+#: (``controller`` also takes a plugin ``package.module:ClassName``: its built-in names are
+#: listed in the description, and ControllerConfig refuses an unusable one with the reason)
 CONTROLLER_PARAMS = tuple(
-    Param(spec.name, spec.default, spec.summary, spec.from_value, spec.to_value, spec.choices,
+    Param(spec.name, spec.default,
+          spec.summary + (f' — one of: {", ".join(spec.choices)}' if spec.name == 'controller'
+                          else ''),
+          spec.from_value, spec.to_value, () if spec.name == 'controller' else spec.choices,
           unit=spec.unit) for spec in PARAMETER_SPECS.values())
 #: the old flat names, accepted for one release: a value set is applied to the dotted name
 DEPRECATED_PARAMS = tuple(Param(old, (), f'deprecated (accepted for one release): use {new}')

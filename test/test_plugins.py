@@ -43,3 +43,45 @@ def test_make_controller_builds_the_plugin_with_the_config():
     controller = make_controller(config)
     assert type(controller).__name__ == 'HeadingPursuit'
     assert controller.model.wheelbase_m == 1.1
+
+
+def test_a_plugin_runs_in_the_controller_node(executor, ros_context):
+    from conftest import spin_until
+    from geometry_msgs.msg import TwistStamped
+    from nav_msgs.msg import Odometry
+    from nav_msgs.msg import Path as PathMsg
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+
+    from adp_tracker.controller_node import ControllerNode
+    from adp_tracker.msgconv import yaw_to_quaternion
+    from adp_tracker.path import VineyardConfig, vineyard_path
+    from adp_tracker.reference_node import path_message
+    from adp_tracker.rosutil import LATCHED_QOS, RELIABLE_QOS
+
+    node = ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter('controller', value=PLUGIN), Parameter('control_trigger', value='odometry')])
+    executor.add_node(node)
+    assert type(node.controller).__name__ == 'HeadingPursuit'
+    probe = __import__('rclpy').create_node('probe', context=ros_context)
+    executor.add_node(probe)
+    commands: list = []
+    probe.create_subscription(TwistStamped, 'cmd_vel', commands.append, RELIABLE_QOS)
+    path_pub = probe.create_publisher(PathMsg, 'reference_path', LATCHED_QOS)
+    odom_pub = probe.create_publisher(Odometry, 'odom', RELIABLE_QOS)
+    joint_pub = probe.create_publisher(JointState, 'joint_states', RELIABLE_QOS)
+    joint = JointState(name=['steering_joint'], position=[0.0])
+    joint.header.stamp.sec = 1
+    ref = vineyard_path(VineyardConfig(), wheelbase_m=0.8)
+    path_pub.publish(path_message(ref, 0.05, probe.get_clock().now().to_msg()))
+    assert spin_until(executor, lambda: node.path is not None, timeout_s=10.0)
+    odom = Odometry()
+    odom.header.frame_id = 'odom'
+    odom.header.stamp.sec = 1
+    odom.pose.pose.position.x = 0.05
+    qx, qy, qz, qw = yaw_to_quaternion(1.5)
+    odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = qz, qw
+    assert spin_until(executor, lambda: (joint_pub.publish(joint), odom_pub.publish(odom),
+                                         bool(commands))[2], timeout_s=10.0)
+    # the plugin's law: at the reference speed, steering toward the row
+    assert commands[-1].twist.linear.x == pytest.approx(0.5, abs=0.05)
