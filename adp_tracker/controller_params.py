@@ -13,6 +13,7 @@ from typing import Final
 from adp_tracker import governor as gov
 from adp_tracker.commands import COMMAND_TYPES, command_class
 from adp_tracker.controllers import DEPRECATED_NAMES, PARAMETER_SPECS, SETTING_DEFAULTS
+from adp_tracker.controllers.plugins import PLUGIN_PATTERN
 from adp_tracker.controllers.settings import SettingValue, coerce
 from adp_tracker.optional import OptionalModuleError
 from adp_tracker.rosutil import Param
@@ -22,14 +23,12 @@ __all__ = ['ALL_PARAMS', 'AT_START_ONLY', 'CONTROLLER_PARAMS', 'DEPRECATED_PARAM
 
 TRIGGERS: Final = ('timer', 'odometry')
 #: the controller configuration, one parameter per dotted setting (``critic.eta``, ...)
-#: (``controller`` also takes a plugin ``package.module:ClassName``: its built-in names are
-#: listed in the description, and ControllerConfig refuses an unusable one with the reason)
+#: (``controller`` also takes a plugin ``package.module:ClassName``; ControllerConfig refuses
+#: an unusable one with the reason)
 CONTROLLER_PARAMS = tuple(
-    Param(spec.name, spec.default,
-          spec.summary + (f' — one of: {", ".join(spec.choices)}' if spec.name == 'controller'
-                          else ''),
-          spec.from_value, spec.to_value, () if spec.name == 'controller' else spec.choices,
-          unit=spec.unit) for spec in PARAMETER_SPECS.values())
+    Param(spec.name, spec.default, spec.summary, spec.from_value, spec.to_value, spec.choices,
+          unit=spec.unit, also_pattern=PLUGIN_PATTERN.pattern if spec.name == 'controller'
+          else '') for spec in PARAMETER_SPECS.values())
 #: the old flat names, accepted for one release: a value set is applied to the dotted name
 DEPRECATED_PARAMS = tuple(Param(old, (), f'deprecated (accepted for one release): use {new}')
                           for old, new in DEPRECATED_NAMES.items())

@@ -74,6 +74,8 @@ class Param:
     max_value: float | None = None
     choices: tuple[str, ...] = ()
     read_only: bool = False
+    #: a string matching this regular expression is allowed besides ``choices``
+    also_pattern: str = ''
     unit: str = ''
 
     def descriptor(self) -> ParameterDescriptor:
@@ -100,7 +102,9 @@ class Param:
 
     def check(self, value: object) -> None:
         """Raise ValueError naming the parameter if ``value`` is not allowed."""
-        if self.choices and value not in self.choices:
+        if self.choices and value not in self.choices and not (
+                self.also_pattern and isinstance(value, str)
+                and re.fullmatch(self.also_pattern, value)):
             raise ValueError(f'{self.name}: {value!r} is not one of {list(self.choices)}')
         if isinstance(value, float) and math.isnan(value):
             raise ValueError(f'{self.name}: NaN is not allowed')

@@ -151,12 +151,13 @@ def bench_ros(sim_s: float, lockstep: bool) -> float:
             Parameter('real_time_factor', value=0.0), Parameter('lockstep', value=lockstep)])
         # lockstep with an answering listener gives exactly one odom per period: the sim is
         # paced by the slowest part of the loop, as in the demo
-        from geometry_msgs.msg import Twist
-        pub = listener.create_publisher(Twist, 'cmd_vel', RELIABLE_QOS)
-        cmd = Twist()
-        cmd.linear.x = 0.5
+        from geometry_msgs.msg import TwistStamped  # the default command_type
+        pub = listener.create_publisher(TwistStamped, 'cmd_vel', RELIABLE_QOS)
 
-        def answer(_msg: Odometry) -> None:
+        def answer(msg: Odometry) -> None:
+            cmd = TwistStamped()
+            cmd.header.stamp = msg.header.stamp  # the state it answers (lockstep matching)
+            cmd.twist.linear.x = 0.5
             pub.publish(cmd)
         listener.create_subscription(Odometry, 'ground_truth/odom', answer, RELIABLE_QOS)
         executor.add_node(sim)
