@@ -104,6 +104,7 @@ def one_run(n_poses: int, before_s: float, after_s: float, pythonpath: str,
         controller = subprocess.Popen(
             [sys.executable, '-m', 'adp_tracker.controller_node', '--ros-args',
              '-p', 'control_trigger:=timer', '-p', f'control_rate_hz:={RATE_HZ}',
+             '-p', 'command_type:=twist',  # what this probe subscribes to
              *(arg for param in ros_params for arg in ('-p', param))],
             env=env, cwd=pythonpath, stdout=subprocess.DEVNULL, stderr=log)
         context = Context()

@@ -42,7 +42,7 @@ def one_kill(seconds: float, flush_period_s: float) -> tuple[int, int]:
         proc = subprocess.Popen(
             [sys.executable, '-m', 'adp_tracker.recorder_node', '--ros-args',
              '-p', f'bag_path:={bag}', '-p', f'flush_period_s:={flush_period_s}',
-             '-p', "topics:=['odom', 'cmd_vel']"],
+             '-p', "topics:=['odom', 'cmd_vel']", '-p', 'command_type:=twist'],
             env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         context = Context()
         rclpy.init(context=context)
