@@ -26,6 +26,7 @@ is decoded and built in a worker thread (the old one tracked meanwhile; the swap
 from __future__ import annotations
 
 from collections.abc import Mapping
+import gc
 import math
 import sys
 import threading
@@ -223,15 +224,15 @@ class ControllerNode(CriticServices, Node):
         frame_id, arrays = ru.path_arrays_from_cdr(data)
         path = path_from_arrays(arrays, wheelbase_m=self.config.model.wheelbase_m,
                                 speed_m_s=self._values['reference_speed_m_s'])
+        gc.freeze()  # its ~10^5 long-lived objects out of the cyclic GC: no later stall
         with self._lock:
             self._check_frame(itf.TOPIC_REFERENCE_PATH, frame_id)
             if not self._track(path):
                 self._track(self.path)  # back to the old one
                 return
             self.path = path
-        self.get_logger().info(
-            f'reference: {path.length_m:.2f} m, t = {path.t_start_s:.2f} .. '
-            f'{path.t_end_s:.2f} s ({arrays["x_m"].size} poses)')
+        self.get_logger().info(f'reference: {path.length_m:.2f} m, t = {path.t_start_s:.2f} .. '
+                               f'{path.t_end_s:.2f} s ({arrays["x_m"].size} poses)')
 
     def _track(self, path: ReferencePath | None) -> bool:
         """The controller tracks ``path`` (lock held); False (logged) if it refuses it."""
