@@ -26,7 +26,7 @@ SCRIPTS = {  # block name -> command (relative to the repo)
     'controller': ['bench/bench_controller.py'],
     'path': ['bench/bench_path.py'],
     'recorder': ['bench/bench_recorder_kill.py'],
-    'compare': ['bench/compare_controllers.py'],
+    'compare': ['bench/compare_controllers.py', '--write-docs'],  # → docs/comparison.md
     'sweep': ['bench/bench_sweep.py'],
     'analyze': ['bench/bench_analyze.py'],
     'envelope': ['bench/envelope.py'],
@@ -58,7 +58,7 @@ def main() -> int:
         if proc.returncode != 0:
             print(proc.stderr[-3000:], file=sys.stderr)
             return proc.returncode
-        if not args.no_docs:
+        if not args.no_docs and name != 'compare':  # compare writes docs/comparison.md
             markdown = name in ('compare', 'learning', 'learning_measured')
             body = text if markdown else f'```\n{text}\n```'
             replace_block(doc, name, f'`{" ".join(SCRIPTS[name])}` ({machine}, {wall:.0f} s)'
