@@ -60,3 +60,17 @@ def spin_until(executor: object, predicate: Callable[[], bool], timeout_s: float
             return False
         executor.spin_once(timeout_sec=0.01)
     return True
+
+
+@pytest.fixture(scope='module')
+def vineyard():
+    """The default vineyard reference, analytic (module-scoped: the path tests share it)."""
+    from adp_tracker.path import VineyardConfig, vineyard_path
+    return vineyard_path(VineyardConfig())
+
+
+@pytest.fixture(scope='module')
+def rebuilt(vineyard):
+    """The same path rebuilt from its poses every 5 cm, as a subscriber rebuilds it."""
+    from adp_tracker.path import path_from_arrays
+    return path_from_arrays(vineyard.to_arrays(0.05))

@@ -19,15 +19,7 @@ from adp_tracker.path import (
     vineyard_path,
 )
 
-
-@pytest.fixture(scope='module')
-def vineyard():
-    return vineyard_path(VineyardConfig())
-
-
-@pytest.fixture(scope='module')
-def rebuilt(vineyard):
-    return path_from_arrays(vineyard.to_arrays(0.05))
+# fixtures `vineyard` (the analytic path) and `rebuilt` (from its poses): conftest.py
 
 
 def joins(path):

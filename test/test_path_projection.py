@@ -8,17 +8,9 @@ import numpy as np
 import pytest
 
 from adp_tracker.angles import wrap_angle
-from adp_tracker.path import VineyardConfig, path_from_arrays, tracking_errors, vineyard_path
+from adp_tracker.path import path_from_arrays, tracking_errors
 
-
-@pytest.fixture(scope='module')
-def vineyard():
-    return vineyard_path(VineyardConfig())
-
-
-@pytest.fixture(scope='module')
-def rebuilt(vineyard):
-    return path_from_arrays(vineyard.to_arrays(0.05))
+# fixtures `vineyard` (the analytic path) and `rebuilt` (from its poses): conftest.py
 
 
 # ----------------------------------------------------------------------------- projection
