@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from adp_tracker.msgconv import path_to_arrays
 from adp_tracker.path.errors import PathError
 from adp_tracker.path.poses import path_from_arrays
 from adp_tracker.path.reference import ReferencePath
@@ -52,17 +53,8 @@ def bag_path_arrays(bag: str, topic: str = '') -> dict[str, NDArray[np.float64]]
         raise PathError(f'path.bag {bag}: {exc}') from exc
     if not messages:
         raise PathError(f'path.bag {bag}: no message on {wanted[0]}')
-    msg = messages[-1]  # a rosbags nav_msgs/msg/Path
-    n = len(msg.poses)
-    out = {key: np.empty(n) for key in ('t_s', 'x_m', 'y_m', 'yaw_rad')}
-    for i, pose in enumerate(msg.poses):
-        stamp = pose.header.stamp
-        o = pose.pose.orientation
-        out['t_s'][i] = stamp.sec + 1e-9 * stamp.nanosec
-        out['x_m'][i] = pose.pose.position.x
-        out['y_m'][i] = pose.pose.position.y
-        out['yaw_rad'][i] = np.arctan2(2.0 * (o.w * o.z + o.x * o.y),
-                                       1.0 - 2.0 * (o.y * o.y + o.z * o.z))
+    out = path_to_arrays(messages[-1])  # a rosbags nav_msgs/msg/Path (duck-typed)
+    n = out['t_s'].size
     if n and not np.any(out['t_s'] != out['t_s'][0]):
         del out['t_s']  # all stamps equal (typically zero): an unstamped path
     return out
