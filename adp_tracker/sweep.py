@@ -13,8 +13,9 @@ machine runs unchanged on many.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 import csv
 from dataclasses import dataclass, replace
 import itertools
@@ -30,12 +31,16 @@ import yaml
 from adp_tracker.batch import RunResult, evaluate, markdown_table
 from adp_tracker.scenario import Scenario, ScenarioError, parse_set
 
-__all__ = ['SEED_KEY', 'RunSpec', 'group_stats', 'parse_axis', 'parse_seeds', 'plot_sweep',
-           'run_specs', 'sweep_specs', 'write_stats']
+__all__ = ['SEED_KEY', 'SINGLE_THREAD_ENV', 'RunSpec', 'group_stats', 'parse_axis',
+           'parse_seeds', 'plot_sweep', 'process_pool', 'run_specs', 'sweep_specs',
+           'write_stats']
 
 #: the field a seed sweep varies (the simulator's odometry noise seed)
 SEED_KEY = 'sim.noise_seed'
 #: result-row columns summarised per group (the rest are labels or bookkeeping)
+#: thread counts a pool worker's BLAS gets unless the user set them: a run's matrices are
+#: 10 × 10, so BLAS threads only spin on the cores the other workers need
+SINGLE_THREAD_ENV = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
 STAT_COLUMNS = ('lost', 'cross_track_rmse_m', 'cross_track_max_m',
                 'cross_track_iae_m_s', 'along_track_rmse_m', 'int_v2', 'int_steer_rate2')
 
@@ -142,13 +147,31 @@ def run_specs(specs: Sequence[RunSpec], *, jobs: int = 1, executor: str = '',
                 finished(position, _run_one(spec), position + 1)
         else:
             workers = min(jobs if jobs > 0 else (os.cpu_count() or 1), total)
-            context = multiprocessing.get_context('forkserver')
-            with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+            with process_pool(workers) as pool:
                 _collect({pool.submit(_run_one, s): i for i, s in enumerate(specs)}, finished)
     finally:
         if bar is not None:
             bar.close()
     return [r for r in results if r is not None]
+
+
+@contextmanager
+def process_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
+    """The sweep's pool: ``workers`` processes (``forkserver``), single-threaded BLAS.
+
+    The variables of :data:`SINGLE_THREAD_ENV` the user has not set are ``1`` in the
+    environment while the pool starts its processes (and the forkserver, if this starts it),
+    then removed again; this process's own BLAS is already loaded and keeps its threads.
+    """
+    added = [name for name in SINGLE_THREAD_ENV if name not in os.environ]
+    os.environ.update(dict.fromkeys(added, '1'))
+    try:
+        context = multiprocessing.get_context('forkserver')
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+            yield pool
+    finally:
+        for name in added:
+            os.environ.pop(name, None)
 
 
 def _collect(futures: Mapping[Future[RunResult], int],

@@ -12,7 +12,6 @@ updates rejected and weight resets) and the suite's verdict against the targets 
 from __future__ import annotations
 
 import argparse
-from concurrent.futures import ProcessPoolExecutor
 import os
 from pathlib import Path
 import statistics
@@ -83,7 +82,7 @@ def main() -> None:
                                                          'seed': seed}, scenario))
     t0 = time.perf_counter()
     jobs = args.jobs if args.jobs > 0 else (os.cpu_count() or 1)
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
+    with sweeps.process_pool(jobs) as pool:   # forkserver, single-threaded BLAS
         results = list(pool.map(run_case, specs))
     wall = time.perf_counter() - t0
     table: dict[tuple[str, str], list[dict[str, float]]] = {}

@@ -83,6 +83,32 @@ def test_the_pool_gives_the_serial_results(tmp_path):
     assert metrics_of(pooled) == metrics_of(serial)
 
 
+def test_pool_workers_run_single_threaded_blas():
+    """Pool workers get OPENBLAS/OMP/MKL_NUM_THREADS=1 unless the user set one.
+
+    A worker's BLAS threads spin on the core another worker needs (the 2-core speed-up was
+    1.58x). In a fresh interpreter: the forkserver keeps the environment it was started with.
+    """
+    import os  # noqa: PLC0415
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    script = (
+        'import json, os\n'
+        'from adp_tracker import sweep\n'
+        'with sweep.process_pool(1) as pool:\n'
+        '    seen = {n: pool.submit(os.getenv, n).result() for n in sweep.SINGLE_THREAD_ENV}\n'
+        'print(json.dumps([seen, os.getenv("OPENBLAS_NUM_THREADS")]))\n')
+    env = {k: v for k, v in os.environ.items() if k not in sweeps.SINGLE_THREAD_ENV}
+    env['MKL_NUM_THREADS'] = '3'                              # the user's choice is kept
+    env['PYTHONPATH'] = str(CONFIG.parent) + os.pathsep + env.get('PYTHONPATH', '')
+    out = subprocess.run([sys.executable, '-c', script], env=env, capture_output=True,
+                         text=True, timeout=120, check=True)
+    seen, parent_after = json.loads(out.stdout.strip().splitlines()[-1])
+    assert seen == {'OPENBLAS_NUM_THREADS': '1', 'OMP_NUM_THREADS': '1', 'MKL_NUM_THREADS': '3'}
+    assert parent_after is None                           # this process's environment restored
+
+
 def test_dask_gives_the_serial_results():
     distributed = pytest.importorskip('dask.distributed')
     specs = sweeps.sweep_specs(short_scenario(), {'sim.slip_amplitude': [0.1, 0.3]})
