@@ -188,6 +188,13 @@ class Critic:
         self._r = np.asarray(config.r_diag, dtype=float)
         self._r_inv_half = 0.5 / self._r
         self._lhs = np.empty((k, k))
+        self._eye = np.eye(k)
+        # M = ∇²V̂ from W in one product: M_ii = 2W_ii, M_ij = M_ji = W_ij (one term each)
+        self._w_to_m = np.zeros((k, n * n))
+        self._w_to_m[np.arange(k), self._flat_ij] += 1.0
+        self._w_to_m[np.arange(k), self._flat_ji] += 1.0
+        self._decay_dt_s = math.nan        # the period the cached filter factors are for
+        self._decay = self._gain = 0.0
         self.labels = weight_labels(n)
         self.n_resets = 0
         #: updates skipped because they would make V̂ indefinite (require_positive_definite)
@@ -281,9 +288,12 @@ class Critic:
         cfg = self.config
         if not dt_s > 0.0:
             return False
-        eta = cfg.eta
-        decay = math.exp(-eta * dt_s)
-        gain = (1.0 - decay) / eta if eta > 0.0 else dt_s
+        if dt_s != self._decay_dt_s:   # the period rarely changes: cache its factors
+            eta = cfg.eta
+            self._decay = math.exp(-eta * dt_s)
+            self._gain = (1.0 - self._decay) / eta if eta > 0.0 else dt_s
+            self._decay_dt_s = dt_s
+        decay, gain = self._decay, self._gain
         e_f = self.e_filter
         e_f *= decay
         e_f += np.multiply.outer(gain * a, a)
@@ -306,7 +316,7 @@ class Critic:
             # (I + ξΔt·E) is symmetric positive definite: Cholesky solve (LAPACK dposv)
             lhs = self._lhs
             np.multiply(e_mat, step, out=lhs)
-            lhs.flat[::lhs.shape[0] + 1] += 1.0
+            lhs += self._eye               # (cheaper than adding 1 on lhs.flat[::k + 1])
             _, w_new, info = lapack.dposv(lhs, self.weights - step * o_vec)
             if info != 0:
                 return self._reset_weights('non-finite or indefinite filter state')
@@ -318,10 +328,7 @@ class Critic:
         if norm_sq > cfg.weight_norm_max ** 2:
             return self._reset_weights('weight norm above weight_norm_max')
         if cfg.require_positive_definite:
-            m = np.zeros_like(self._grad_matrix)
-            flat = m.reshape(-1)
-            flat[self._flat_ij] = w_new
-            flat[self._flat_ji] += w_new
+            m = (w_new @ self._w_to_m).reshape(self._grad_matrix.shape)
             if lapack.dpotrf(m)[1] != 0:      # M = 2P not positive definite
                 self.n_rejected += 1
                 return False
