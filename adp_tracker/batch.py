@@ -95,12 +95,12 @@ def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = 
     warnings: list[str] = []
     for k in range(n + 1):
         t = sim.t_s
-        t_s[k], q[k], slip[k] = _stamp_roundtrip(t), sim.state, sim.slip_now()[0]
+        t_s[k], q[k], slip[k] = _stamp_roundtrip(t), sim.state, sim.slip_active
         meas = sim.measure()
         meas[2] = _yaw_roundtrip(meas[2])
         try:
             out = controller.step(t_s[k], meas, period)
-            if not np.all(np.isfinite(q[k])):
+            if not all(map(math.isfinite, q[k].tolist())):
                 raise ValueError('the state is no longer finite')
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
             # the loop broke down (diverged): keep what was simulated up to here

@@ -106,7 +106,7 @@ def bench_batch(repeats: int, profile: bool) -> None:
           f'({", ".join(f"{w:.3f}" for w in walls)}), CPU {statistics.median(cpus):.3f} s '
           f'(target <= 0.5 s)')
     controller = type(make_controller(scenario.controller_config()))
-    owners = [(Simulator, 'advance'), (Simulator, 'measure'), (Simulator, 'slip_now'),
+    owners = [(Simulator, 'advance'), (Simulator, 'measure'), (Simulator, 'slip_active'),
               (Simulator, 'state'), (controller, 'step')]
     with timed(owners) as spent:
         t0 = time.perf_counter()

@@ -81,7 +81,7 @@ def _own_loop(scenario: Scenario, path: ReferencePath) -> RunData:
     t, q = np.empty(n + 1), np.empty((n + 1, 4))
     slip = np.empty(n + 1, dtype=bool)
     for k in range(n + 1):
-        t[k], q[k], slip[k] = sim.t_s, sim.state, sim.slip_now()[0]
+        t[k], q[k], slip[k] = sim.t_s, sim.state, sim.slip_active
         out = ctrl.step(t[k], sim.measure(), dt)
         if k < n:
             sim.advance(out.speed_m_s, out.steer_rate_rad_s, dt)

@@ -358,6 +358,11 @@ class Simulator:
         v, rate = self._last_command
         return integrator.rates(self._x, v, rate, self._config, self._t_s)
 
+    @property
+    def slip_active(self) -> bool:
+        """Whether a slip segment acts now (``slip_now()[0]`` without the rates)."""
+        return self._config.slip.active(self._t_s)
+
     def slip_now(self) -> tuple[bool, float, float, float, float]:
         """(active, ẋ, ẏ, θ̇, δ̇) slip contributions at the current state and time."""
         cfg = self._config
