@@ -82,8 +82,13 @@ def test_twist_stamped_and_twist_drive_the_same_run(ros_context, executor):
         for node in list(executor.get_nodes()):
             executor.remove_node(node)
             node.destroy_node()
-    n = min(len(runs['twist']), len(runs['twist_stamped']))
-    np.testing.assert_array_equal(runs['twist'][:n], runs['twist_stamped'][:n])
+    # the states are polled between spins, so a loaded machine may skip a step in one run:
+    # compare the states at the sim times both runs saw
+    twist = {row[0]: row for row in runs['twist']}
+    stamped = {row[0]: row for row in runs['twist_stamped']}
+    common = sorted(set(twist) & set(stamped))
+    assert len(common) >= 100
+    np.testing.assert_array_equal([twist[t] for t in common], [stamped[t] for t in common])
 
 
 def diagnostics_of(ros_context, executor, name):
