@@ -168,7 +168,7 @@ def robot_arc_length(run: RunData, errors: Mapping[str, np.ndarray],
     """
     if run.path is None or 'along_track' not in errors:
         return np.full(run.t_s.size, np.nan)
-    s_ref = np.array([run.path.sample(float(t)).s_m for t in run.t_s])
+    s_ref = np.array([run.path.schedule_s(t) for t in run.t_s.tolist()])
     s = np.asarray(errors['along_track'], dtype=float) + s_ref
     cross = np.asarray(errors['cross_track'], dtype=float)
     with np.errstate(invalid='ignore'):
@@ -234,7 +234,7 @@ def completion_metrics(run: RunData, errors: Mapping[str, np.ndarray] | None = N
         first = int(np.argmax(done))
         out.update(completed=True, t_complete_s=float(t[first]))
         n_active = first
-    s_ref = np.array([path.sample(float(tk)).s_m for tk in t[:n_active]])
+    s_ref = np.array([path.schedule_s(tk) for tk in t[:n_active].tolist()])
     demanded = s_ref > reached[:n_active] + stall_progress_m   # the schedule is ahead
     starts = [_first_stall(t[:n_active], reached, demanded, run.q, window, stall_progress_m,
                            moving)

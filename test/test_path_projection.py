@@ -121,3 +121,15 @@ def test_point_s_is_the_geometry_of_sample_s(vineyard, rebuilt):
             x, y, th, k = path.point_s(s)
             np.testing.assert_allclose([x, y, th], ref.q[:3], atol=1e-12)
             assert k == ref.curvature_1_m
+
+
+def test_schedule_s_is_the_samples_arc_length(vineyard, rebuilt):
+    """schedule_s(t) (metrics' cheap s_ref) = sample(t).s_m exactly, outside the schedule too."""
+    for path in (vineyard, rebuilt):
+        times = np.concatenate(([path.t_start_s - 5.0, path.t_start_s, path.t_end_s,
+                                 path.t_end_s + 3.0], np.linspace(path.t_start_s, path.t_end_s,
+                                                                  997)))
+        assert [path.schedule_s(t) for t in times.tolist()] == \
+            [path.sample(t).s_m for t in times.tolist()]
+    with pytest.raises(ValueError, match='finite'):
+        vineyard.schedule_s(math.nan)

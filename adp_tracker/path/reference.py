@@ -122,6 +122,16 @@ class ReferencePath:
         s, v = self._prof.at(t_s)
         return self._make(t_s, min(max(s, 0.0), self.length_m), v)
 
+    def schedule_s(self, t_s: float) -> float:
+        """The schedule's arc length at time ``t_s`` [m]: ``sample(t_s).s_m`` without the pose."""
+        if not math.isfinite(t_s):
+            raise ValueError(f't_s: must be finite, got {t_s}')
+        if t_s < self.t_start_s:
+            return 0.0
+        if t_s >= self.t_end_s:
+            return self.length_m
+        return min(max(self._prof.at(t_s)[0], 0.0), self.length_m)
+
     def sample_s(self, s_m: float) -> ReferenceSample:
         """The reference at arc length ``s_m`` (clamped); ``t_s`` is its arrival time."""
         if not math.isfinite(s_m):
