@@ -20,9 +20,9 @@ from adp_tracker.scenario import load_scenario
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def one_run_compute_s(repeat: int = 3) -> list[float]:
+def one_run_compute_s(repeat: int = 3, **overrides: object) -> list[float]:
     """Wall time of ``run_scenario`` on vineyard.yaml (140 s) inside this process."""
-    scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml'])
+    scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml'], overrides)
     run_scenario(scenario)  # warm caches and imports
     times = []
     for _ in range(repeat):
@@ -49,6 +49,10 @@ def main() -> None:
     print(f'one 140 s vineyard run (run_scenario, in process): median '
           f'{statistics.median(times):.3f} s of {len(times)} (min {min(times):.3f} s); '
           f'target <= 0.5 s')
+    # how much of it is learning: the same run without any critic update
+    frozen = one_run_compute_s(**{'controller.controller': 'frozen_adp'})
+    print(f'  the same run with frozen_adp (no critic update): median '
+          f'{statistics.median(frozen):.3f} s (min {min(frozen):.3f} s)')
     n = 4 if args.quick else 16
     serial, m1 = sweep_wall_s(n, jobs=1)
     pooled, m2 = sweep_wall_s(n, jobs=2)

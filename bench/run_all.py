@@ -33,6 +33,7 @@ SCRIPTS = {  # block name -> command (relative to the repo)
     'large_path': ['bench/bench_large_path.py'],
     'learning': ['bench/learning_suite.py'],
     'learning_measured': ['bench/learning_suite.py', '--mode', 'measured'],
+    'learning_paper': ['bench/learning_paper_slip.py'],
 }
 
 
@@ -59,7 +60,7 @@ def main() -> int:
             print(proc.stderr[-3000:], file=sys.stderr)
             return proc.returncode
         if not args.no_docs and name != 'compare':  # compare writes docs/comparison.md
-            markdown = name in ('compare', 'learning', 'learning_measured')
+            markdown = name in ('compare', 'learning', 'learning_measured', 'learning_paper')
             body = text if markdown else f'```\n{text}\n```'
             replace_block(doc, name, f'`{" ".join(SCRIPTS[name])}` ({machine}, {wall:.0f} s)'
                           f'\n\n{body}')
