@@ -94,6 +94,7 @@ def bench_batch(repeats: int, profile: bool) -> None:
     from adp_tracker.scenario import load_scenario
     from sim_node.model import Simulator
     scenario = load_scenario([SCENARIO])
+    run_scenario(scenario)  # warm caches (as bench_sweep does)
     walls, cpus = [], []
     for _ in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
