@@ -6,7 +6,8 @@ runs); the same list gives the same metrics whichever executor runs it (each run
 deterministic: seeded noise, fixed-step physics), so ``--jobs 2`` or a cluster only changes
 the wall time. Executors: ``jobs=1`` runs in this process; ``jobs=N`` a
 :class:`ProcessPoolExecutor` (``forkserver`` start method: workers never inherit a live ROS
-context or its threads); ``executor='dask://HOST:PORT'`` a :class:`dask.distributed.Client`
+context or its threads; single-threaded BLAS, :func:`process_pool`);
+``executor='dask://HOST:PORT'`` a :class:`dask.distributed.Client`
 of that scheduler (its futures interface is the pool's), so a study that outgrows one
 machine runs unchanged on many.
 """
@@ -37,10 +38,11 @@ __all__ = ['SEED_KEY', 'SINGLE_THREAD_ENV', 'RunSpec', 'group_stats', 'parse_axi
 
 #: the field a seed sweep varies (the simulator's odometry noise seed)
 SEED_KEY = 'sim.noise_seed'
-#: result-row columns summarised per group (the rest are labels or bookkeeping)
 #: thread counts a pool worker's BLAS gets unless the user set them: a run's matrices are
-#: 10 × 10, so BLAS threads only spin on the cores the other workers need
+#: tiny, and a threaded call (scipy's Riccati solve) leaves OpenBLAS threads spinning ~0.1 s
+#: on the core another worker needs
 SINGLE_THREAD_ENV = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
+#: result-row columns summarised per group (the rest are labels or bookkeeping)
 STAT_COLUMNS = ('lost', 'cross_track_rmse_m', 'cross_track_max_m',
                 'cross_track_iae_m_s', 'along_track_rmse_m', 'int_v2', 'int_steer_rate2')
 
