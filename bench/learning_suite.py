@@ -3,8 +3,9 @@
 Learning against the same warm start with adaptation off, on model errors a warm start cannot
 know (actuator lags, steering gain, wheelbase, a slip ramp, a poor warm start), 3 seeds each.
 
-Prints one Markdown table (cross-track RMSE / max during slip, the weights' relative change,
-updates rejected and weight resets) and the suite's verdict against the targets of issue 10.
+Prints one Markdown table (cross-track RMSE / max during slip, the weights' relative change
+and settling, weight resets counted as returns to the warm start; rejected updates are not
+in a batch run's data) and the suite's verdict against the targets of issue 10.
 
     PYTHONPATH=. .venv/bin/python bench/learning_suite.py [--seeds 3] [--jobs 0] [--quick]
 """
