@@ -94,7 +94,8 @@ class Feeder:
 
 
 def make_loop(ros_context, executor, initial=(0.0, 0.0, math.pi / 2, 0.0), controller_params=(),
-              **sim_params):
+              before_sim=None, **sim_params):
+    """Controller and lockstep sim on ``executor``; ``before_sim(controller)`` runs between."""
     sim_overrides = {
         'real_time_factor': 0.0, 'lockstep': True, 'slip_model': 'none',
         'noise_position_m': 0.0, 'noise_heading_rad': 0.0,
@@ -104,6 +105,8 @@ def make_loop(ros_context, executor, initial=(0.0, 0.0, math.pi / 2, 0.0), contr
         Parameter('use_sim_time', value=True), Parameter('control_trigger', value='odometry'),
         *(Parameter(k, value=v) for k, v in dict(controller_params).items())])
     executor.add_node(controller)
+    if before_sim is not None:
+        before_sim(controller)
     sim = SimNode(context=ros_context, parameter_overrides=[
         Parameter(k, value=v) for k, v in sim_overrides.items()])
     executor.add_node(sim)

@@ -37,11 +37,16 @@ NODES = {'controller': ControllerNode, 'sim': SimNode, 'recorder': RecorderNode,
 def run_loop(ros_context, executor, command_type, t_end_s=4.0):
     """Controller → sim in lockstep with ``command_type``; the states and the command stamps."""
     probe = Probe(ros_context, executor, n_rows=1, command_type=command_type)
+
+    def path_received(controller):
+        # the sim starts once the controller has the path: otherwise the steps answered
+        # with zero before it arrives shift the run by a load-dependent time
+        assert spin_until(executor, lambda: controller.path is not None, 10.0)
+
     sim, controller = make_loop(ros_context, executor, initial=(0.3, 0.0, math.pi / 2, 0.0),
                                 controller_params={'command_type': command_type},
-                                command_type=command_type)
+                                before_sim=path_received, command_type=command_type)
     states = []
-    assert spin_until(executor, lambda: controller.path is not None, 10.0)
 
     def advanced():
         if not states or states[-1][0] != sim.sim.t_s:
@@ -83,7 +88,7 @@ def test_twist_stamped_and_twist_drive_the_same_run(ros_context, executor):
             executor.remove_node(node)
             node.destroy_node()
     # the states are polled between spins, so a loaded machine may skip a step in one run:
-    # compare the states at the sim times both runs saw
+    # compare the states at the sim times both runs saw (both start with the path in hand)
     twist = {row[0]: row for row in runs['twist']}
     stamped = {row[0]: row for row in runs['twist_stamped']}
     common = sorted(set(twist) & set(stamped))
