@@ -49,8 +49,7 @@ demo: build
 	. install/setup.sh && install/adp_tracker/lib/adp_tracker/demo $(DEMO_ARGS)
 
 paper: build
-	. install/setup.sh && install/adp_tracker/lib/adp_tracker/demo --scenario config/paper.yaml \
-		--unbounded-commands
+	. install/setup.sh && install/adp_tracker/lib/adp_tracker/demo --scenario config/paper.yaml
 
 # benchmarks print numbers (no timed tests); this also writes them into docs/benchmarks.md
 bench: build

@@ -51,15 +51,12 @@ from adp_tracker.controller_params import (
     ALL_PARAMS,
     AT_START_ONLY,
     CONTROLLER_PARAMS,
-    DEPRECATED_PARAMS,
     NODE_PARAMS,
     TRIGGERS,
     command_message_class,
-    deprecated_value,
 )
 from adp_tracker.controller_services import CriticServices
 from adp_tracker.controllers import (
-    DEPRECATED_NAMES,
     PARAMETER_SPECS,
     STATUS_NO_PATH,
     STATUS_SATURATED,
@@ -75,7 +72,7 @@ from adp_tracker.msgconv import quaternion_to_yaw, stamp_to_s
 from adp_tracker.param_overrides import warn_unknown_parameters
 from adp_tracker.path import ReferencePath, path_from_arrays
 
-__all__ = ['CONTROLLER_PARAMS', 'DEPRECATED_PARAMS', 'NODE_PARAMS', 'TIME_JUMP_BACK_S',
+__all__ = ['CONTROLLER_PARAMS', 'NODE_PARAMS', 'TIME_JUMP_BACK_S',
            'TRIGGERS', 'WATCHDOG_PERIOD_S', 'ControllerNode', 'main']
 
 #: odometry older than the last one by more than this [s] means time restarted
@@ -103,8 +100,6 @@ class ControllerNode(CriticServices, Node):
         self.unknown_parameters = warn_unknown_parameters(
             self, (p.name for p in ALL_PARAMS), kwargs)
         self._values = ru.declare_params(self, ALL_PARAMS)
-        self._aliases = ru.ParamAliases(self, DEPRECATED_NAMES, deprecated_value)
-        self._aliases.apply_at_start(self._values)
         self.config = self._make_config(self._values)
         limits, check = gov.safety_settings(self._values)
         self.governor = gov.CommandGovernor(limits)
@@ -129,7 +124,6 @@ class ControllerNode(CriticServices, Node):
         self.path_worker: ru.LatestWorker[bytes] = ru.LatestWorker(
             self._build_path, lambda exc: self.get_logger().error(
                 f'reference path refused, keeping the last one: {exc}'), 'reference_path')
-        self.add_pre_set_parameters_callback(self._aliases.pre_set)
         self.add_on_set_parameters_callback(
             ru.on_set_validator(self, ALL_PARAMS, self._validate))
         self.add_post_set_parameters_callback(self._after_set)
@@ -184,7 +178,6 @@ class ControllerNode(CriticServices, Node):
         for name in AT_START_ONLY:
             if values[name] != self._values[name]:
                 raise ValueError(f'{name}: cannot change while running (restart the node)')
-        self._aliases.check(values, self._values)
         self._make_config(values)
         gov.safety_settings(values)
 

@@ -54,12 +54,11 @@ def robot_parameters(scenario: Scenario) -> dict[str, float]:
 
 def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
             timeout_s: float | None = None, context: Any = None,
-            progress: bool = True, domain_id: int | None = None,
-            unbounded_commands: bool = False) -> dict[str, float]:
+            progress: bool = True, domain_id: int | None = None) -> dict[str, float]:
     """Run ``scenario`` through the four nodes on one executor; record to ``bag_path``.
 
-    ``unbounded_commands`` lets the controller node publish without the command governor
-    (the paper's literal method, which has no limits): never on a robot.
+    The scenario's ``unbounded_commands`` lets the controller node publish without the
+    command governor's limits (the paper's literal method, which has none): never on a robot.
 
     Returns the recorder's message counts per topic (and ``diverged_at_s`` when the simulated
     state diverged and the run ended early). Raises DemoError on a stall.
@@ -100,7 +99,7 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
                 command_type=sim.command_type,
                 control_rate_hz=scenario.control_rate_hz,
                 reference_speed_m_s=scenario.path['speed_m_s'],
-                unbounded_commands=unbounded_commands, **robot_parameters(scenario),
+                unbounded_commands=scenario.unbounded_commands, **robot_parameters(scenario),
                 **sim_time))
             nodes.append(controller)
             reference = ReferenceNode(context=context, parameter_overrides=_overrides(
@@ -110,8 +109,9 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
                 {}, bag_path=str(bag_path), command_type=sim.command_type, **sim_time))
             nodes.append(recorder)
         except (ValueError, ParameterException) as exc:
-            hint = (' (demo: --unbounded-commands)' if 'unbounded_commands' in str(exc)
-                    and not unbounded_commands else '')
+            hint = (' (the scenario key unbounded_commands: true, or demo '
+                    '--unbounded-commands)' if 'unbounded_commands' in str(exc)
+                    and not scenario.unbounded_commands else '')
             raise DemoError(f'a node refused the scenario: {type(exc).__name__}: {exc}{hint}') \
                 from exc
         for node in nodes:
@@ -176,7 +176,7 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
 
 def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
              plots: bool = True, context: Any = None, progress: bool = True,
-             domain_id: int | None = None, unbounded_commands: bool = False) -> dict[str, Any]:
+             domain_id: int | None = None) -> dict[str, Any]:
     """Run, record, analyse. Returns the metrics dict (also written to ``out_dir``)."""
     from adp_tracker.analysis import analyze_run
     from adp_tracker.bag import read_run
@@ -192,7 +192,7 @@ def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
             from None
     wall0 = time.perf_counter()
     counts = run_ros(scenario, bag, real_time=real_time, context=context, progress=progress,
-                     domain_id=domain_id, unbounded_commands=unbounded_commands)
+                     domain_id=domain_id)
     wall_run = time.perf_counter() - wall0
     run = read_run(bag, wheelbase_m=scenario.vehicle['wheelbase_m'],
                    speed_m_s=scenario.path['speed_m_s'])
@@ -289,8 +289,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--real-time', action='store_true', help='pace by the wall clock')
     parser.add_argument('--no-plots', action='store_true', help='skip the figures')
     parser.add_argument('--unbounded-commands', action='store_true',
-                        help='let the controller publish without the command governor (the '
-                             "paper's literal method, which has no limits; never on a robot)")
+                        help='= --set unbounded_commands=true: publish without the command '
+                             "limits (the paper's literal method, which has none; never on a "
+                             'robot)')
     parser.add_argument('--domain-id', type=int, choices=range(0, 233), metavar='N',
                         help='ROS domain of the run (default: one of its own, 150-229)')
     return parser
@@ -311,6 +312,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         overrides = parse_set(args.set)
         if args.controller:
             overrides['controller.controller'] = args.controller
+        if args.unbounded_commands:
+            overrides['unbounded_commands'] = True
         scenario = load_scenario(args.scenario or [default_scenario_file()], overrides)
         out = Path(args.out) if args.out else Path('runs') / (
             f'{scenario.name}_{datetime.now().strftime("%Y%m%d_%H%M%S")}')
@@ -320,7 +323,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f'demo: controller model mismatch (deliberate): {scenario.mismatch_text()}',
                   file=sys.stderr)
         metrics = run_demo(scenario, out, real_time=args.real_time, plots=not args.no_plots,
-                           unbounded_commands=args.unbounded_commands,
                            domain_id=domain)
     except (ScenarioError, DemoError) as exc:
         print(f'demo: {exc}', file=sys.stderr)

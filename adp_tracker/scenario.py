@@ -8,6 +8,7 @@ are the `vineyard.yaml` values)::
       name: vineyard
       duration_s: 140.0
       control_rate_hz: 50.0        # control and odometry rate
+      unbounded_commands: false    # true: no command limits (the paper's method; never a robot)
       path:        {<VineyardConfig fields>, spacing_m: 0.05,
                     waypoints_file: FILE | bag: BAG [bag_topic: TOPIC]}  # or a path of one's own
       vehicle:     {wheelbase_m, steer_max_rad, steer_rate_max_rad_s, speed_min_m_s,
@@ -49,8 +50,11 @@ __all__ = ['PATH_EXTRA_DEFAULTS', 'TOP_DEFAULTS', 'VEHICLE_KEYS', 'Scenario', 'S
            'build_scenario', 'default_scenario_file', 'dotted_to_nested', 'load_scenario',
            'merge', 'parse_set', 'read_yaml', 'section_defaults', 'vehicle_defaults']
 
+#: ``unbounded_commands``: the command governor publishes without the robot's limits (only
+#: non-finite commands become zero) — the paper's limitless method; every runner (batch, demo,
+#: replay) reads it from the scenario, never on a robot
 TOP_DEFAULTS: dict[str, Any] = {'name': 'vineyard', 'duration_s': 140.0,
-                                'control_rate_hz': 50.0}
+                                'control_rate_hz': 50.0, 'unbounded_commands': False}
 #: besides the vineyard fields: the pose spacing of the published path, and a path of one's
 #: own instead of the generator — a waypoints file (CSV/YAML, optional stamps) or the last
 #: nav_msgs/Path of a rosbag2 bag (paths relative to the scenario file that names them)
@@ -128,6 +132,8 @@ class Scenario:
     name: str = 'vineyard'
     duration_s: float = 140.0
     control_rate_hz: float = 50.0
+    #: the governor publishes without limits (see :data:`TOP_DEFAULTS`)
+    unbounded_commands: bool = False
     path: Mapping[str, Any] = field(default_factory=dict)
     vehicle: Mapping[str, float] = field(default_factory=dict)
     #: every sim node parameter, the vehicle's (wheelbase, limits) included
@@ -194,6 +200,7 @@ class Scenario:
         return {
             'name': self.name, 'duration_s': self.duration_s,
             'control_rate_hz': self.control_rate_hz,
+            'unbounded_commands': self.unbounded_commands,
             'path': dict(self.path), 'vehicle': dict(self.vehicle),
             'sim': {k: v for k, v in self.sim.items() if k not in section_defaults()['vehicle']},
             'controller': {k: list(v) if isinstance(v, tuple) else v
@@ -278,7 +285,8 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
     sim = {**sections['sim'], **{sim_key: vehicle[key]
                                  for key, (sim_key, _) in VEHICLE_KEYS.items()}}
     scenario = Scenario(name=top['name'], duration_s=top['duration_s'],
-                        control_rate_hz=top['control_rate_hz'], path=sections['path'],
+                        control_rate_hz=top['control_rate_hz'],
+                        unbounded_commands=top['unbounded_commands'], path=sections['path'],
                         vehicle=vehicle, sim=sim, controller=sections['controller'],
                         windows=windows, source=source,
                         controller_model={k: sections['controller'][k] for k in explicit_model})

@@ -10,6 +10,7 @@ scenario:
   name: paper
   duration_s: 140.0
   control_rate_hz: 1000.0
+  unbounded_commands: true     # the paper has no actuator limits: the governor only stops NaN
   path:
     n_rows: 5
     row_length_m: 10.0

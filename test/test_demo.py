@@ -61,7 +61,9 @@ def test_demo_errors_are_one_line_with_exit_2(tmp_path, capfd):
     # on the landed main: a NotADirectoryError traceback
     assert main(['--out', str(a_file / 'run'), '--set', 'duration_s=1.0', '--no-plots']) == 2
     assert 'cannot create the directory' in capfd.readouterr().err
-    # the paper's scenario has no limits: refused unless the unbounded commands are asked for
+    # the paper's scenario has no limits: refused unless the scenario asks for unbounded
+    # commands (config/paper.yaml does itself)
     assert main(['--scenario', 'config/paper.yaml', '--set', 'duration_s=0.1',
-                 '--out', str(tmp_path / 'p'), '--no-plots']) == 2
-    assert '--unbounded-commands' in capfd.readouterr().err
+                 '--set', 'unbounded_commands=false', '--out', str(tmp_path / 'p'),
+                 '--no-plots']) == 2
+    assert 'unbounded_commands: true' in capfd.readouterr().err
