@@ -28,6 +28,8 @@ from typing import Any
 import numpy as np
 
 from adp_tracker.controllers import make_controller
+from adp_tracker.governor import safety_settings
+from adp_tracker.loop import ControlLoop, safety_values
 from adp_tracker.metrics import compute_metrics, headline_errors, is_lost, run_errors
 from adp_tracker.msgconv import ns_to_s, s_to_sec_nanosec
 from adp_tracker.path import ReferencePath, path_from_arrays
@@ -38,6 +40,8 @@ from sim_node.model import Simulator
 #: a run counts as lost (the robot left the row) when |cross-track| exceeds this after slip
 #: starts [m]; rows are 5 m apart, so 1 m is well off the row but not yet in the next one
 LOST_CROSS_TRACK_M = 1.0
+#: a run lists at most this many held steps (faults) among its warnings
+_MAX_WARNINGS = 20
 
 
 def reference_arrays(scenario: Scenario) -> dict[str, np.ndarray]:
@@ -72,50 +76,85 @@ def reference_path(scenario: Scenario) -> ReferencePath:
                             speed_m_s=scenario.path['speed_m_s'])
 
 
+def robot_parameters(scenario: Scenario) -> dict[str, float]:
+    """The controller node's read-only ``robot.*``: what the scenario's robot declares.
+
+    Only the finite limits (the node keeps its defaults for the others; a scenario without
+    limits, like the paper's, runs only with ``unbounded_commands``).
+    """
+    return {f'robot.{key}': float(value) for key, value in scenario.vehicle.items()
+            if key != 'wheelbase_m' and math.isfinite(value)}
+
+
+def control_loop(scenario: Scenario) -> ControlLoop:
+    """The scenario's controller in the loop the controller node runs (gate, governor).
+
+    ScenarioError when the governor refuses the limits (a scenario without limits needs
+    ``unbounded_commands: true``), with the node's reason.
+    """
+    config = scenario.controller_config()
+    values = safety_values(scenario.controller, robot_parameters(scenario),
+                           scenario.unbounded_commands)
+    try:
+        limits, check = safety_settings(values)
+    except ValueError as exc:
+        raise ScenarioError(f'the controller refuses the scenario: {exc}') from None
+    return ControlLoop(make_controller(config), limits, check, period_s=scenario.period_s,
+                       wheelbase_m=config.model.wheelbase_m)
+
+
 def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = None,
                  stop_when_lost: bool = False) -> RunData:
     """Simulate ``scenario`` closed loop; the run as :class:`RunData` (ground-truth states).
 
-    ``progress`` gets the fraction done now and then. With ``stop_when_lost`` the run ends
-    early once the robot is more than ``LOST_CROSS_TRACK_M`` off the path after slip starts
-    (for stability sweeps; the metrics then cover the run up to that point).
+    Each step is :class:`~adp_tracker.loop.ControlLoop`'s, as in the controller node: the
+    gate, the controller, the governor (faults answered with a zero command and listed in
+    ``warnings``). ``progress`` gets the fraction done now and then. With ``stop_when_lost``
+    the run ends early once the robot is more than ``LOST_CROSS_TRACK_M`` off the path after
+    slip starts (for stability sweeps; the metrics then cover the run up to that point).
     """
     sim = Simulator(scenario.sim_config())
-    controller = make_controller(scenario.controller_config())
+    loop = control_loop(scenario)
     path = reference_path(scenario)
-    controller.set_path(path)
-    n, period = scenario.n_steps, scenario.period_s
+    if problem := loop.set_path(path):
+        raise ScenarioError(problem)
+    labels = loop.controller.weight_labels
+    n = scenario.n_steps
     t_s = np.empty(n + 1)
     q = np.empty((n + 1, 4))
     cmd = np.empty((n + 1, 2))
     slip = np.empty(n + 1, dtype=bool)
-    weights: list[np.ndarray] = []
+    weights = np.full((n + 1, len(labels)), np.nan)
     slip_start = scenario.sim_config().slip.onset_s
     last = n
     warnings: list[str] = []
     for k in range(n + 1):
         t = sim.t_s
         t_s[k], q[k], slip[k] = _stamp_roundtrip(t), sim.state, sim.slip_active
-        meas = sim.measure()
-        meas[2] = _yaw_roundtrip(meas[2])
-        try:
-            out = controller.step(t_s[k], meas, period)
-            if not all(map(math.isfinite, q[k].tolist())):
-                raise ValueError('the state is no longer finite')
-        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        if not all(map(math.isfinite, q[k].tolist())):
             # the loop broke down (diverged): keep what was simulated up to here
-            warnings.append(f'run stopped at t = {t:.3f} s: {type(exc).__name__}: {exc}')
+            warnings.append(f'run stopped at t = {t:.3f} s: the state is no longer finite')
             last = k - 1
             break
-        cmd[k] = out.speed_m_s, out.steer_rate_rad_s
-        if out.weights is not None:
-            weights.append(np.asarray(out.weights, dtype=float))
-        if stop_when_lost and t >= slip_start and abs(out.errors[4]) > LOST_CROSS_TRACK_M:
+        meas = sim.measure()
+        meas[2] = _yaw_roundtrip(meas[2])
+        step = loop.step_measured(t_s[k], meas)
+        if step is None:  # cannot happen with a simulator's increasing stamps
+            raise RuntimeError(f'the loop gave no command at t = {t:.3f} s')
+        cmd[k] = step.speed_m_s, step.steer_rate_rad_s
+        out = step.output
+        if out is None:
+            if len(warnings) < _MAX_WARNINGS:
+                warnings.append(f't = {t:.3f} s: {step.status}: {step.message}')
+        elif out.weights is not None:
+            weights[k] = out.weights
+        if stop_when_lost and out is not None and t >= slip_start \
+                and abs(out.errors[4]) > LOST_CROSS_TRACK_M:
             last = k
             break
         if k < n:
             try:
-                sim.advance(out.speed_m_s, out.steer_rate_rad_s, period)
+                sim.advance(step.speed_m_s, step.steer_rate_rad_s, scenario.period_s)
             except ValueError as exc:
                 warnings.append(f'run stopped at t = {t:.3f} s: {exc}')
                 last = k
@@ -123,13 +162,13 @@ def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = 
         if progress is not None and k % 500 == 0:
             progress(k / n)
     m = last + 1
-    w = np.array(weights[:m]) if weights else np.zeros((0, 0))
+    has_weights = bool(labels)
     return RunData(
         t_s=t_s[:m], q=q[:m], path=path, slip_t_s=t_s[:m], slip_active=slip[:m],
-        weights_t_s=t_s[:m] if weights else np.zeros(0), weights=w,
-        weight_labels=controller.weight_labels if weights else (),
-        cmd_t_s=t_s[:m], cmd=cmd[:m], source=f'batch:{scenario.name}', t0_s=0.0, ground_truth=True,
-        warnings=tuple(warnings))
+        weights_t_s=t_s[:m] if has_weights else np.zeros(0),
+        weights=weights[:m] if has_weights else np.zeros((0, 0)),
+        weight_labels=labels, cmd_t_s=t_s[:m], cmd=cmd[:m], source=f'batch:{scenario.name}',
+        t0_s=0.0, ground_truth=True, warnings=tuple(warnings))
 
 
 @dataclass(frozen=True)

@@ -11,15 +11,18 @@ with ``convergence()``), `tracking_error`, `cross_track_error` (positive = left 
 stamp, as soon as the steering angle of the same stamp is in, which with the simulator's
 lockstep mode makes a ROS run reproduce the batch runner exactly.
 
-Parameters: :mod:`adp_tracker.controller_params` (dotted controller settings, old flat names
-for one release, the node's own); unknown params-file keys are warned about. Services
+Parameters: :mod:`adp_tracker.controller_params` (dotted controller settings, the node's
+own); unknown params-file keys are warned about. Services
 (``~/reset_critic``, ``~/set_adaptation``): :mod:`adp_tracker.controller_services`.
 
-Safety (:mod:`adp_tracker.governor`): every command is finite and within ``model.limits.*``
-and ``governor.accel_max_m_s2`` (inside the read-only ``robot.*``; status ``clipped`` when
+The control step is :class:`adp_tracker.loop.ControlLoop` (the batch runner and replay run
+the same): every command is finite and within ``model.limits.*`` and
+``governor.accel_max_m_s2`` (inside the read-only ``robot.*``; status ``clipped`` when
 limited) unless ``unbounded_commands`` (the literal ``paper_adp``); odometry jumps give
-``odometry_jump``, odometry stale on the node clock or in wall time ``stale_odometry``, both
-with a zero command; other frames than ``frame_id`` are warned once and counted. The reference
+``odometry_jump``, a controller that raises or returns an unusable output
+``controller_fault``, both with a zero command; odometry stale on the node clock or in wall
+time gives ``stale_odometry`` and a zero command (the node's watch); other frames than
+``frame_id`` are warned once and counted. The reference
 is decoded and built in a worker thread (the old one tracked meanwhile; the swap is atomic).
 """
 
@@ -58,28 +61,30 @@ from adp_tracker.controller_params import (
 from adp_tracker.controller_services import CriticServices
 from adp_tracker.controllers import (
     PARAMETER_SPECS,
-    STATUS_NO_PATH,
-    STATUS_SATURATED,
-    STATUS_STALE_ODOMETRY,
-    STATUS_TRACKING,
     ControllerConfig,
-    ControlOutput,
     TrackingController,
     make_controller,
 )
 from adp_tracker.diagnostics import DiagnosticsPublisher, Status
+from adp_tracker.loop import TIME_JUMP_BACK_S, ControlLoop, LoopStep
 from adp_tracker.msgconv import quaternion_to_yaw, stamp_to_s
 from adp_tracker.param_overrides import warn_unknown_parameters
 from adp_tracker.path import ReferencePath, path_from_arrays
+from adp_tracker.statuses import (
+    STATUS_CLIPPED,
+    STATUS_NO_PATH,
+    STATUS_ODOMETRY_JUMP,
+    STATUS_SATURATED,
+    STATUS_STALE_ODOMETRY,
+    STATUS_TRACKING,
+)
 
 __all__ = ['CONTROLLER_PARAMS', 'NODE_PARAMS', 'TIME_JUMP_BACK_S',
            'TRIGGERS', 'WATCHDOG_PERIOD_S', 'ControllerNode', 'main']
 
-#: odometry older than the last one by more than this [s] means time restarted
-TIME_JUMP_BACK_S = 1.0
 #: period of the wall-clock check for odometry that stopped arriving [s]
 WATCHDOG_PERIOD_S = 0.05
-_QUIET_STATUSES = frozenset((STATUS_TRACKING, STATUS_SATURATED, gov.STATUS_CLIPPED))
+_QUIET_STATUSES = frozenset((STATUS_TRACKING, STATUS_SATURATED, STATUS_CLIPPED))
 
 
 def _finite(values: object) -> bool:
@@ -89,9 +94,10 @@ def _finite(values: object) -> bool:
 class ControllerNode(CriticServices, Node):
     """Runs a :class:`TrackingController` (critic ADP by default) against the reference.
 
-    ``governor`` counts what it clipped, ``gate`` holds the last accepted odometry and counts
-    the rejected, ``frames`` the messages in another frame; ``received`` counts the messages
-    per topic, ``commands_published`` the commands; ``path_worker`` builds the reference.
+    ``loop`` (:class:`~adp_tracker.loop.ControlLoop`) is the odometry gate, the controller,
+    the governor and the step counts; the node converts messages, keeps time and publishes.
+    ``frames`` counts the messages in another frame; ``received`` the messages per topic,
+    ``commands_published`` the commands; ``path_worker`` builds the reference.
     """
 
     def __init__(self, **kwargs: Any) -> None:
@@ -102,10 +108,10 @@ class ControllerNode(CriticServices, Node):
         self._values = ru.declare_params(self, ALL_PARAMS)
         self.config = self._make_config(self._values)
         limits, check = gov.safety_settings(self._values)
-        self.governor = gov.CommandGovernor(limits)
-        self.gate = gov.OdometryGate(check, TIME_JUMP_BACK_S)
-        self.controller: TrackingController = make_controller(self.config)
-        self.path: ReferencePath | None = None
+        self.loop = ControlLoop(make_controller(self.config), limits, check,
+                                period_s=1.0 / self._values['control_rate_hz'],
+                                wheelbase_m=self.config.model.wheelbase_m,
+                                time_jump_back_s=TIME_JUMP_BACK_S)
         self._lock = threading.RLock()  # the controller and its path: steps vs path swaps
         self._log = ru.ThrottledLog(self.get_logger())
         self._odom_wall: float | None = None  # wall time of the last finite odometry
@@ -113,10 +119,8 @@ class ControllerNode(CriticServices, Node):
         self._steer_latest: tuple[float, float] | None = None
         self._pending_odom: tuple[float, np.ndarray, Any] | None = None  # (t, pose, stamp)
         self._odom_stamp: Any = None  # header stamp of the odometry being answered
-        self._last_step_t: float | None = None
         self._last_status = ''
         self._last_publish_wall = -math.inf
-        self._weight_resets = 0
         self.received = dict.fromkeys((itf.TOPIC_ODOM, itf.TOPIC_JOINT_STATES,
                                        itf.TOPIC_REFERENCE_PATH), 0)  # messages per topic
         self.commands_published = 0
@@ -151,7 +155,7 @@ class ControllerNode(CriticServices, Node):
             if self._values['control_trigger'] == 'timer' else None
         self._watchdog = self.create_timer(WATCHDOG_PERIOD_S, self._on_watchdog,
                                            clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.health = ControllerHealth()
+        self.health = ControllerHealth(self.loop.health)
         self.diagnostics = DiagnosticsPublisher(self, self._diagnostics,
                                                 self._values['diagnostics_period_s'])
         if self.governor.limits is None:
@@ -162,6 +166,27 @@ class ControllerNode(CriticServices, Node):
             f'{self._values["control_rate_hz"]:g} Hz, {self.command_type} on '
             f'{self.cmd_topic}, limits {self.governor.limits}); waiting for '
             f'{itf.TOPIC_REFERENCE_PATH}')
+
+    @property
+    def controller(self) -> TrackingController:
+        """The controller the loop runs."""
+        return self.loop.controller
+
+    @property
+    def governor(self) -> gov.CommandGovernor:
+        """The loop's command governor (its counts)."""
+        return self.loop.governor
+
+    @property
+    def gate(self) -> gov.OdometryGate:
+        """The loop's odometry gate (the last accepted pose, the rejected ones)."""
+        return self.loop.gate
+
+    @property
+    def path(self) -> ReferencePath | None:
+        """The reference path being tracked (None before the first)."""
+        path: ReferencePath | None = self.loop.path
+        return path
 
     def destroy_node(self) -> None:
         """Stop the path worker, then destroy the node."""
@@ -187,15 +212,14 @@ class ControllerNode(CriticServices, Node):
                 self._values[change.name] = change.value if change.value is not None else ()
         config = self._make_config(self._values)
         with self._lock:
-            limits, self.gate.check = gov.safety_settings(self._values)
-            self.governor.set_limits(limits)
+            limits, self.loop.gate.check = gov.safety_settings(self._values)
+            self.loop.governor.set_limits(limits)
+            self.loop.wheelbase_m = config.model.wheelbase_m
             self.frames.expected = self._values['frame_id']
             if config != self.config:
                 self.config = config
-                self.controller = make_controller(config)
-                self._weight_resets = 0
-                self.health.controller_restarted()
-                self._track(self.path)
+                if problem := self.loop.set_controller(make_controller(config)):
+                    self._log('error', 'set_path', problem)
                 self.get_logger().info(f'gains updated: controller {config.controller} '
                                        'restarted from its warm start')
         if self.path is not None and any(c.name == 'reference_speed_m_s' for c in changes):
@@ -220,22 +244,11 @@ class ControllerNode(CriticServices, Node):
         gc.freeze()  # its ~10^5 long-lived objects out of the cyclic GC: no later stall
         with self._lock:
             self._check_frame(itf.TOPIC_REFERENCE_PATH, frame_id)
-            if not self._track(path):
-                self._track(self.path)  # back to the old one
+            if problem := self.loop.set_path(path):  # refused: the old one kept
+                self._log('error', 'set_path', problem)
                 return
-            self.path = path
         self.get_logger().info(f'reference: {path.length_m:.2f} m, t = {path.t_start_s:.2f} .. '
                                f'{path.t_end_s:.2f} s ({arrays["x_m"].size} poses)')
-
-    def _track(self, path: ReferencePath | None) -> bool:
-        """The controller tracks ``path`` (lock held); False (logged) if it refuses it."""
-        try:
-            if path is not None:
-                self.controller.set_path(path)
-            return True
-        except (ValueError, ArithmeticError, MemoryError) as exc:
-            self._log('error', 'set_path', f'the controller refused the reference path: {exc}')
-            return False
 
     def _on_joint(self, msg: JointState) -> None:
         self.received[itf.TOPIC_JOINT_STATES] += 1
@@ -270,8 +283,7 @@ class ControllerNode(CriticServices, Node):
             self._check_frame(itf.TOPIC_ODOM, msg.header.frame_id)
             self._odom_wall = time.monotonic()
             last_t = self.gate.last[0] if self.gate.last is not None else math.nan
-            verdict = self.gate.offer((t, *xy_theta.tolist()), self.governor.limits,
-                                      self.config.model.wheelbase_m)
+            verdict = self.loop.offer(t, *xy_theta.tolist())
             if verdict == 'out_of_order':
                 self._log('warning', 'order', f'ignoring out-of-order odometry (stamp {t:.3f} '
                           f's < {last_t:.3f} s)')
@@ -280,26 +292,20 @@ class ControllerNode(CriticServices, Node):
                 self._odom_stamp = msg.header.stamp  # what the next command answers
             if verdict == 'jump':
                 if self._values['control_trigger'] == 'odometry':
-                    self._hold(gov.STATUS_ODOMETRY_JUMP, f'{self.gate.rejected}: rejected')
+                    self._hold(STATUS_ODOMETRY_JUMP, f'{self.gate.rejected}: rejected')
                 return
             if verdict == 'restart':
                 # time went back (a restarted simulator or bag): start over from the warm start
                 self._log('warning', 'restart', f'odometry time jumped back from {last_t:.3f} '
                           f's to {t:.3f} s: restarting the controller')
-                self._restart()
+                self._pending_odom, self._steer_latest = None, None
+                self._steer.clear()
             if self._values['control_trigger'] != 'odometry':
                 return
             if t in self._steer:
                 self._control(t, xy_theta)
             else:
                 self._pending_odom = (t, xy_theta, msg.header.stamp)
-
-    def _restart(self) -> None:
-        """Forget odometry, steering and step history; the controller back to its start."""
-        self._pending_odom, self._steer_latest, self._last_step_t = None, None, None
-        self._steer.clear()
-        self.controller.reset()
-        self._track(self.path)
 
     # -- control ----------------------------------------------------------------------------
     def _wall_stale(self) -> bool:
@@ -319,7 +325,7 @@ class ControllerNode(CriticServices, Node):
         now = self.get_clock().now().nanoseconds * 1e-9
         with self._lock:
             if self.gate.rejected:
-                self._hold(gov.STATUS_ODOMETRY_JUMP, f'{self.gate.rejected}: rejected')
+                self._hold(STATUS_ODOMETRY_JUMP, f'{self.gate.rejected}: rejected')
             elif (odom := self.gate.last) is None or self._steer_latest is None or \
                     self._wall_stale() or now - odom[0] > self._values['odom_timeout_s']:
                 self._hold(STATUS_STALE_ODOMETRY if self.path is not None else STATUS_NO_PATH,
@@ -328,71 +334,38 @@ class ControllerNode(CriticServices, Node):
                 self._control(odom[0], np.array(odom[1:]), now)
 
     def _control(self, t: float, xy_theta: np.ndarray, now: float | None = None) -> None:
-        """One control step for the odometry at stamp ``t``; publishes everything."""
-        if self.path is None:
-            self._hold(STATUS_NO_PATH, f'no {itf.TOPIC_REFERENCE_PATH} yet: commanding zero')
-            return
-        clock_t = t if now is None else now
-        if self._last_step_t is not None and clock_t <= self._last_step_t:
-            # the same odometry again (a lockstep republish): it was answered already, and a
-            # second answer would be taken by the simulator as the command for the next step
-            return
-        period = 1.0 / self._values['control_rate_hz']
-        dt = period if self._last_step_t is None else clock_t - self._last_step_t
+        """One control step for the odometry at stamp ``t``; publishes everything.
+
+        ``now`` is the node clock's time of a timer step (None: one step per odometry stamp).
+        """
         delta = self._steer.get(t, self._steer_latest[1] if self._steer_latest else 0.0)
         q = np.array([xy_theta[0], xy_theta[1], xy_theta[2], delta])
-        try:
-            out = self.controller.step(t, q, dt)
-        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-            self._hold(STATUS_STALE_ODOMETRY, f'control step refused its input: {exc}')
-            return
-        if not (math.isfinite(out.speed_m_s) and math.isfinite(out.steer_rate_rad_s)):
-            self._log('error', 'nonfinite', 'controller produced a non-finite command: '
-                      'resetting it')
-            self.controller.reset()
-            self._hold(out.status, 'non-finite command replaced by zero')
-            return
-        self._last_step_t = clock_t
-        resets = self.controller.n_weight_resets
-        if resets > self._weight_resets:
-            self._weight_resets = resets
-            self._log('warning', 'weights', f'critic weights reset to the warm start ({resets} '
-                      f'so far): {self.controller.last_reset_reason}')
-        # the odometry trigger holds a command until the next odometry, the timer one period
-        cmd = self.governor.govern(out.speed_m_s, out.steer_rate_rad_s, delta,
-                                   dt if now is None and 0.0 < dt <= 1.0 else period)
-        status = out.status
-        if cmd.limited:
-            self.controller.command_applied(cmd.speed_m_s, cmd.steer_rate_rad_s)
-            if status in (STATUS_TRACKING, STATUS_SATURATED):
-                status = gov.STATUS_CLIPPED
-            self._log('info', 'clipped', f'command limited ({", ".join(cmd.clipped)}): v '
-                      f'{out.speed_m_s:.4g} -> {cmd.speed_m_s:.4g} m/s, steering rate '
-                      f'{out.steer_rate_rad_s:.4g} -> {cmd.steer_rate_rad_s:.4g} rad/s')
-        self.health.stepped(status, clock_t)
-        self._publish(cmd, out, status, delta, period)
+        # a repeated stamp (a lockstep republish) was answered already: a second answer
+        # would be taken by the simulator as the command for the next step
+        if (step := self.loop.step(t, q, clock_s=now)) is not None:
+            self._publish(step, delta)
 
     def _hold(self, status: str, why: str) -> None:
-        self._log('warning', status, why)
-        steer = self._steer_latest[1] if self._steer_latest else 0.0
-        self._publish_command(self.governor.stop(), steer, 1.0 / self._values['control_rate_hz'])
-        self.health.held(status)
-        # the slip observer must not read the zero as slip
-        self.controller.command_applied(0.0, 0.0)
-        self._publish_status(status)
+        self._publish(self.loop.hold(status, why),
+                      self._steer_latest[1] if self._steer_latest else 0.0)
 
-    def _publish_command(self, cmd: gov.GovernedCommand, steer_rad: float,
-                         period_s: float) -> None:
-        """The command as ``command_type``, stamped with the odometry it answers."""
+    def _publish(self, step: LoopStep, steer_rad: float) -> None:
+        """The command (stamped with the odometry it answers), errors, weights and status."""
         self.cmd_pub.publish(build_command(
-            self.command_type, cmd.speed_m_s, cmd.steer_rate_rad_s, stamp=self._odom_stamp,
-            frame_id=itf.BASE_FRAME, steer_rad=steer_rad, period_s=period_s))
+            self.command_type, step.speed_m_s, step.steer_rate_rad_s, stamp=self._odom_stamp,
+            frame_id=itf.BASE_FRAME, steer_rad=steer_rad, period_s=self.loop.period_s))
         self._last_publish_wall = time.monotonic()
         self.commands_published += 1
-
-    def _publish(self, cmd: gov.GovernedCommand, out: ControlOutput, status: str,
-                 steer_rad: float, period_s: float) -> None:
-        self._publish_command(cmd, steer_rad, period_s)
+        if step.held:
+            self._log('warning', step.status, step.message)
+        elif step.message:
+            self._log('info', 'clipped', step.message)
+        if step.weight_reset:
+            self._log('warning', 'weights', step.weight_reset)
+        out = step.output
+        if out is None:
+            self._publish_status(step.status)
+            return
         convergence = getattr(self.controller, 'convergence', None)
         if callable(convergence):
             labels, values = convergence()
@@ -404,7 +377,7 @@ class ControllerNode(CriticServices, Node):
         if _finite(errors[:6]):
             self.error_pub.publish(ru.labelled_array(itf.TRACKING_ERROR_LABELS, errors.tolist()))
             self.cross_pub.publish(Float64(data=float(errors[4])))
-        self._publish_status(status)
+        self._publish_status(step.status)
 
     def _publish_status(self, status: str) -> None:
         """Publish the status when it changes (the topic is latched)."""

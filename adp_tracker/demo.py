@@ -15,13 +15,13 @@ import argparse
 from collections.abc import Sequence
 from datetime import datetime
 import json
-import math
 import os
 from pathlib import Path
 import sys
 import time
 from typing import Any
 
+from adp_tracker.batch import robot_parameters
 from adp_tracker.scenario import (
     Scenario,
     ScenarioError,
@@ -40,16 +40,6 @@ def _overrides(section: dict[str, Any], **extra: Any) -> list[Any]:
 
 class DemoError(RuntimeError):
     """The demo could not run (the message says why)."""
-
-
-def robot_parameters(scenario: Scenario) -> dict[str, float]:
-    """The controller node's read-only ``robot.*``: what the scenario's robot declares.
-
-    Only the finite limits (the node keeps its defaults for the others; a scenario without
-    limits, like the paper's, runs only with ``unbounded_commands``).
-    """
-    return {f'robot.{key}': float(value) for key, value in scenario.vehicle.items()
-            if key != 'wheelbase_m' and math.isfinite(value)}
 
 
 def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,

@@ -28,19 +28,13 @@ import math
 from types import MappingProxyType
 
 from adp_tracker.interfaces import ODOM_FRAME
+from adp_tracker.statuses import STATUS_CLIPPED, STATUS_ODOMETRY_JUMP
 
-__all__ = ['CLIP_NAMES', 'DEFAULT_COMMAND_LIMITS', 'LIMIT_PARAMETERS', 'NODE_STATUSES',
-           'ROBOT_PARAMETERS', 'SAFETY_PARAMETERS', 'STATUS_CLIPPED', 'STATUS_ODOMETRY_JUMP',
-           'CommandGovernor', 'CommandLimits', 'FrameCheck', 'GovernedCommand', 'JumpCheck',
-           'OdometryGate', 'Pose2D', 'SafetyParameter', 'limits_from_values',
-           'safety_settings']
+__all__ = ['CLIP_NAMES', 'DEFAULT_COMMAND_LIMITS', 'LIMIT_PARAMETERS', 'ROBOT_PARAMETERS',
+           'SAFETY_PARAMETERS', 'STATUS_CLIPPED', 'STATUS_ODOMETRY_JUMP', 'CommandGovernor',
+           'CommandLimits', 'FrameCheck', 'GovernedCommand', 'JumpCheck', 'OdometryGate',
+           'Pose2D', 'SafetyParameter', 'limits_from_values', 'safety_settings']
 
-#: status of a step whose command the governor limited (beyond the controller's own limits)
-STATUS_CLIPPED = 'clipped'
-#: status while the odometry is rejected as implausible (a zero command is published)
-STATUS_ODOMETRY_JUMP = 'odometry_jump'
-#: the statuses the controller node adds to the controllers' ``STATUSES``
-NODE_STATUSES = (STATUS_CLIPPED, STATUS_ODOMETRY_JUMP)
 #: what can clip a command, in the order the governor applies them
 CLIP_NAMES = ('non_finite', 'speed', 'accel', 'steer_rate', 'steer_angle')
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 import csv
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 import json
 import math
 from pathlib import Path
@@ -32,6 +32,8 @@ import numpy as np
 
 from adp_tracker.analysis import add_bag_arguments, json_safe, read_bag_runs
 from adp_tracker.controllers import CONTROLLERS, ControllerConfig, make_controller
+from adp_tracker.governor import safety_settings
+from adp_tracker.loop import ControlLoop, safety_values
 from adp_tracker.rundata import PathVersion, RunData
 
 __all__ = ['ReplayResult', 'build_parser', 'controller_config', 'main', 'matched_commands',
@@ -102,11 +104,31 @@ def _steering(run: RunData, wheelbase_m: float, notes: list[str]) -> np.ndarray:
     return delta
 
 
+def replay_loop(config: ControllerConfig, period_s: float,
+                unbounded_commands: bool = False) -> ControlLoop:
+    """``config``'s controller in the controller node's loop (gate, output check, governor).
+
+    The recorded robot is taken to declare the model's finite limits; without finite limits
+    the loop needs ``unbounded_commands`` (ValueError with the node's reason otherwise).
+    """
+    settings = config.to_parameters()
+    robot = {f'robot.{key}': float(value) for key, value in asdict(config.model.limits).items()
+             if math.isfinite(value)}
+    try:
+        limits, check = safety_settings(safety_values(settings, robot, unbounded_commands))
+    except ValueError as exc:
+        raise ValueError(f'the controller refuses these settings: {exc}') from None
+    return ControlLoop(make_controller(config), limits, check, period_s=period_s,
+                       wheelbase_m=config.model.wheelbase_m)
+
+
 def replay_run(run: RunData, config: ControllerConfig, *, period_s: float | None = None,
-               use_recorded: bool = True) -> ReplayResult:
+               use_recorded: bool = True, unbounded_commands: bool = False) -> ReplayResult:
     """Step ``config``'s controller through ``run`` open loop (see the module docstring).
 
-    ``period_s`` is the ``dt`` of the first step (default: the median sample period).
+    ``period_s`` is the ``dt`` of the first step (default: the median sample period). Each
+    step is the controller node's (:class:`~adp_tracker.loop.ControlLoop`: odometry gate,
+    output check, governor; ``unbounded_commands`` lifts the limits).
     Raises ValueError when the run has no state samples or no path.
     """
     if run.t_s.size == 0:
@@ -124,25 +146,27 @@ def replay_run(run: RunData, config: ControllerConfig, *, period_s: float | None
     q = run.q.copy()
     q[:, 3] = _steering(run, config.model.wheelbase_m, notes)
     recorded = matched_commands(t, run.cmd_t_s, run.cmd)
-    controller = make_controller(config)
-    controller.set_path(versions[0].path)
+    loop = replay_loop(config, period_s, unbounded_commands)
     commanded = np.full((t.size, 2), np.nan)
     status: list[str] = []
-    k_version = 0
+    k_version = -1
     for k in range(t.size):
-        while k_version + 1 < len(versions) and versions[k_version + 1].t_from_s <= t[k]:
+        while k_version + 1 < len(versions) and (
+                k_version < 0 or versions[k_version + 1].t_from_s <= t[k]):
             k_version += 1
-            controller.set_path(versions[k_version].path)
-        dt = period_s if k == 0 else float(t[k] - t[k - 1])
-        try:
-            out = controller.step(float(t[k]), q[k], dt)
-        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-            status.append(f'refused: {exc}')
+            if problem := loop.set_path(versions[k_version].path):
+                notes.append(f'path {k_version + 1}: {problem}')
+        given = (float(recorded[k, 0]), float(recorded[k, 1])) \
+            if use_recorded and np.all(np.isfinite(recorded[k])) else None
+        step = loop.step_measured(float(t[k]), q[k], applied=given)
+        if step is None:
+            status.append('out_of_order')
             continue
-        commanded[k] = out.speed_m_s, out.steer_rate_rad_s
-        status.append(out.status)
-        if use_recorded and np.all(np.isfinite(recorded[k])):
-            controller.command_applied(float(recorded[k, 0]), float(recorded[k, 1]))
+        if step.held:
+            status.append(f'{step.status}: {step.message}')
+            continue
+        commanded[k] = step.speed_m_s, step.steer_rate_rad_s
+        status.append(step.status)
     if not np.any(np.isfinite(recorded)):
         notes.append('the run has no recorded commands: nothing to compare with')
     return ReplayResult(t, commanded, recorded, tuple(status), tuple(notes))
@@ -238,14 +262,16 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """CLI entry point; returns the exit status (0 ok, 2 bad input)."""
     from adp_tracker.bag import BagError
+    from adp_tracker.scenario import load_scenario
 
     args = build_parser().parse_args(argv)
     out = Path(args.out) if args.out else Path(str(Path(args.bag)).rstrip('/') + '_replay')
     try:
         config = controller_config(args.controller, args.set, args.scenario)
+        unbounded = bool(args.scenario) and load_scenario(args.scenario).unbounded_commands
         runs, chosen = read_bag_runs(args, args.bag, wheelbase_m=config.model.wheelbase_m)
-        results = [(i, replay_run(runs.runs[i], config, use_recorded=not args.own_commands))
-                   for i in chosen]
+        results = [(i, replay_run(runs.runs[i], config, use_recorded=not args.own_commands,
+                                  unbounded_commands=unbounded)) for i in chosen]
     except (BagError, ValueError) as exc:
         print(f'replay: {exc}', file=sys.stderr)
         return 2

@@ -192,7 +192,7 @@ def test_nan_odometry_is_ignored_and_no_nan_published(ros_context, executor):
     assert spin_until(executor, lambda: len(probe.cmd) >= 3, 10.0)
     send(1.0, 0.0, 0.5, math.pi / 2)
     assert spin_until(executor, lambda: len(probe.cmd) >= 4, 10.0)
-    assert controller._last_step_t == pytest.approx(1.0)
+    assert controller.loop.last_step_s == pytest.approx(1.0)
 
 
 def test_bad_gain_is_refused_and_good_one_applied(ros_context, executor):

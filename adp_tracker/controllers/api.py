@@ -12,6 +12,18 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from adp_tracker.statuses import (  # re-exported: defined in one place
+    FAULT_STATUSES,
+    STATUS_APPROACHING,
+    STATUS_BLOCKED,
+    STATUS_FINISHED,
+    STATUS_NO_PATH,
+    STATUS_SATURATED,
+    STATUS_STALE_ODOMETRY,
+    STATUS_TRACKING,
+    STATUSES,
+)
+
 if TYPE_CHECKING:
     from adp_tracker.path import ReferencePath
 
@@ -21,23 +33,6 @@ __all__ = ['FAULT_STATUSES', 'STATUSES', 'STATUS_APPROACHING', 'STATUS_BLOCKED',
 
 #: a float64 numpy array (states, errors, weights)
 FloatArray = NDArray[np.float64]
-
-STATUS_TRACKING = 'tracking'
-STATUS_NO_PATH = 'no_path'
-STATUS_STALE_ODOMETRY = 'stale_odometry'
-STATUS_SATURATED = 'saturated'
-STATUS_FINISHED = 'finished'
-#: driving the joining manoeuvre to the path (off the path, or recovering from a stall)
-STATUS_APPROACHING = 'approaching'
-#: a fault: the robot cannot proceed (commanded to move, it has not moved for
-#: ``approach.blocked_s``; or it gained no arc length for ``finish.timeout_s`` after the
-#: schedule ended and was stopped short of the end)
-STATUS_BLOCKED = 'blocked'
-#: every value of ``ControlOutput.status`` (and of the node's ``controller_status`` topic)
-STATUSES = (STATUS_TRACKING, STATUS_NO_PATH, STATUS_STALE_ODOMETRY, STATUS_SATURATED,
-            STATUS_FINISHED, STATUS_APPROACHING, STATUS_BLOCKED)
-#: the statuses that report a fault (the robot cannot follow the path)
-FAULT_STATUSES = (STATUS_BLOCKED,)
 
 
 @dataclass(frozen=True)

@@ -39,14 +39,13 @@ from adp_tracker.controllers.api import (
 from adp_tracker.controllers.config import ControllerConfig
 from adp_tracker.controllers.mpc_qp import N_INPUTS, N_STATES, LtvQp, QpResult
 from adp_tracker.controllers.observed import ObservedController
+from adp_tracker.statuses import STATUS_SOLVER_FALLBACK
 
 if TYPE_CHECKING:
     from adp_tracker.path import Projection, ReferencePath, ReferenceSample
 
 __all__ = ['STATUS_SOLVER_FALLBACK', 'MpcController']
 
-#: ``ControlOutput.status`` of a step whose QP failed (the previous plan's command was used)
-STATUS_SOLVER_FALLBACK = 'solver_fallback'
 _DENOM_MIN = 0.1        # floor of 1 − κ·e_c, as robust_adp
 #: the nominal speed of the linearization is at least this share of the feed-forward speed
 _NOMINAL_SPEED_SHARE = 0.5
