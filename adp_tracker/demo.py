@@ -184,8 +184,9 @@ def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
     counts = run_ros(scenario, bag, real_time=real_time, context=context, progress=progress,
                      domain_id=domain_id)
     wall_run = time.perf_counter() - wall0
+    # one run by construction: a diverging robot's jumps are no restarts (split=False)
     run = read_run(bag, wheelbase_m=scenario.vehicle['wheelbase_m'],
-                   speed_m_s=scenario.path['speed_m_s'])
+                   speed_m_s=scenario.path['speed_m_s'], split=False)
     metrics = analyze_run(run, out, windows=scenario.windows, plots=plots, quiet=True,
                           label=scenario.name)
     wall = time.perf_counter() - wall0

@@ -67,3 +67,27 @@ def test_demo_errors_are_one_line_with_exit_2(tmp_path, capfd):
                  '--set', 'unbounded_commands=false', '--out', str(tmp_path / 'p'),
                  '--no-plots']) == 2
     assert 'unbounded_commands: true' in capfd.readouterr().err
+
+
+@pytest.mark.parametrize('controller', ['paper_adp', 'robust_adp'])
+def test_the_paper_scenario_gives_the_same_states_in_the_demo_and_in_batch(
+        ros_context, tmp_path, controller):
+    """config/paper.yaml (no limits: it sets unbounded_commands itself) runs in both."""
+    import numpy as np
+
+    from adp_tracker.batch import run_scenario
+    from adp_tracker.scenario import default_scenario_file, load_scenario
+
+    scenario = load_scenario([default_scenario_file('paper.yaml')], {
+        'duration_s': 0.4, 'controller.controller': controller})
+    assert scenario.unbounded_commands
+    metrics = run_demo(scenario, tmp_path / 'out', plots=False, context=ros_context,
+                       progress=False)
+    ros = read_run(tmp_path / 'out' / 'bag', split=False)
+    batch = run_scenario(scenario)
+    n = min(ros.t_s.size, batch.t_s.size)
+    assert n >= 10, (ros.t_s.size, batch.t_s.size, metrics['demo'])
+    np.testing.assert_allclose(ros.t_s[:n], batch.t_s[:n], rtol=0, atol=1e-9)
+    diff = ros.q[:n] - batch.q[:n]
+    diff[:, 2] = np.remainder(diff[:, 2] + np.pi, 2 * np.pi) - np.pi  # the bag's θ is unwrapped
+    assert np.all(np.abs(diff) <= 1e-6 * (1.0 + np.abs(batch.q[:n]))), diff
