@@ -32,7 +32,7 @@ setup(
             'recorder = adp_tracker.recorder_node:main',
             'analyze = adp_tracker.analysis:main',
             'demo = adp_tracker.demo:main',
-            'batch = adp_tracker.batch:main',
+            'batch = adp_tracker.batch_cli:main',
             'replay = adp_tracker.replay:main',
         ],
     },

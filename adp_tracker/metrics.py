@@ -41,10 +41,10 @@ import numpy as np
 from adp_tracker.interfaces import TRACKING_ERROR_LABELS
 from adp_tracker.rundata import RunData
 
-__all__ = ['COMPLETION_NAMES', 'EFFORT_NAMES', 'END_TOLERANCE_M', 'METRIC_NAMES', 'NEAR_PATH_M',
-           'STALL_MOVING_FACTOR', 'STALL_PROGRESS_M', 'STALL_S', 'completion_metrics',
-           'compute_metrics', 'default_windows', 'effort_metrics', 'error_metrics',
-           'headline_errors', 'is_lost', 'robot_arc_length', 'run_errors']
+__all__ = ['COMPLETION_NAMES', 'EFFORT_NAMES', 'END_TOLERANCE_M', 'LOST_CROSS_TRACK_M',
+           'METRIC_NAMES', 'NEAR_PATH_M', 'STALL_MOVING_FACTOR', 'STALL_PROGRESS_M', 'STALL_S',
+           'completion_metrics', 'compute_metrics', 'default_windows', 'effort_metrics',
+           'error_metrics', 'headline_errors', 'is_lost', 'robot_arc_length', 'run_errors']
 
 METRIC_NAMES = ('rmse', 'ie', 'iae', 'itae', 'ise', 'itse', 'max_abs')
 EFFORT_NAMES = ('int_v2', 'int_steer_rate2', 'rms_v', 'rms_steer_rate', 'max_abs_steer_rate')
@@ -52,9 +52,12 @@ COMPLETION_NAMES = ('completed', 'progress', 't_complete_s', 'stalled', 't_stall
 #: completed within this of the path end (arc length) [m]: the controllers stop within their
 #: finish tolerance (0.1 m) of the end as they measure it, odometry errors come on top
 END_TOLERANCE_M = 0.25
-#: the robot's arc length counts only while it is this close to the path [m] (the batch
-#: runner's lost threshold: farther is off the row)
-NEAR_PATH_M = 1.0
+#: a run counts as lost (the robot left the row) when |cross-track| exceeds this after slip
+#: starts [m]; rows are 5 m apart, so 1 m is well off the row but not yet in the next one
+LOST_CROSS_TRACK_M = 1.0
+#: the robot's arc length counts only while it is this close to the path [m] (the lost
+#: threshold: farther is off the row)
+NEAR_PATH_M = LOST_CROSS_TRACK_M
 #: no progress for longer than this while the schedule asks for it is a stall [s]
 STALL_S = 5.0
 #: less arc length gained (or distance moved) than this in ``STALL_S`` is no progress [m]

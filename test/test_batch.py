@@ -10,12 +10,12 @@ import pytest
 from adp_tracker.batch import (
     as_received,
     evaluate,
-    main,
     reference_arrays,
     run_scenario,
     sweep,
     write_table,
 )
+from adp_tracker.batch_cli import main
 from adp_tracker.scenario import build_scenario
 
 SHORT = {'duration_s': 30.0, 'sim': {'slip_start_s': 5.0, 'slip_stop_s': 30.0}}

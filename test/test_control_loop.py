@@ -184,7 +184,7 @@ def test_the_paper_scenario_is_refused_by_batch_without_unbounded_commands():
 
 
 def test_batch_main_refuses_the_limitless_scenario_with_exit_2(capsys, tmp_path):
-    from adp_tracker.batch import main
+    from adp_tracker.batch_cli import main
     code = main(['--scenario', str(CONFIG / 'paper.yaml'), '--set', 'unbounded_commands=false',
                  '--set', 'duration_s=0.05', '--out', str(tmp_path)])
     assert code == 2

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from adp_tracker import batch
+from adp_tracker import batch_cli
 from adp_tracker import sweep as sweeps
 from adp_tracker.controllers import riccati_warm_start
 from adp_tracker.scenario import ScenarioError, load_scenario
@@ -49,7 +49,7 @@ def test_seed_ranges():
 
 
 def test_list_keys_names_every_section_with_defaults_and_units(capsys):
-    assert batch.main(['--list-keys']) == 0
+    assert batch_cli.main(['--list-keys']) == 0
     text = capsys.readouterr().out
     for key in ('vehicle.wheelbase_m', 'sim.slip_amplitude', 'path.waypoints_file',
                 'controller.critic.eta', 'controller.model.wheelbase_m', 'duration_s'):
@@ -132,7 +132,7 @@ def test_a_missing_scheduler_is_one_clear_error():
 
 def test_the_command_line_writes_results_statistics_and_a_plot(tmp_path, capsys):
     out = tmp_path / 'sweep'
-    code = batch.main(['--scenario', str(CONFIG / 'vineyard.yaml'), '--set', 'duration_s=4.0',
+    code = batch_cli.main(['--scenario', str(CONFIG / 'vineyard.yaml'), '--set', 'duration_s=4.0',
                        '--set', 'sim.slip_start_s=1.0', '--sweep', 'sim.slip_amplitude=0.1,0.2',
                        '--seeds', '0:2', '--jobs', '1', '--out', str(out)])
     assert code == 0

@@ -26,7 +26,7 @@ from adp_tracker.controllers.adp_base import critic_config, initial_filters
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.critic import weight_labels
 from adp_tracker.controllers.paper_adp import PAPER_Q_DIAG, PAPER_R_DIAG, PAPER_W0
-from adp_tracker.metrics import compute_metrics, run_errors
+from adp_tracker.metrics import LOST_CROSS_TRACK_M, compute_metrics, run_errors
 from adp_tracker.path import ReferencePath
 from adp_tracker.reproduction.critic_ode import (
     CriticOde,
@@ -237,7 +237,7 @@ class PaperOdeResult:
     """One literal continuous-time run: the solve, its RunData, errors, metrics, the verdict.
 
     ``lost_at_s``: first time at or after the slip onset with |cross-track| above
-    ``adp_tracker.batch.LOST_CROSS_TRACK_M`` (None: never); ``tracked``: the solve reached
+    ``adp_tracker.metrics.LOST_CROSS_TRACK_M`` (None: never); ``tracked``: the solve reached
     the end and was never lost.
     """
 
@@ -274,8 +274,6 @@ def run_paper_ode(scenario: Scenario, start: str = 'package', wrap_heading: bool
                   limits: DivergenceLimits | None = None,
                   sample_rate_hz: float = 1000.0) -> PaperOdeResult:
     """Solve the literal loop of ``scenario`` from Ŵ(0) = ``start`` over its duration."""
-    from adp_tracker.batch import LOST_CROSS_TRACK_M  # noqa: PLC0415 (batch imports this)
-
     settings = settings or SolverSettings()
     ode, q0 = paper_ode(scenario, start, wrap_heading)
     run = ode.solve(q0, 0.0, scenario.duration_s, settings, limits)
