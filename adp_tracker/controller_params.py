@@ -1,8 +1,7 @@
 """The `controller` node's parameters: the controller configuration and the node's own.
 
 One parameter per dotted setting of :class:`~adp_tracker.controllers.ControllerConfig`
-(``critic.eta``, ...) with unit, range and choices; the old flat names (``eta``, ...) declared
-unset and applied to the dotted name for one release; the node's own (trigger, rate, command
+(``critic.eta``, ...) with unit, range and choices, and the node's own (trigger, rate, command
 type, safety limits of :mod:`adp_tracker.governor`, diagnostics period).
 """
 
@@ -12,14 +11,13 @@ from typing import Final
 
 from adp_tracker import governor as gov
 from adp_tracker.commands import COMMAND_TYPES, command_class
-from adp_tracker.controllers import DEPRECATED_NAMES, PARAMETER_SPECS, SETTING_DEFAULTS
+from adp_tracker.controllers import PARAMETER_SPECS
 from adp_tracker.controllers.plugins import PLUGIN_PATTERN
-from adp_tracker.controllers.settings import SettingValue, coerce
 from adp_tracker.optional import OptionalModuleError
 from adp_tracker.rosutil import Param
 
-__all__ = ['ALL_PARAMS', 'AT_START_ONLY', 'CONTROLLER_PARAMS', 'DEPRECATED_PARAMS',
-           'NODE_PARAMS', 'TRIGGERS', 'command_message_class', 'deprecated_value']
+__all__ = ['ALL_PARAMS', 'AT_START_ONLY', 'CONTROLLER_PARAMS', 'NODE_PARAMS', 'TRIGGERS',
+           'command_message_class']
 
 TRIGGERS: Final = ('timer', 'odometry')
 #: the controller configuration, one parameter per dotted setting (``critic.eta``, ...)
@@ -29,9 +27,6 @@ CONTROLLER_PARAMS = tuple(
     Param(spec.name, spec.default, spec.summary, spec.from_value, spec.to_value, spec.choices,
           unit=spec.unit, also_pattern=PLUGIN_PATTERN.pattern if spec.name == 'controller'
           else '') for spec in PARAMETER_SPECS.values())
-#: the old flat names, accepted for one release: a value set is applied to the dotted name
-DEPRECATED_PARAMS = tuple(Param(old, (), f'deprecated (accepted for one release): use {new}')
-                          for old, new in DEPRECATED_NAMES.items())
 NODE_PARAMS = (
     Param('control_rate_hz', 50.0, 'control loop rate (timer trigger)', 1.0, 2000.0, unit='Hz'),
     Param('control_trigger', 'timer', 'timer: fixed rate on the node clock; odometry: once '
@@ -49,15 +44,9 @@ NODE_PARAMS = (
           0.0, 60.0, unit='s', read_only=True),
 ) + tuple(Param(p.name, p.default, p.description, p.min_value, p.max_value,
                 read_only=p.read_only, unit=p.unit) for p in gov.SAFETY_PARAMETERS)
-ALL_PARAMS = CONTROLLER_PARAMS + NODE_PARAMS + DEPRECATED_PARAMS
+ALL_PARAMS = CONTROLLER_PARAMS + NODE_PARAMS
 #: parameters that cannot change while the node runs
 AT_START_ONLY: Final = ('control_trigger', 'control_rate_hz', 'unbounded_commands')
-
-
-def deprecated_value(old: str, value: object) -> SettingValue:
-    """The value for the dotted name of the old flat parameter ``old`` set to ``value``."""
-    new = DEPRECATED_NAMES[old]
-    return coerce(f'{new} (given as {old})', value, SETTING_DEFAULTS[new])
 
 
 def command_message_class(command_type: str) -> type:

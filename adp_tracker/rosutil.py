@@ -1,4 +1,4 @@
-"""Shared rclpy plumbing: QoS, validated parameters and aliases, `main()`, logs, workers.
+"""Shared rclpy plumbing: QoS, validated parameters, `main()`, logs, workers.
 
 Also `nav_msgs/Path` decoding from CDR bytes (no Python object per pose: for 100 000 poses
 those take seconds of interpreter time).
@@ -6,7 +6,7 @@ those take seconds of interpreter time).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 import math
 import os
@@ -37,8 +37,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from adp_tracker.msgconv import path_to_arrays
 
-__all__ = ['LATCHED_QOS', 'RELIABLE_QOS', 'LatestWorker', 'Param', 'ParamAliases', 'ParamValue',
-           'ThrottledLog',
+__all__ = ['LATCHED_QOS', 'RELIABLE_QOS', 'LatestWorker', 'Param', 'ParamValue', 'ThrottledLog',
            'declare_params', 'init_error', 'labelled_array', 'on_set_validator',
            'path_arrays_from_cdr', 'spin_node']
 
@@ -175,58 +174,6 @@ def on_set_validator(
         return SetParametersResult(successful=True)
 
     return callback
-
-
-class ParamAliases:
-    """Old parameter names (declared unset) that set new ones, with a deprecation warning.
-
-    ``convert(old, value)`` gives the new name's value (ValueError to refuse). :meth:`pre_set`
-    is a pre-set-parameters callback; call :meth:`check` from the node's validation.
-    """
-
-    def __init__(self, node: Node, aliases: Mapping[str, str],
-                 convert: Callable[[str, object], Any]) -> None:
-        self._node, self._aliases, self._convert = node, aliases, convert
-
-    def _warn(self, old: str) -> None:
-        self._node.get_logger().warning(
-            f'parameter {old!r} is deprecated (accepted for one release): its value is '
-            f'applied to {self._aliases[old]!r}, use that name')
-
-    def apply_at_start(self, values: dict[str, Any]) -> None:
-        """Old names given at start-up: their values set on (and in ``values`` of) the new."""
-        mirrored = []
-        for old, new in self._aliases.items():
-            if values[old] != ():
-                self._warn(old)
-                values[new] = self._convert(old, values[old])
-                mirrored.append(_as_parameter(new, values[new]))
-        for result, param in zip(self._node.set_parameters(mirrored), mirrored, strict=True):
-            if not result.successful:
-                raise ValueError(f'{param.name}: {result.reason}')
-
-    def pre_set(self, changes: list[Parameter]) -> list[Parameter]:
-        """Pre-set callback: an old name being set also sets its new name."""
-        out = list(changes)
-        for change in changes:
-            if change.name in self._aliases and change.value is not None:
-                self._warn(change.name)
-                try:
-                    value = self._convert(change.name, change.value)
-                except ValueError:
-                    continue  # refused with the reason by check()
-                out.append(_as_parameter(self._aliases[change.name], value))
-        return out
-
-    def check(self, values: Mapping[str, Any], current: Mapping[str, Any]) -> None:
-        """ValueError (the reason) for an old name being set to a value its new one refuses."""
-        for old in self._aliases:
-            if values[old] != () and values[old] != current[old]:
-                self._convert(old, values[old])
-
-
-def _as_parameter(name: str, value: object) -> Parameter:
-    return Parameter(name, value=list(value) if isinstance(value, tuple) else value)
 
 
 def labelled_array(labels: Sequence[str], values: Sequence[float]) -> Float64MultiArray:

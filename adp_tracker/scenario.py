@@ -23,9 +23,8 @@ Unknown keys, wrong types and bad values raise :class:`ScenarioError` naming the
 The ``vehicle`` section is the one description of the robot: the simulator runs it and the
 controller's internal model (``controller.model.*``) defaults to it. A deliberate model
 mismatch is written as ``controller.model.wheelbase_m: 0.9`` (or ``model.limits.*``) and is
-reported by :attr:`Scenario.model_mismatch` (demo and batch print it). The old spelling
-``sim.wheelbase_m`` (and the sim's limits) still works for one release, with a FutureWarning:
-it sets the vehicle, so it can no longer create a silent mismatch.
+reported by :attr:`Scenario.model_mismatch` (demo and batch print it). The robot is
+``vehicle.*`` only: ``sim.wheelbase_m`` (or the sim's limits) is an unknown key.
 """
 
 from __future__ import annotations
@@ -35,7 +34,6 @@ from dataclasses import dataclass, field, fields
 import math
 from pathlib import Path
 from typing import Any
-import warnings
 
 import yaml
 
@@ -274,6 +272,10 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
                                        for key, (_, model) in VEHICLE_KEYS.items()}}
         unknown = sorted(set(given) - set(defaults))
         if unknown:
+            robot = {sim_key: key for key, (sim_key, _) in VEHICLE_KEYS.items()}
+            if name == 'sim' and unknown[0] in robot:  # the robot is described once
+                raise ScenarioError(f'sim.{unknown[0]}: unknown key in section sim (the robot '
+                                    f'is vehicle.{robot[unknown[0]]})')
             raise ScenarioError(f'{name}.{unknown[0]}: unknown key in section {name} '
                                 f'(known: {", ".join(sorted(defaults))})')
         if name == 'sim' and 'slip_profile' in given:
@@ -309,21 +311,14 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
 
 
 def _given_sections(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
-    """Each section as given (controller names dotted); old ``sim.<vehicle key>`` moved over."""
+    """Each section as given (controller names dotted)."""
     given: dict[str, dict[str, Any]] = {}
     for name in section_defaults():
         value = data.get(name) or {}
         if not isinstance(value, Mapping):
             raise ScenarioError(f'{name}: must be a mapping, got {value!r}')
         given[name] = dict(value)
-    # nested, dotted or old flat (deprecated) names → dotted
-    given['controller'] = dotted_parameters(given['controller'], on_deprecated=_future_warning)
-    for key, (sim_key, _) in VEHICLE_KEYS.items():
-        if sim_key in given['sim']:
-            # the old spelling of the robot: it sets the vehicle (simulator AND controller)
-            _future_warning(f'sim.{sim_key} is deprecated (accepted for one release): the '
-                            f'robot is vehicle.{key}, which the controller model follows')
-            given['vehicle'][key] = given['sim'].pop(sim_key)
+    given['controller'] = dotted_parameters(given['controller'])  # nested or dotted → dotted
     return given
 
 
@@ -336,10 +331,6 @@ def _slip_profile(value: Any) -> str:
         return format_slip_profile(parse_slip_profile(value))
     except (ValueError, TypeError) as exc:
         raise ScenarioError(f'sim.{exc}') from exc
-
-
-def _future_warning(message: str) -> None:
-    warnings.warn(message, FutureWarning, stacklevel=3)
 
 
 #: unit of a key from its name's suffix (the package's naming rule: names say their unit)

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from adp_tracker.controllers import (
-    DEPRECATED_NAMES,
     PAPER_W0,
     PARAMETER_SPECS,
     STATUS_FINISHED,
@@ -296,7 +295,7 @@ def test_from_mapping_converts_and_rejects_unknown_keys():
         ControllerConfig.from_mapping({'critic': {'eta': {'x': 1.0}}})
 
 
-def test_nested_dotted_and_flat_deprecated_names_give_the_same_config():
+def test_nested_and_dotted_names_give_the_same_config():
     nested = {'controller': 'stanley', 'model': {'wheelbase_m': 1.1, 'limits': {
         'steer_max_rad': 0.5}}, 'critic': {'eta': 20.0, 'q_diag': [1, 2, 3, 4]},
         'paper': {'apply_limits': True}, 'stanley': {'cross_track_gain_1_s': 3.0}}
@@ -306,41 +305,23 @@ def test_nested_dotted_and_flat_deprecated_names_give_the_same_config():
     mixed = {'controller': 'stanley', 'model': {'wheelbase_m': 1.1, 'limits.steer_max_rad': 0.5},
              'critic.eta': 20.0, 'critic': {'q_diag': np.array([1.0, 2.0, 3.0, 4.0])},
              'paper.apply_limits': True, 'stanley': {'cross_track_gain_1_s': 3.0}}
-    flat = {'controller': 'stanley', 'wheelbase_m': 1.1, 'steer_max_rad': 0.5, 'eta': 20.0,
-            'q_diag': [1, 2, 3, 4], 'paper_adp_limits': True, 'stanley_gain': 3.0}
-    configs = [ControllerConfig.from_mapping(v, on_deprecated=lambda _: None)
-               for v in (nested, dotted, mixed, flat)]
-    assert configs[0] == configs[1] == configs[2] == configs[3]
+    configs = [ControllerConfig.from_mapping(v) for v in (nested, dotted, mixed)]
+    assert configs[0] == configs[1] == configs[2]
     assert configs[0].model.limits.steer_max_rad == 0.5 and configs[0].critic.eta == 20.0
     assert configs[0].model.limits.speed_max_m_s == 1.0     # untouched: the default
     assert configs[0] != ControllerConfig()
 
 
-def test_deprecated_flat_name_warns_once_each():
-    with pytest.warns(DeprecationWarning, match="'eta' is deprecated.*'critic.eta'"):
-        cfg = ControllerConfig.from_mapping({'eta': 20.0})
-    assert cfg.critic.eta == 20.0
-    messages = []
-    cfg = ControllerConfig.from_mapping({'wheelbase_m': 1.0, 'xi': 5.0, 'controller': 'paper_adp',
-                                         'critic': {'gamma': 0.3}}, on_deprecated=messages.append)
-    assert len(messages) == 2 and "'model.wheelbase_m'" in messages[0]
-    assert "'critic.xi'" in messages[1] and cfg.critic.xi == 5.0
+def test_the_old_flat_names_are_unknown():
+    # the flat aliases of the unreleased package are gone: each is refused by name
+    for old in ('eta', 'wheelbase_m', 'paper_adp_limits', 'stanley_gain', 'speed_max_m_s'):
+        with pytest.raises(ValueError, match=f'unknown controller parameter.*: {old}$'):
+            ControllerConfig.from_mapping({old: 1.0})
     # the later spelling of the same setting wins (a second file or --set over a first one)
-    assert ControllerConfig.from_mapping({'critic.eta': 1.0, 'eta': 2.0},
-                                         on_deprecated=messages.append).critic.eta == 2.0
-    assert ControllerConfig.from_mapping({'eta': 2.0, 'critic': {'eta': 1.0}},
-                                         on_deprecated=messages.append).critic.eta == 1.0
-
-
-def test_every_old_flat_name_maps_to_a_setting():
-    parameters = ControllerConfig().to_parameters()
-    # every setting but 'controller' and those born after the flat names (no old spelling)
-    new = {n for n in parameters
-           if n.startswith(('rpp.', 'lqr_i.', 'mpc.', 'approach.', 'learning.'))} | {
-        'controller', 'geometric.slip_compensation', 'robust.turn_headroom_share',
-        'robust.slip_frame'}
-    assert set(DEPRECATED_NAMES.values()) == set(parameters) - new
-    assert len(DEPRECATED_NAMES) == len(set(DEPRECATED_NAMES.values()))  # one to one
+    assert ControllerConfig.from_mapping({'critic.eta': 1.0, 'critic': {'eta': 2.0}}) \
+        .critic.eta == 2.0
+    assert ControllerConfig.from_mapping({'critic': {'eta': 2.0}, 'critic.eta': 1.0}) \
+        .critic.eta == 1.0
 
 
 def test_to_parameters_round_trips_through_from_mapping():
@@ -374,20 +355,18 @@ def test_parameter_specs_describe_every_setting():
     assert PARAMETER_SPECS['critic.q_diag'].from_value is None      # lists have no ROS range
 
 
-def test_scenario_controller_section_takes_nested_dotted_and_flat_keys():
+def test_scenario_controller_section_takes_nested_and_dotted_keys():
     nested = build_scenario({'controller': {'critic': {'eta': 20.0},
                                             'model': {'wheelbase_m': 1.0}}})
-    with pytest.warns(FutureWarning) as record:  # shown to end users of scenario files
-        flat = build_scenario({'controller': {'eta': 20.0, 'wheelbase_m': 1.0}})
-    assert ["'eta'" in str(w.message) for w in record] == [True, False]
+    with pytest.raises(ScenarioError, match=r'controller\.eta: unknown key'):
+        build_scenario({'controller': {'eta': 20.0}})   # an old flat name
     dotted = build_scenario({}).with_overrides(
         parse_set(['controller.critic.eta=20', 'controller.model.wheelbase_m=1.0']))
-    assert nested.controller_config() == flat.controller_config() == dotted.controller_config()
+    assert nested.controller_config() == dotted.controller_config()
     assert nested.controller['model.wheelbase_m'] == 1.0
     assert nested.controller_config().critic.eta == 20.0
-    # an override wins over the file whatever its spelling
-    with pytest.warns(FutureWarning, match="'eta'"):
-        later = nested.with_overrides({'controller.eta': 5.0})
+    # an override wins over the file
+    later = nested.with_overrides({'controller.critic.eta': 5.0})
     assert later.controller_config().critic.eta == 5.0
     assert later.with_overrides({'controller.critic.eta': 7.0}).controller_config().critic.eta \
         == 7.0

@@ -214,39 +214,26 @@ def test_parameters_are_dotted_and_described(ros_context):
         assert eta.floating_point_range[0].from_value == 0.0
         assert 'stanley' in controller.describe_parameter('controller').additional_constraints
         assert controller.get_parameter('model.limits.steer_max_rad').value == 0.6
-        assert 'use critic.eta' in controller.describe_parameter('eta').description
+        assert not controller.has_parameter('eta')   # no flat aliases
     finally:
         controller.destroy_node()
 
 
-def test_deprecated_flat_names_are_applied_to_the_dotted_ones(ros_context):
+def test_old_flat_names_are_unknown_parameters(ros_context):
     controller = ControllerNode(context=ros_context, parameter_overrides=[
         Parameter('eta', value=20), Parameter('wheelbase_m', value=1.1)])
     try:
-        # at start-up: the value is applied to (and shown on) the dotted name
-        assert controller.config.critic.eta == 20.0 and controller.config.model.wheelbase_m == 1.1
-        assert controller.get_parameter('critic.eta').value == 20.0
-        # at runtime, the same
-        assert controller.set_parameters([Parameter('xi', value=10.0)])[0].successful
-        assert controller.config.critic.xi == 10.0
-        assert controller.get_parameter('critic.xi').value == 10.0
-        assert controller.set_parameters([Parameter('critic.xi', value=20.0)])[0].successful
-        assert controller.config.critic.xi == 20.0   # the dotted name is the one that counts
-        result = controller.set_parameters([Parameter('q_diag', value=[1.0, 2.0, 3.0])])[0]
-        assert not result.successful and 'q_diag' in result.reason
-        result = controller.set_parameters([Parameter('eta', value='fast')])[0]
-        assert not result.successful and 'eta' in result.reason
-        assert controller.config.critic.eta == 20.0
+        # warned about and ignored like any misspelt key; the dotted names keep the defaults
+        assert controller.unknown_parameters == ['eta', 'wheelbase_m']
+        assert controller.config == ControllerConfig()
+        assert not controller.has_parameter('eta') and not controller.has_parameter('xi')
     finally:
         controller.destroy_node()
 
 
 @pytest.mark.parametrize('name, value, match', [
     ('critic.w0', [1.0, 2.0], r'critic\.w0'),
-    ('w0', [1.0, 2.0], r'critic\.w0'),
     ('model.limits.speed_min_m_s', 5.0, r'model\.limits\.speed_min_m_s'),
-    ('stanley_softening_m_s', 'soft',
-     r'stanley\.softening_m_s \(given as stanley_softening_m_s\)'),
 ])
 def test_bad_value_at_start_up_is_refused_with_the_reason(ros_context, name, value, match):
     with pytest.raises(ValueError, match=match):
@@ -323,12 +310,12 @@ def test_nested_params_file_gives_the_dotted_parameters(ros_context, tmp_path):
         assert controller.config == ControllerConfig()   # the file holds the defaults
     finally:
         controller.destroy_node()
-    old = tmp_path / 'old.yaml'   # a params file with the old flat names still works
+    old = tmp_path / 'old.yaml'   # the old flat names are unknown keys: warned, ignored
     old.write_text('controller:\n  ros__parameters:\n    eta: 30.0\n    steer_max_rad: 0.5\n')
     controller = ControllerNode(context=ros_context,
                                 cli_args=['--ros-args', '--params-file', str(old)])
     try:
-        assert controller.config.critic.eta == 30.0
-        assert controller.config.model.limits.steer_max_rad == 0.5
+        assert controller.unknown_parameters == ['eta', 'steer_max_rad']
+        assert controller.config == ControllerConfig()
     finally:
         controller.destroy_node()

@@ -48,8 +48,8 @@ def test_demo_command_line_refuses_bad_input_with_exit_2(tmp_path, capfd):
     assert 'sim.slip_amplitud' in capfd.readouterr().err
     assert main(['--scenario', str(tmp_path / 'missing.yaml')]) == 2
     assert 'not found' in capfd.readouterr().err
-    # valid for the scenario loader, refused by the simulator node's declared range
-    assert main(['--set', 'sim.wheelbase_m=25.0', '--set', 'controller.wheelbase_m=25.0',
+    # outside the simulator's range
+    assert main(['--set', 'vehicle.wheelbase_m=25.0',
                  '--set', 'duration_s=1.0', '--out', str(tmp_path / 'b'), '--no-plots']) == 2
     assert 'wheelbase_m' in capfd.readouterr().err
 

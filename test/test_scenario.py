@@ -62,7 +62,9 @@ def test_overrides_second_file_and_set(tmp_path):
     ('scenario:\n  controller:\n    controller: no_such_controller\n', r'controller\.controller'),
     ('scenario:\n  sim:\n    slip_model: mud\n', r'sim\.slip_model'),
     ('scenario:\n  duration: 3\n', r'unknown key\(s\) duration'),
-    ('scenario:\n  controller:\n    q_diag: [1.0, 2.0]\n', r'controller\.critic\.q_diag'),
+    ('scenario:\n  controller:\n    critic:\n      q_diag: [1.0, 2.0]\n',
+     r'controller\.critic\.q_diag'),
+    ('scenario:\n  controller:\n    q_diag: [1.0, 2.0]\n', r'controller\.q_diag: unknown key'),
     ('scenario:\n  sim:\n    physics_dt_s: 0.003\n', r'sim\.physics_dt_s'),
     ('scenario:\n  analysis:\n    windows:\n      late: [30.0, 10.0]\n',
      r'analysis\.windows\.late'),
@@ -93,13 +95,12 @@ def test_vehicle_feeds_the_simulator_and_the_controller_model():
     assert scenario.model_mismatch == {} and scenario.mismatch_text() == ''
 
 
-def test_the_old_sim_wheelbase_sets_the_robot_not_a_silent_mismatch():
-    # on the landed main `--set sim.wheelbase_m=1.2` left the controller at 0.8, silently
-    with pytest.warns(FutureWarning, match='vehicle.wheelbase_m'):
-        scenario = load_scenario([CONFIG / 'vineyard.yaml'], {'sim.wheelbase_m': 1.2})
-    assert scenario.sim['wheelbase_m'] == 1.2
-    assert scenario.controller['model.wheelbase_m'] == 1.2
-    assert scenario.model_mismatch == {}
+@pytest.mark.parametrize('key', ['wheelbase_m', 'steer_max_rad', 'speed_max_m_s'])
+def test_the_robot_is_not_a_sim_key(key):
+    # `--set sim.wheelbase_m=1.2` once left the controller at 0.8, silently; the robot is
+    # described once, in the vehicle section, and the refusal says so
+    with pytest.raises(ScenarioError, match=rf'sim\.{key}: unknown key .*vehicle\.{key}'):
+        load_scenario([CONFIG / 'vineyard.yaml'], {f'sim.{key}': 1.2})
 
 
 def test_a_deliberate_model_mismatch_is_written_under_controller_model_and_reported():

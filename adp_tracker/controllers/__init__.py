@@ -27,7 +27,6 @@ from adp_tracker.controllers.api import (
 from adp_tracker.controllers.config import (
     ADP_CONTROLLERS,
     CONTROLLERS,
-    DEPRECATED_NAMES,
     PARAMETER_SPECS,
     SETTING_DEFAULTS,
     ControllerConfig,
@@ -54,8 +53,8 @@ from adp_tracker.controllers.robust_adp import RobustAdpController, riccati_warm
 from adp_tracker.controllers.rpp import RegulatedPurePursuitController
 from adp_tracker.controllers.stanley import StanleyController
 
-__all__ = ['ADP_CONTROLLERS', 'CONTROLLERS', 'DEPRECATED_NAMES', 'PAPER_W0', 'PARAMETER_SPECS',
-           'SETTING_DEFAULTS', 'STATUSES', 'STATUS_FINISHED', 'STATUS_NO_PATH',
+__all__ = ['ADP_CONTROLLERS', 'CONTROLLERS', 'PAPER_W0', 'PARAMETER_SPECS', 'SETTING_DEFAULTS',
+           'STATUSES', 'STATUS_FINISHED', 'STATUS_NO_PATH',
            'STATUS_SATURATED', 'STATUS_STALE_ODOMETRY', 'STATUS_TRACKING',
            'ControlOutput', 'ControllerConfig', 'CrabFeedForward', 'CriticSettings',
            'FinishSettings', 'GeometricSettings', 'LqrIController', 'LqrISettings',

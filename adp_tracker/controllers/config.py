@@ -2,10 +2,9 @@
 
 Dotted names address every setting (``critic.eta``, ``model.limits.steer_max_rad``); they are
 the controller node's parameter names and the keys of a scenario's ``controller:`` section.
-:meth:`ControllerConfig.from_mapping` reads nested mappings, dotted keys or a mix, and for
-one release the old flat names (``eta``, ``wheelbase_m``, ``paper_adp_limits``, ... see
-:data:`DEPRECATED_NAMES`) with a deprecation warning; :meth:`ControllerConfig.to_parameters`
-gives the dotted names back. :data:`PARAMETER_SPECS` describes each (unit, range, choices).
+:meth:`ControllerConfig.from_mapping` reads nested mappings, dotted keys or a mix;
+:meth:`ControllerConfig.to_parameters` gives the dotted names back. :data:`PARAMETER_SPECS`
+describes each (unit, range, choices).
 
 Empty lists / 'default' mean "the formulation's default" (paper: Eq. 29; robust: see
 ``robust_adp.ROBUST_Q_DIAG`` / ``ROBUST_R_DIAG`` and the Riccati warm start).
@@ -13,11 +12,10 @@ Empty lists / 'default' mean "the formulation's default" (paper: Eq. 29; robust:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 import math
 from types import MappingProxyType
-import warnings
 
 import numpy as np
 
@@ -47,7 +45,7 @@ from adp_tracker.controllers.settings import (
 from adp_tracker.controllers.slip_observer import OBSERVER_FRAMES
 from adp_tracker.vehicle import VehicleConfig
 
-__all__ = ['ADP_CONTROLLERS', 'CONTROLLERS', 'DEPRECATED_NAMES', 'FILTER_INITS',
+__all__ = ['ADP_CONTROLLERS', 'CONTROLLERS', 'FILTER_INITS',
            'PARAMETER_SPECS', 'POLICY_INPUT_MATRICES', 'SETTING_DEFAULTS', 'SLIP_COMPENSATIONS',
            'ControllerConfig', 'CriticSettings', 'FinishSettings', 'GeometricSettings',
            'LqrISettings', 'MpcSettings', 'PaperSettings', 'ParameterSpec', 'ParameterValue',
@@ -235,17 +233,15 @@ class ControllerConfig:
                                  f'{getattr(self, section.name)!r}')
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, object], *,
-                     on_deprecated: Callable[[str], None] | None = None) -> ControllerConfig:
+    def from_mapping(cls, values: Mapping[str, object]) -> ControllerConfig:
         """Build from nested mappings, dotted keys or a mix (e.g. ROS parameters, YAML).
 
-        Old flat names are mapped to their dotted name and reported once each through
-        ``on_deprecated`` (default: a DeprecationWarning). The same setting given twice
-        (under two spellings, after merging files) takes the later value. Unknown names
-        raise ValueError naming them; lists become tuples, ints are accepted for floats; a
-        bad value raises ValueError starting with its dotted name (``critic.eta: ...``).
+        The same setting given twice (nested and dotted, after merging files) takes the later
+        value. Unknown names raise ValueError naming them; lists become tuples, ints are
+        accepted for floats; a bad value raises ValueError starting with its dotted name
+        (``critic.eta: ...``).
         """
-        given = dotted_parameters(values, on_deprecated=on_deprecated)
+        given = dotted_parameters(values)
         defaults = SETTING_DEFAULTS
         unknown = sorted(set(given) - set(defaults))
         if unknown:
@@ -259,60 +255,17 @@ class ControllerConfig:
                 for name, value in flatten(self).items()}
 
 
-def _deprecated_names() -> dict[str, str]:
-    """Old flat parameter → dotted name: the section's own name unless renamed."""
-    renamed = {'paper_adp_limits': 'paper.apply_limits',
-               'finish_tolerance_m': 'finish.tolerance_m',
-               'finish_timeout_s': 'finish.timeout_s',
-               'stanley_gain': 'stanley.cross_track_gain_1_s',
-               'stanley_softening_m_s': 'stanley.softening_m_s'}
-    same = {'model': ('wheelbase_m',),
-            'model.limits': ('steer_max_rad', 'steer_rate_max_rad_s', 'speed_min_m_s',
-                             'speed_max_m_s'),
-            'critic': ('q_diag', 'r_diag', 'gamma', 'attenuation', 'eta', 'xi', 'w0',
-                       'filter_init', 'bound_mode', 'bound_coeff', 'weight_norm_max',
-                       'adaptation_enabled', 'adapt_when_saturated',
-                       'require_positive_definite', 'adapt_error_norm_max', 'normalization',
-                       'normalization_floor_m'),
-            'robust': ('design_speed_m_s', 'slip_compensation', 'slip_observer_bandwidth_rad_s',
-                       'steer_observer_bandwidth_rad_s', 'slip_max_m_s', 'policy_input_matrix',
-                       'turn_steer_margin'),
-            'geometric': ('steer_gain_1_s', 'speed_gain_1_s'),
-            'pure_pursuit': ('lookahead_m', 'lookahead_gain_s'),
-            'stanley': ('heading_gain', 'curvature_feedforward')}
-    for section, names in same.items():
-        renamed.update({name: f'{section}.{name}' for name in names})
-    return renamed
-
-
-#: the old flat parameter names (accepted for one release) → their dotted names
-DEPRECATED_NAMES: Mapping[str, str] = MappingProxyType(_deprecated_names())
 #: every dotted setting → its default (lists as tuples)
 SETTING_DEFAULTS: Mapping[str, SettingValue] = MappingProxyType(flatten(ControllerConfig()))
 
 
-def _warn(message: str) -> None:
-    warnings.warn(message, DeprecationWarning, stacklevel=4)
+def dotted_parameters(values: Mapping[str, object]) -> dict[str, object]:
+    """``values`` (nested or dotted names) as dotted name → value, not validated.
 
-
-def dotted_parameters(values: Mapping[str, object], *,
-                      on_deprecated: Callable[[str], None] | None = None) -> dict[str, object]:
-    """``values`` (nested, dotted or old flat names) as dotted name → value, not validated.
-
-    Old flat names are renamed and reported once each through ``on_deprecated`` (default a
-    DeprecationWarning); unknown names are kept as given; a later entry wins.
+    Unknown names are kept as given; a later entry wins.
     """
-    report = _warn if on_deprecated is None else on_deprecated
     out: dict[str, object] = {}
-    reported: set[str] = set()
     for name, value in dotted_items(values):
-        new = DEPRECATED_NAMES.get(name)
-        if new is not None:
-            if name not in reported:
-                reported.add(name)
-                report(f'controller parameter {name!r} is deprecated (accepted for one '
-                       f'release): use {new!r}')
-            name = new
         out.pop(name, None)  # a later spelling of the same setting wins (and moves last)
         out[name] = value
     return out
