@@ -12,7 +12,6 @@ from typing import Final
 from adp_tracker import governor as gov
 from adp_tracker.commands import COMMAND_TYPES, command_class
 from adp_tracker.controllers import PARAMETER_SPECS
-from adp_tracker.controllers.plugins import PLUGIN_PATTERN
 from adp_tracker.optional import OptionalModuleError
 from adp_tracker.rosutil import Param
 
@@ -23,10 +22,8 @@ TRIGGERS: Final = ('timer', 'odometry')
 #: the controller configuration, one parameter per dotted setting (``critic.eta``, ...)
 #: (``controller`` also takes a plugin ``package.module:ClassName``; ControllerConfig refuses
 #: an unusable one with the reason)
-CONTROLLER_PARAMS = tuple(
-    Param(spec.name, spec.default, spec.summary, spec.from_value, spec.to_value, spec.choices,
-          unit=spec.unit, also_pattern=PLUGIN_PATTERN.pattern if spec.name == 'controller'
-          else '') for spec in PARAMETER_SPECS.values())
+CONTROLLER_PARAMS = tuple(Param.from_spec(spec.name, spec.default, spec.field_spec)
+                          for spec in PARAMETER_SPECS.values())
 NODE_PARAMS = (
     Param('control_rate_hz', 50.0, 'control loop rate (timer trigger)', 1.0, 2000.0, unit='Hz'),
     Param('control_trigger', 'timer', 'timer: fixed rate on the node clock; odometry: once '

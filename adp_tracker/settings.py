@@ -103,14 +103,19 @@ class FieldSpec:
             'finite' if self.finite and not self.bounded else '', self.range_text()) if part)
         return f'must be {text}' if text else 'must be a number (not NaN)'
 
-    def constraints(self) -> str:
-        """What ``ros2 param describe`` shows: 'one of: a, b', 'finite and > 0', lengths."""
+    def constraints(self, of_list: bool = False) -> str:
+        """What ``ros2 param describe`` shows: 'one of: a, b', 'finite and > 0', lengths.
+
+        ``of_list``: the setting is a list of numbers (each entry finite and in the range).
+        """
         parts = []
         if self.choices:
             parts.append('one of: ' + ', '.join(self.choices)
                          + (' or package.module:ClassName' if self.also_pattern else ''))
-        number = self.requirement().removeprefix('must be ')
-        if number != 'a number (not NaN)' and not self.choices:
+        elif of_list:
+            parts.append('entries ' + replace(self, finite=True).requirement()
+                         .removeprefix('must be '))
+        elif (number := self.requirement().removeprefix('must be ')) != 'a number (not NaN)':
             parts.append(number)
         if self.lengths:
             parts.append(' or '.join(str(n) for n in self.lengths) + ' entries')

@@ -234,6 +234,7 @@ def test_old_flat_names_are_unknown_parameters(ros_context):
 @pytest.mark.parametrize('name, value, match', [
     ('critic.w0', [1.0, 2.0], r'critic\.w0'),
     ('model.limits.speed_min_m_s', 5.0, r'model\.limits\.speed_min_m_s'),
+    ('stanley.softening_m_s', 'soft', r"^stanley\.softening_m_s: must be a number, got 'soft'$"),
 ])
 def test_bad_value_at_start_up_is_refused_with_the_reason(ros_context, name, value, match):
     with pytest.raises(ValueError, match=match):

@@ -276,7 +276,8 @@ class ParameterSpec:
     """One dotted setting as a parameter: default, description, unit, range, choices.
 
     ``from_value`` / ``to_value`` are the inclusive numeric bounds (None: unbounded) for
-    ``ros2 param describe``; the configuration checks the exact rule (e.g. strictly > 0).
+    ``ros2 param describe``; ``field_spec`` is the exact rule (e.g. strictly > 0) that the
+    configuration and the node's parameter check (:mod:`adp_tracker.settings`).
     """
 
     name: str
@@ -286,6 +287,7 @@ class ParameterSpec:
     from_value: float | None = None
     to_value: float | None = None
     choices: tuple[str, ...] = ()
+    field_spec: FieldSpec = FieldSpec('')
 
     @property
     def description(self) -> str:
@@ -316,7 +318,7 @@ def _parameter_specs() -> dict[str, ParameterSpec]:
         specs[name] = ParameterSpec(
             name, default, spec.description, spec.unit,
             spec.min_value if numeric else None, spec.max_value if numeric else None,
-            spec.choices)
+            spec.choices, spec)
     return specs
 
 
