@@ -18,7 +18,10 @@ are the `vineyard.yaml` values)::
       analysis:    {windows: {name: [t0_s, t1_s]}}
 
 Unknown keys, wrong types and bad values raise :class:`ScenarioError` naming the field
-(e.g. ``sim.slip_amplitude``).
+(e.g. ``sim.slip_amplitude``). Every value is converted and checked as a node parameter is
+(:mod:`adp_tracker.settings`: an int for a float, ``.inf``; the simulator's ranges are
+``sim_node.model.SIM_PARAMETER_RANGES``, which the ``vehicle`` section is held to as well), then
+the sections' configurations check the rules between values.
 
 The ``vehicle`` section is the one description of the robot: the simulator runs it and the
 controller's internal model (``controller.model.*``) defaults to it. A deliberate model
@@ -31,17 +34,27 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
-import math
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from adp_tracker.controllers import SETTING_DEFAULTS, ControllerConfig, dotted_parameters
+from adp_tracker.controllers import (
+    PARAMETER_SPECS,
+    SETTING_DEFAULTS,
+    ControllerConfig,
+    dotted_parameters,
+)
 from adp_tracker.path import ReferencePath, VineyardConfig
 from adp_tracker.path.source import reference_from_settings
+from adp_tracker.settings import FieldSpec, check_value, coerce
 from adp_tracker.vehicle import ActuatorLimits, VehicleConfig
-from sim_node.model import SIM_PARAMETER_DEFAULTS, SimConfig, sim_config_from_params
+from sim_node.model import (
+    SIM_PARAMETER_DEFAULTS,
+    SIM_PARAMETER_RANGES,
+    SimConfig,
+    sim_config_from_params,
+)
 from sim_node.slip import format_slip_profile, parse_slip_profile
 
 __all__ = ['PATH_EXTRA_DEFAULTS', 'TOP_DEFAULTS', 'VEHICLE_KEYS', 'Scenario', 'ScenarioError',
@@ -67,6 +80,16 @@ VEHICLE_KEYS: dict[str, tuple[str, str]] = {
     'speed_max_m_s': ('speed_max_m_s', 'model.limits.speed_max_m_s'),
 }
 _MODEL_KEYS = frozenset(model for _, model in VEHICLE_KEYS.values())
+#: any value of the default's kind (a number: not NaN)
+_ANY = FieldSpec('')
+#: the allowed values of the keys no configuration checks on its own
+_SPECS: dict[str, FieldSpec] = {
+    'duration_s': FieldSpec('run length', 's', 0.0, None, min_exclusive=True, finite=True),
+    'control_rate_hz': FieldSpec('control and odometry rate', 'Hz', 0.0, 10000.0,
+                                 min_exclusive=True),
+    'path.spacing_m': FieldSpec('pose spacing of the published path', 'm', 0.0, None,
+                                min_exclusive=True, finite=True),
+}
 
 
 class ScenarioError(ValueError):
@@ -93,33 +116,25 @@ def section_defaults() -> dict[str, dict[str, Any]]:
     }
 
 
-def _coerce(where: str, value: Any, default: Any) -> Any:
-    """``value`` as the type of ``default``; ScenarioError naming ``where`` otherwise."""
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise ScenarioError(f'{where}: expected true/false, got {value!r}')
-        return value
-    if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(f'{where}: expected an integer, got {value!r}')
-        return value
-    if isinstance(default, float):
-        if isinstance(value, str) and value.strip().lower() in ('.inf', 'inf', '-.inf', '-inf'):
-            value = float(value.replace('.', ''))
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ScenarioError(f'{where}: expected a number, got {value!r}')
-        if math.isnan(value):
-            raise ScenarioError(f'{where}: NaN is not allowed')
-        return float(value)
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise ScenarioError(f'{where}: expected a string, got {value!r}')
-        return value
-    if isinstance(default, tuple):
-        if not isinstance(value, Sequence) or isinstance(value, str) or not all(
-                isinstance(v, int | float) and not isinstance(v, bool) for v in value):
-            raise ScenarioError(f'{where}: expected a list of numbers, got {value!r}')
-        return tuple(float(v) for v in value)
+def _spec(section: str, key: str) -> FieldSpec:
+    """The allowed values of the scenario key ``section.key`` ('' section: a top-level key)."""
+    if section == 'sim':
+        return SIM_PARAMETER_RANGES.get(key, _ANY)
+    if section == 'vehicle':  # the robot the simulator runs
+        return SIM_PARAMETER_RANGES[VEHICLE_KEYS[key][0]]
+    if section == 'controller':
+        spec = PARAMETER_SPECS.get(key)
+        return spec.field_spec if spec is not None else _ANY
+    return _SPECS.get(f'{section}.{key}' if section else key, _ANY)
+
+
+def _value(where: str, value: Any, default: Any, spec: FieldSpec) -> Any:
+    """``value`` as the kind of ``default``, within ``spec``; ScenarioError naming ``where``."""
+    try:
+        value = coerce(where, value, default)
+        check_value(where, value, default, spec)
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
     return value
 
 
@@ -256,12 +271,7 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
     if unknown:
         raise ScenarioError(f'{source}: unknown key(s) {", ".join(unknown)} '
                             f'(known: {", ".join(sorted(known_top))})')
-    top = {k: _coerce(k, data.get(k, d), d) for k, d in TOP_DEFAULTS.items()}
-    if not top['duration_s'] > 0.0 or not math.isfinite(top['duration_s']):
-        raise ScenarioError(f'duration_s: must be > 0, got {top["duration_s"]}')
-    if not 0.0 < top['control_rate_hz'] <= 10000.0:
-        raise ScenarioError(f'control_rate_hz: must be in (0, 10000], got '
-                            f'{top["control_rate_hz"]}')
+    top = {k: _value(k, data.get(k, d), d, _spec('', k)) for k, d in TOP_DEFAULTS.items()}
     given_sections = _given_sections(data)
     explicit_model = {k: v for k, v in given_sections['controller'].items() if k in _MODEL_KEYS}
     sections: dict[str, dict[str, Any]] = {}
@@ -280,7 +290,7 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
                                 f'(known: {", ".join(sorted(defaults))})')
         if name == 'sim' and 'slip_profile' in given:
             given = {**given, 'slip_profile': _slip_profile(given['slip_profile'])}
-        sections[name] = {k: _coerce(f'{name}.{k}', given.get(k, d), d)
+        sections[name] = {k: _value(f'{name}.{k}', given.get(k, d), d, _spec(name, k))
                           for k, d in defaults.items()}
     windows = _windows(data.get('analysis') or {})
     vehicle = sections['vehicle']
@@ -305,8 +315,6 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
     if abs(period / physics - round(period / physics)) > 1e-6:
         raise ScenarioError(f'sim.physics_dt_s: {physics} s does not divide the control '
                             f'period {period} s')
-    if scenario.path['spacing_m'] <= 0.0:
-        raise ScenarioError('path.spacing_m: must be > 0')
     return scenario
 
 

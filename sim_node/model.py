@@ -24,11 +24,13 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 import math
+from types import MappingProxyType
 from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
+from adp_tracker.settings import FieldSpec, check_value, coerce
 from adp_tracker.vehicle import ActuatorLimits
 from sim_node import integrator
 from sim_node.odometry_noise import NOISE_MODELS, OdometryNoise, OdometryNoiseConfig
@@ -42,9 +44,9 @@ from sim_node.slip import (
 )
 
 __all__ = ['SLIP_MODELS', 'SLIP_SHAPES', 'NOISE_MODELS', 'PAPER_INITIAL_STATE',
-           'SIM_PARAMETER_DEFAULTS', 'StateLike', 'SlipConfig', 'SlipSegment', 'SimConfig',
-           'DivergedError', 'Simulator', 'input_matrix', 'parse_slip_profile', 'slip_rates',
-           'state_derivative', 'sim_config_from_params']
+           'SIM_PARAMETER_DEFAULTS', 'SIM_PARAMETER_RANGES', 'StateLike', 'SlipConfig',
+           'SlipSegment', 'SimConfig', 'DivergedError', 'Simulator', 'input_matrix',
+           'parse_slip_profile', 'slip_rates', 'state_derivative', 'sim_config_from_params']
 
 #: a state q = [x, y, θ, δ] as an array or a sequence of floats
 StateLike = Sequence[float] | NDArray[np.float64]
@@ -78,21 +80,12 @@ class SimConfig:
     _noise: OdometryNoiseConfig = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if isinstance(self.noise_seed, bool) or not isinstance(self.noise_seed, int) \
-                or self.noise_seed < 0:
-            raise ValueError(f'noise_seed: must be an integer >= 0, got {self.noise_seed!r}')
-        if not self.divergence_limit_m > 0.0:
-            raise ValueError(f'divergence_limit_m: must be > 0, got {self.divergence_limit_m}')
-        if not (math.isfinite(self.wheelbase_m) and self.wheelbase_m > 0.0):
-            raise ValueError(f'wheelbase_m: must be > 0, got {self.wheelbase_m}')
-        if not (math.isfinite(self.physics_dt_s) and 0.0 < self.physics_dt_s <= 0.1):
-            raise ValueError(f'physics_dt_s: must be in (0, 0.1] s, got {self.physics_dt_s}')
-        if len(self.initial_state) != 4 or not all(map(math.isfinite, self.initial_state)):
-            raise ValueError(f'initial_state: needs 4 finite values, got {self.initial_state}')
-        for name in ('noise_position_m', 'noise_heading_rad'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f'{name}: must be >= 0, got {value}')
+        # every parameter within SIM_PARAMETER_RANGES (the sim node declares the same ranges)
+        if len(self.initial_state) != 4:
+            raise ValueError(f'initial_state: needs 4 values, got {self.initial_state}')
+        for name, value in _parameter_values(self).items():
+            check_value(_FIELD_NAMES.get(name, name), value, SIM_PARAMETER_DEFAULTS[name],
+                        SIM_PARAMETER_RANGES[name])
         # OdometryNoiseConfig validates the model and the drift σ (built once: measure() reads it)
         object.__setattr__(self, '_noise', OdometryNoiseConfig(
             model=self.noise_model, position_m=self.noise_position_m,
@@ -101,13 +94,9 @@ class SimConfig:
             drift_heading_rad_per_sqrt_m=self.drift_heading_rad_per_sqrt_m))
         for name in ('steer_lag_s', 'speed_lag_s'):
             tau = getattr(self, name)
-            if not (math.isfinite(tau) and 0.0 <= tau <= 100.0):
-                raise ValueError(f'{name}: must be in [0, 100] s, got {tau}')
             if 0.0 < tau < self.physics_dt_s:
                 raise ValueError(f'{name}: {tau} s is shorter than physics_dt_s '
                                  f'{self.physics_dt_s} s (RK4 needs τ >= the step; 0 = ideal)')
-        if not (math.isfinite(self.steer_gain) and 0.05 <= self.steer_gain <= 5.0):
-            raise ValueError(f'steer_gain: must be in [0.05, 5], got {self.steer_gain}')
 
     @property
     def actuator_summary(self) -> str:
@@ -197,37 +186,110 @@ SIM_PARAMETER_DEFAULTS: dict[str, float | int | str] = {
 }
 
 
-def _number(values: Mapping[str, object], name: str) -> float:
-    value = values[name]
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f'{name}: must be a number, got {value!r}')
-    return float(value)
+def _within(lo: float, hi: float, *, finite: bool = True, above: bool = False) -> FieldSpec:
+    """The values of a number: ``lo`` .. ``hi`` (``above``: > ``lo``; ``finite``: no ±inf)."""
+    return FieldSpec('', min_value=lo, max_value=hi, min_exclusive=above, finite=finite)
+
+
+INF = math.inf
+#: the values each simulator parameter takes (the names of SIM_PARAMETER_DEFAULTS): SimConfig
+#: and :func:`sim_config_from_params` check them, the `sim` node declares them
+#: (sim_node.params), a scenario's ``sim:`` and ``vehicle:`` sections are held to them.
+#: ActuatorLimits, SlipConfig and OdometryNoiseConfig add the rules between values (a
+#: steering limit below π/2, slip_stop_s after slip_start_s, ...).
+SIM_PARAMETER_RANGES: Mapping[str, FieldSpec] = MappingProxyType({
+    'wheelbase_m': _within(0.05, 20.0),
+    'physics_dt_s': _within(1e-5, 0.1),
+    'initial_x_m': _within(-1e6, 1e6),
+    'initial_y_m': _within(-1e6, 1e6),
+    'initial_heading_rad': _within(-1e3, 1e3),
+    'initial_steer_rad': _within(-0.5 * math.pi, 0.5 * math.pi),
+    'steer_max_rad': _within(0.0, INF, finite=False, above=True),        # .inf = none
+    'steer_rate_max_rad_s': _within(0.0, INF, finite=False, above=True),
+    'speed_min_m_s': _within(-INF, INF, finite=False),
+    'speed_max_m_s': _within(-INF, INF, finite=False),
+    'slip_model': FieldSpec('', choices=SLIP_MODELS),
+    'slip_amplitude': _within(-10.0, 10.0),
+    'slip_start_s': _within(0.0, INF),
+    'slip_stop_s': _within(0.0, INF, finite=False),                      # .inf = never
+    'slip_ratio': _within(0.0, 0.99),
+    'paper_steer_rate_rad_s': _within(-10.0, 10.0),
+    'noise_model': FieldSpec('', choices=NOISE_MODELS),
+    'noise_position_m': _within(0.0, 10.0),
+    'noise_heading_rad': _within(0.0, 1.0),
+    'drift_position_m_per_sqrt_m': _within(0.0, 1.0),
+    'drift_heading_rad_per_sqrt_m': _within(0.0, 1.0),
+    'noise_seed': _within(0, 2**31 - 1),
+    'divergence_limit_m': _within(1.0, INF, finite=False),
+    'steer_lag_s': _within(0.0, 100.0),
+    'steer_gain': _within(0.05, 5.0),
+    'speed_lag_s': _within(0.0, 100.0),
+    'slip_ref_speed_m_s': _within(0.0, 10.0),
+    'slip_profile': FieldSpec(''),                     # its segments: sim_node.slip checks them
+})
+
+
+#: a parameter's name in SimConfig's errors where the field is not named as the parameter
+_FIELD_NAMES = {key: f'initial_state[{i}]' for i, key in enumerate(
+    ('initial_x_m', 'initial_y_m', 'initial_heading_rad', 'initial_steer_rad'))}
+
+
+def _parameter_values(cfg: SimConfig) -> dict[str, object]:
+    """The parameters ``cfg`` holds (SIM_PARAMETER_DEFAULTS' names, without slip_profile)."""
+    x, y, heading, steer = cfg.initial_state
+    limits, slip = cfg.limits, cfg.slip
+    return {
+        'wheelbase_m': cfg.wheelbase_m, 'physics_dt_s': cfg.physics_dt_s,
+        'initial_x_m': x, 'initial_y_m': y, 'initial_heading_rad': heading,
+        'initial_steer_rad': steer, 'steer_max_rad': limits.steer_max_rad,
+        'steer_rate_max_rad_s': limits.steer_rate_max_rad_s,
+        'speed_min_m_s': limits.speed_min_m_s, 'speed_max_m_s': limits.speed_max_m_s,
+        'slip_model': slip.model, 'slip_amplitude': slip.amplitude,
+        'slip_start_s': slip.start_s, 'slip_stop_s': slip.stop_s,
+        'slip_ratio': slip.slip_ratio, 'paper_steer_rate_rad_s': slip.paper_steer_rate_rad_s,
+        'noise_model': cfg.noise_model, 'noise_position_m': cfg.noise_position_m,
+        'noise_heading_rad': cfg.noise_heading_rad,
+        'drift_position_m_per_sqrt_m': cfg.drift_position_m_per_sqrt_m,
+        'drift_heading_rad_per_sqrt_m': cfg.drift_heading_rad_per_sqrt_m,
+        'noise_seed': cfg.noise_seed, 'divergence_limit_m': cfg.divergence_limit_m,
+        'steer_lag_s': cfg.steer_lag_s, 'steer_gain': cfg.steer_gain,
+        'speed_lag_s': cfg.speed_lag_s, 'slip_ref_speed_m_s': slip.ref_speed_m_s,
+    }
 
 
 def sim_config_from_params(values: Mapping[str, object]) -> SimConfig:
     """SimConfig from flat parameter values named as SIM_PARAMETER_DEFAULTS (ValueError if bad).
 
+    Each value is converted (:func:`adp_tracker.settings.coerce`: an int for a float, '.inf')
+    and checked against SIM_PARAMETER_RANGES first, so the error names the parameter.
     ``slip_profile`` may be the node's YAML string or a list of segment mappings (a scenario).
     """
+    given = {name: values[name] if name == 'slip_profile' else coerce(name, values[name], default)
+             for name, default in SIM_PARAMETER_DEFAULTS.items()}
+    for name, value in given.items():
+        if name != 'slip_profile':
+            check_value(name, value, SIM_PARAMETER_DEFAULTS[name], SIM_PARAMETER_RANGES[name])
+
     def num(name: str) -> float:
-        return _number(values, name)
+        return float(cast(float, given[name]))
 
     limits = ActuatorLimits(
         steer_max_rad=num('steer_max_rad'), steer_rate_max_rad_s=num('steer_rate_max_rad_s'),
         speed_min_m_s=num('speed_min_m_s'), speed_max_m_s=num('speed_max_m_s'))
     slip = SlipConfig(
-        model=str(values['slip_model']), amplitude=num('slip_amplitude'),
+        model=str(given['slip_model']), amplitude=num('slip_amplitude'),
         start_s=num('slip_start_s'), stop_s=num('slip_stop_s'),
         paper_steer_rate_rad_s=num('paper_steer_rate_rad_s'), slip_ratio=num('slip_ratio'),
-        ref_speed_m_s=num('slip_ref_speed_m_s'), profile=_profile(values['slip_profile']))
+        ref_speed_m_s=num('slip_ref_speed_m_s'), profile=_profile(given['slip_profile']))
     return SimConfig(
         wheelbase_m=num('wheelbase_m'), physics_dt_s=num('physics_dt_s'),
         limits=limits, slip=slip,
         initial_state=(num('initial_x_m'), num('initial_y_m'), num('initial_heading_rad'),
                        num('initial_steer_rad')),
         noise_position_m=num('noise_position_m'), noise_heading_rad=num('noise_heading_rad'),
-        noise_seed=int(num('noise_seed')), divergence_limit_m=num('divergence_limit_m'),
-        noise_model=str(values['noise_model']),
+        noise_seed=cast(int, given['noise_seed']),
+        divergence_limit_m=num('divergence_limit_m'),
+        noise_model=str(given['noise_model']),
         drift_position_m_per_sqrt_m=num('drift_position_m_per_sqrt_m'),
         drift_heading_rad_per_sqrt_m=num('drift_heading_rad_per_sqrt_m'),
         steer_lag_s=num('steer_lag_s'), steer_gain=num('steer_gain'),

@@ -57,8 +57,9 @@ def test_overrides_second_file_and_set(tmp_path):
 
 @pytest.mark.parametrize('text, match', [
     ('scenario:\n  sim:\n    slip_amplitud: 0.3\n', r'sim\.slip_amplitud: unknown key'),
-    ('scenario:\n  sim:\n    slip_amplitude: lots\n', r'sim\.slip_amplitude: expected a number'),
-    ('scenario:\n  path:\n    n_rows: 2.5\n', r'path\.n_rows: expected an integer'),
+    ('scenario:\n  sim:\n    slip_amplitude: lots\n',
+     r"sim\.slip_amplitude: must be a number, got 'lots'"),
+    ('scenario:\n  path:\n    n_rows: 2.5\n', r'path\.n_rows: must be an integer, got 2\.5'),
     ('scenario:\n  controller:\n    controller: no_such_controller\n', r'controller\.controller'),
     ('scenario:\n  sim:\n    slip_model: mud\n', r'sim\.slip_model'),
     ('scenario:\n  duration: 3\n', r'unknown key\(s\) duration'),
