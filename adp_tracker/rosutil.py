@@ -12,7 +12,6 @@ from dataclasses import dataclass
 import math
 import os
 import re
-import struct
 import sys
 import threading
 import time
@@ -38,6 +37,7 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from adp_tracker.msgconv import path_to_arrays
+from adp_tracker.plain_cdr import DECODE_ERRORS, path_from_cdr
 from adp_tracker.settings import FieldSpec, check_value, coerce
 
 __all__ = ['LATCHED_QOS', 'RELIABLE_QOS', 'LatestWorker', 'Param', 'ParamValue', 'ThrottledLog',
@@ -411,74 +411,17 @@ class LatestWorker(Generic[_T]):
                 self._on_error(exc)
 
 
-def _align(p: int, n: int) -> int:
-    return (p + n - 1) & -n
-
-
-def _pose_offsets(body: memoryview, p: int, count: int
-                  ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Payload offsets of each pose (its stamp) and of its 7 doubles (position, orientation).
-
-    After the first pose (which may start off the 8-byte grid) poses whose frame_ids have one
-    length follow at one stride: checked with numpy; otherwise walked one at a time.
-    """
-    unpack = struct.Struct('<I').unpack_from
-    starts, dstarts = np.empty(count, np.int64), np.empty(count, np.int64)
-    for i in range(count):
-        (n_id,) = unpack(body, p + 8)
-        starts[i], d = p, _align(p + 12 + n_id, 8)
-        dstarts[i], p = d, d + 56
-        rest = count - i - 1
-        if i == 0 and rest:
-            (n_id,) = unpack(body, p + 8)
-            stride = _align(12 + n_id, 8) + 56
-            if p + rest * stride <= len(body) and np.all(np.ndarray(
-                    (rest,), '<u4', body, p + 8, (stride,)) == n_id):
-                starts[1:] = p + stride * np.arange(rest, dtype=np.int64)
-                dstarts[1:] = starts[1:] + _align(12 + n_id, 8)
-                return starts, dstarts
-    if count and p > len(body):
-        raise ValueError('poses run past the end of the message')
-    return starts, dstarts
-
-
-def _path_fast(data: bytes) -> tuple[str, dict[str, NDArray[np.float64]]]:
-    """Little-endian plain CDR (XCDR1) `nav_msgs/Path` to its frame_id and pose arrays.
-
-    Offsets are relative to the payload after the 4-byte encapsulation header. Raises
-    ValueError (or struct.error) for anything else; :func:`path_arrays_from_cdr` falls back.
-    """
-    if data[:2] != b'\x00\x01':
-        raise ValueError('not little-endian plain CDR')
-    body = memoryview(data)[4:]
-    (n_frame,) = struct.unpack_from('<I', body, 8)
-    frame_id = bytes(body[12:12 + max(n_frame - 1, 0)]).decode()
-    p = _align(12 + n_frame, 4)
-    (count,) = struct.unpack_from('<I', body, p)
-    starts, dstarts = _pose_offsets(body, p + 4, count)
-    words = np.frombuffer(body, '<u4', len(body) // 4)
-    sec, nanosec = words[starts // 4].view('<i4').astype(np.int64), words[starts // 4 + 1]
-    values = np.frombuffer(body, '<f8', len(body) // 8)[dstarts[:, None] // 8 + np.arange(7)]
-    qx, qy, qz, qw = values[:, 3], values[:, 4], values[:, 5], values[:, 6]
-    with np.errstate(all='ignore'):  # NaN/inf in a bad message: refused by the path check
-        num, den = 2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz)
-    # math.atan2 as msgconv.quaternion_to_yaw (numpy's arctan2 differs in the last bit)
-    yaw = np.array([math.atan2(a, b) for a, b in zip(num.tolist(), den.tolist(), strict=True)])
-    t_s = (sec * 1_000_000_000 + nanosec.astype(np.int64)) / 1e9
-    return frame_id, {'t_s': t_s, 'x_m': values[:, 0].copy(), 'y_m': values[:, 1].copy(),
-                      'yaw_rad': yaw}
-
-
 def path_arrays_from_cdr(data: bytes) -> tuple[str, dict[str, NDArray[np.float64]]]:
     """(header frame_id, arrays ``t_s, x_m, y_m, yaw_rad``) of a serialized `nav_msgs/Path`.
 
     The same values as :func:`adp_tracker.msgconv.path_to_arrays` of the deserialized message,
-    read straight from the CDR bytes (numpy, no Python object per pose) in the usual layout;
-    anything else goes through rclpy's deserialization. ValueError if the bytes are no Path.
+    read straight from the CDR bytes (:func:`adp_tracker.plain_cdr.path_from_cdr`: numpy, no
+    Python object per pose) in the usual layout; anything else goes through rclpy's
+    deserialization. ValueError if the bytes are no Path.
     """
     try:
-        return _path_fast(data)
-    except (ValueError, struct.error, UnicodeDecodeError):
+        return path_from_cdr(data)
+    except DECODE_ERRORS:
         pass
     try:
         msg = deserialize_message(data, Path)

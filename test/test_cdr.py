@@ -1,4 +1,4 @@
-"""adp_tracker.bag.cdr: the fast CDR field extraction equals the rosbags decoder (no rclpy)."""
+"""The fast CDR readers (bag.cdr, plain_cdr) give what the rosbags decoder gives (no rclpy)."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from adp_tracker import interfaces as itf
+from adp_tracker import msgconv, plain_cdr
 from adp_tracker.bag import cdr, read_run
 
 
@@ -106,3 +107,34 @@ def test_ackermann_is_registered_from_its_msg_definition() -> None:
     assert set(cdr.ACKERMANN_DEFINITIONS) <= set(store.types)
     msgdef, _ = store.generate_msgdef('ackermann_msgs/msg/AckermannDriveStamped', ros_version=2)
     assert 'float32 steering_angle_velocity' in msgdef
+
+
+def path_of(frames: list[str], path_frame: str = 'odom') -> bm.PathMsg:
+    """A rosbags nav_msgs/Path whose poses have the header frame ids ``frames``."""
+    poses = [bm.PoseStamped(header=bm.header(0.05 * i + 1e-9 * i, frame),
+                            pose=bm.pose(0.1 * i - 3.0, np.sin(i), 0.7 * i - 2.0))
+             for i, frame in enumerate(frames)]
+    return bm.PathMsg(header=bm.header(2.5, path_frame), poses=poses)
+
+
+def test_path_fast_path_equals_the_decoded_message() -> None:
+    """plain_cdr.path_from_cdr (the controller's reference path) == path_to_arrays of rosbags'."""
+    cases = [path_of([]), path_of(['odom']), path_of(['odom'] * 50, ''),
+             path_of(['o' * (i % 9) for i in range(40)], 'frame_of_odd_length'),  # no stride
+             *(path_of(['f' * n] * 7, 'p' * m) for n in range(9) for m in (0, 3, 8))]
+    for msg in cases:
+        frame, fast = plain_cdr.path_from_cdr(serialize(msg))
+        slow = msgconv.path_to_arrays(cdr.PATH.decode(serialize(msg)))
+        assert frame == msg.header.frame_id and list(fast) == list(slow)
+        for key in slow:
+            np.testing.assert_array_equal(fast[key], slow[key], err_msg=key)
+
+
+def test_path_fast_path_refuses_other_layouts() -> None:
+    msg = path_of(['odom'] * 3)
+    with pytest.raises(plain_cdr.DECODE_ERRORS):
+        plain_cdr.path_from_cdr(serialize(msg, little_endian=False))
+    with pytest.raises(plain_cdr.DECODE_ERRORS):
+        plain_cdr.path_from_cdr(serialize(msg)[:-60])          # cut in the last pose
+    with pytest.raises(plain_cdr.DECODE_ERRORS):
+        plain_cdr.path_from_cdr(b'\x00\x01\x00\x00' + b'\xff' * 16)

@@ -4,8 +4,8 @@ The analysis needs a few fields of many messages (odometry pose, the steering jo
 Float64MultiArrays, commands as Twist, TwistStamped or AckermannDriveStamped, /tf transforms).
 Deserializing each message into a rosbags object dominates the
 reading time, so each :class:`FieldDecoder` takes its fields straight from little-endian CDR
-(XCDR1: the alignment of a field is relative to the payload after the 4-byte encapsulation
-header) and falls back to the rosbags decoder for anything it cannot parse; both paths give
+(XCDR1, read with :mod:`adp_tracker.plain_cdr`, the reader the controller's path decoding
+shares) and falls back to the rosbags decoder for anything it cannot parse; both paths give
 the same row (tested field by field in ``test/test_cdr.py``).
 
 ``ackermann_msgs`` is not in rosbags' Jazzy store: :func:`typestore` registers its two message
@@ -29,6 +29,7 @@ from rosbags.typesys.stores import ros2_jazzy as jazzy
 
 from adp_tracker import interfaces as itf
 from adp_tracker import msgconv
+from adp_tracker.plain_cdr import CDR_LE, DECODE_ERRORS, align, stamp_at, string_at
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
@@ -44,11 +45,8 @@ __all__ = [
     'twist_stamped_from_msg', 'typestore',
 ]
 
-CDR_LE: Final = b'\x00\x01'
-"""Encapsulation header of little-endian plain CDR, the only layout the fast paths read."""
-
 # Exceptions a fast path raises on bytes it cannot parse (then the rosbags decoder is used).
-FAST_PATH_ERRORS: Final = (struct.error, ValueError, UnicodeDecodeError, IndexError)
+FAST_PATH_ERRORS: Final = DECODE_ERRORS
 
 # rosbags' message classes of ROS 2 Jazzy (the typestore's own classes)
 Twist = jazzy.geometry_msgs__msg__Twist
@@ -155,29 +153,14 @@ class DecodedRows(Generic[RowT]):
     index: list[int] = field(default_factory=list)  # position of each row's message
 
 
-def _align(p: int, n: int) -> int:
-    return (p + n - 1) & -n
-
-
-def _string_at(d: bytes, p: int) -> tuple[int, str]:
-    """Payload offset after the string at (aligned) ``p``, and the string."""
-    p = _align(p, 4)
-    (n,) = struct.unpack_from('<I', d, 4 + p)
-    if n == 0 or 4 + p + 4 + n > len(d):
-        raise ValueError('bad string length')
-    return p + 4 + n, d[8 + p:8 + p + n - 1].decode()
-
-
 def odom_from_cdr(d: bytes) -> tuple[int, float, float, float]:
     """Odometry → (header stamp ns, x m, y m, yaw rad) from CDR bytes."""
-    sec: int
-    nsec: int
-    sec, nsec = struct.unpack_from('<iI', d, 4)     # header.stamp
-    p, _ = _string_at(d, 8)                         # header.frame_id
-    p, _ = _string_at(d, p)                         # child_frame_id
-    x, y, _, qx, qy, qz, qw = struct.unpack_from('<7d', d, 4 + _align(p, 8))
+    p, stamp_ns = stamp_at(d, 0)                    # header.stamp
+    p, _ = string_at(d, p)                          # header.frame_id
+    p, _ = string_at(d, p)                          # child_frame_id
+    x, y, _, qx, qy, qz, qw = struct.unpack_from('<7d', d, 4 + align(p, 8))
     yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    return sec * 1_000_000_000 + nsec, x, y, yaw
+    return stamp_ns, x, y, yaw
 
 
 def odom_from_msg(m: Odometry) -> tuple[int, float, float, float]:
@@ -204,21 +187,19 @@ def steer_of(names: Sequence[str], position: Sequence[float] | np.ndarray,
 
 def joint_from_cdr(d: bytes, joint: str = itf.STEERING_JOINT) -> tuple[int, float]:
     """JointState → (header stamp ns, position of ``joint`` rad) from CDR bytes."""
-    sec: int
-    nsec: int
-    sec, nsec = struct.unpack_from('<iI', d, 4)
-    p, _ = _string_at(d, 8)
-    p = _align(p, 4)
+    p, stamp_ns = stamp_at(d, 0)
+    p, _ = string_at(d, p)
+    p = align(p, 4)
     (count,) = struct.unpack_from('<I', d, 4 + p)
     p += 4
     names = []
     for _ in range(count):
-        p, name = _string_at(d, p)
+        p, name = string_at(d, p)
         names.append(name)
-    p = _align(p, 4)
+    p = align(p, 4)
     (n_pos,) = struct.unpack_from('<I', d, 4 + p)
-    pos = struct.unpack_from(f'<{n_pos}d', d, 4 + _align(p + 4, 8)) if n_pos else ()
-    return sec * 1_000_000_000 + nsec, steer_of(names, pos, joint)
+    pos = struct.unpack_from(f'<{n_pos}d', d, 4 + align(p + 4, 8)) if n_pos else ()
+    return stamp_ns, steer_of(names, pos, joint)
 
 
 def joint_from_msg(m: JointState, joint: str = itf.STEERING_JOINT) -> tuple[int, float]:
@@ -240,14 +221,14 @@ def array_from_cdr(d: bytes) -> tuple[str, np.ndarray]:
     (n_dim,) = struct.unpack_from('<I', d, 4)
     p, label = 4, ''
     for i in range(n_dim):
-        p, text = _string_at(d, p)
+        p, text = string_at(d, p)
         label = text if i == 0 else label
-        p = _align(p, 4) + 8                        # size, stride
-    p = _align(p, 4) + 4                            # data_offset
+        p = align(p, 4) + 8                        # size, stride
+    p = align(p, 4) + 4                            # data_offset
     (count,) = struct.unpack_from('<I', d, 4 + p)
     if count == 0:                                  # no element: no alignment padding either
         return label, np.zeros(0)
-    start = 4 + _align(p + 4, 8)
+    start = 4 + align(p + 4, 8)
     if start + 8 * count > len(d):
         raise ValueError('bad data length')
     return label, np.frombuffer(d, '<f8', count, start).astype(float)
@@ -269,20 +250,11 @@ def twist_from_msg(m: Twist) -> tuple[float, float]:
     return float(m.linear.x), float(m.angular.z)
 
 
-def _stamp_at(d: bytes, p: int) -> tuple[int, int]:
-    """Payload offset after the ``builtin_interfaces/Time`` at (aligned) ``p``, and it in ns."""
-    p = _align(p, 4)
-    sec: int
-    nsec: int
-    sec, nsec = struct.unpack_from('<iI', d, 4 + p)
-    return p + 8, sec * 1_000_000_000 + nsec
-
-
 def twist_stamped_from_cdr(d: bytes) -> tuple[int, float, float]:
     """TwistStamped → (header stamp ns, linear.x, angular.z) from CDR bytes."""
-    p, stamp_ns = _stamp_at(d, 0)
-    p, _ = _string_at(d, p)
-    vx, _, _, _, _, wz = struct.unpack_from('<6d', d, 4 + _align(p, 8))
+    p, stamp_ns = stamp_at(d, 0)
+    p, _ = string_at(d, p)
+    vx, _, _, _, _, wz = struct.unpack_from('<6d', d, 4 + align(p, 8))
     return stamp_ns, vx, wz
 
 
@@ -298,7 +270,7 @@ def ackermann_from_cdr(d: bytes, p: int = 0) -> tuple[float, float, float]:
 
     Units m/s, rad, rad/s; the fields are float32 in the message.
     """
-    angle, angle_rate, speed, _, _ = struct.unpack_from('<5f', d, 4 + _align(p, 4))
+    angle, angle_rate, speed, _, _ = struct.unpack_from('<5f', d, 4 + align(p, 4))
     return speed, angle, angle_rate
 
 
@@ -309,8 +281,8 @@ def ackermann_from_msg(m: Any) -> tuple[float, float, float]:
 
 def ackermann_stamped_from_cdr(d: bytes) -> tuple[int, float, float, float]:
     """AckermannDriveStamped → (stamp ns, speed, steering_angle, steering_angle_velocity)."""
-    p, stamp_ns = _stamp_at(d, 0)
-    p, _ = _string_at(d, p)
+    p, stamp_ns = stamp_at(d, 0)
+    p, _ = string_at(d, p)
     return (stamp_ns, *ackermann_from_cdr(d, p))
 
 
@@ -326,10 +298,10 @@ def tf_from_cdr(d: bytes) -> list[TransformRow]:
     p = 4
     out: list[TransformRow] = []
     for _ in range(count):
-        p, stamp_ns = _stamp_at(d, p)
-        p, parent = _string_at(d, p)
-        p, child = _string_at(d, p)
-        p = _align(p, 8)
+        p, stamp_ns = stamp_at(d, p)
+        p, parent = string_at(d, p)
+        p, child = string_at(d, p)
+        p = align(p, 8)
         x, y, _, qx, qy, qz, qw = struct.unpack_from('<7d', d, 4 + p)
         p += 56
         yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
