@@ -18,32 +18,43 @@ are the `vineyard.yaml` values)::
       analysis:    {windows: {name: [t0_s, t1_s]}}
 
 Unknown keys, wrong types and bad values raise :class:`ScenarioError` naming the field
-(e.g. ``sim.slip_amplitude``).
+(e.g. ``sim.slip_amplitude``). Every value is converted and checked as a node parameter is
+(:mod:`adp_tracker.settings`: an int for a float, ``.inf``; the simulator's ranges are
+``sim_node.model.SIM_PARAMETER_RANGES``, which the ``vehicle`` section is held to as well), then
+the sections' configurations check the rules between values.
 
 The ``vehicle`` section is the one description of the robot: the simulator runs it and the
 controller's internal model (``controller.model.*``) defaults to it. A deliberate model
 mismatch is written as ``controller.model.wheelbase_m: 0.9`` (or ``model.limits.*``) and is
-reported by :attr:`Scenario.model_mismatch` (demo and batch print it). The old spelling
-``sim.wheelbase_m`` (and the sim's limits) still works for one release, with a FutureWarning:
-it sets the vehicle, so it can no longer create a silent mismatch.
+reported by :attr:`Scenario.model_mismatch` (demo and batch print it). The robot is
+``vehicle.*`` only: ``sim.wheelbase_m`` (or the sim's limits) is an unknown key.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
-import math
 from pathlib import Path
 from typing import Any
-import warnings
 
 import yaml
 
-from adp_tracker.controllers import SETTING_DEFAULTS, ControllerConfig, dotted_parameters
+from adp_tracker.controllers import (
+    PARAMETER_SPECS,
+    SETTING_DEFAULTS,
+    ControllerConfig,
+    dotted_parameters,
+)
 from adp_tracker.path import ReferencePath, VineyardConfig
 from adp_tracker.path.source import reference_from_settings
+from adp_tracker.settings import FieldSpec, check_value, coerce
 from adp_tracker.vehicle import ActuatorLimits, VehicleConfig
-from sim_node.model import SIM_PARAMETER_DEFAULTS, SimConfig, sim_config_from_params
+from sim_node.model import (
+    SIM_PARAMETER_DEFAULTS,
+    SIM_PARAMETER_RANGES,
+    SimConfig,
+    sim_config_from_params,
+)
 from sim_node.slip import format_slip_profile, parse_slip_profile
 
 __all__ = ['PATH_EXTRA_DEFAULTS', 'TOP_DEFAULTS', 'VEHICLE_KEYS', 'Scenario', 'ScenarioError',
@@ -69,6 +80,16 @@ VEHICLE_KEYS: dict[str, tuple[str, str]] = {
     'speed_max_m_s': ('speed_max_m_s', 'model.limits.speed_max_m_s'),
 }
 _MODEL_KEYS = frozenset(model for _, model in VEHICLE_KEYS.values())
+#: any value of the default's kind (a number: not NaN)
+_ANY = FieldSpec('')
+#: the allowed values of the keys no configuration checks on its own
+_SPECS: dict[str, FieldSpec] = {
+    'duration_s': FieldSpec('run length', 's', 0.0, None, min_exclusive=True, finite=True),
+    'control_rate_hz': FieldSpec('control and odometry rate', 'Hz', 0.0, 10000.0,
+                                 min_exclusive=True),
+    'path.spacing_m': FieldSpec('pose spacing of the published path', 'm', 0.0, None,
+                                min_exclusive=True, finite=True),
+}
 
 
 class ScenarioError(ValueError):
@@ -95,33 +116,25 @@ def section_defaults() -> dict[str, dict[str, Any]]:
     }
 
 
-def _coerce(where: str, value: Any, default: Any) -> Any:
-    """``value`` as the type of ``default``; ScenarioError naming ``where`` otherwise."""
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise ScenarioError(f'{where}: expected true/false, got {value!r}')
-        return value
-    if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(f'{where}: expected an integer, got {value!r}')
-        return value
-    if isinstance(default, float):
-        if isinstance(value, str) and value.strip().lower() in ('.inf', 'inf', '-.inf', '-inf'):
-            value = float(value.replace('.', ''))
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ScenarioError(f'{where}: expected a number, got {value!r}')
-        if math.isnan(value):
-            raise ScenarioError(f'{where}: NaN is not allowed')
-        return float(value)
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise ScenarioError(f'{where}: expected a string, got {value!r}')
-        return value
-    if isinstance(default, tuple):
-        if not isinstance(value, Sequence) or isinstance(value, str) or not all(
-                isinstance(v, int | float) and not isinstance(v, bool) for v in value):
-            raise ScenarioError(f'{where}: expected a list of numbers, got {value!r}')
-        return tuple(float(v) for v in value)
+def _spec(section: str, key: str) -> FieldSpec:
+    """The allowed values of the scenario key ``section.key`` ('' section: a top-level key)."""
+    if section == 'sim':
+        return SIM_PARAMETER_RANGES.get(key, _ANY)
+    if section == 'vehicle':  # the robot the simulator runs
+        return SIM_PARAMETER_RANGES[VEHICLE_KEYS[key][0]]
+    if section == 'controller':
+        spec = PARAMETER_SPECS.get(key)
+        return spec.field_spec if spec is not None else _ANY
+    return _SPECS.get(f'{section}.{key}' if section else key, _ANY)
+
+
+def _value(where: str, value: Any, default: Any, spec: FieldSpec) -> Any:
+    """``value`` as the kind of ``default``, within ``spec``; ScenarioError naming ``where``."""
+    try:
+        value = coerce(where, value, default)
+        check_value(where, value, default, spec)
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
     return value
 
 
@@ -258,12 +271,7 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
     if unknown:
         raise ScenarioError(f'{source}: unknown key(s) {", ".join(unknown)} '
                             f'(known: {", ".join(sorted(known_top))})')
-    top = {k: _coerce(k, data.get(k, d), d) for k, d in TOP_DEFAULTS.items()}
-    if not top['duration_s'] > 0.0 or not math.isfinite(top['duration_s']):
-        raise ScenarioError(f'duration_s: must be > 0, got {top["duration_s"]}')
-    if not 0.0 < top['control_rate_hz'] <= 10000.0:
-        raise ScenarioError(f'control_rate_hz: must be in (0, 10000], got '
-                            f'{top["control_rate_hz"]}')
+    top = {k: _value(k, data.get(k, d), d, _spec('', k)) for k, d in TOP_DEFAULTS.items()}
     given_sections = _given_sections(data)
     explicit_model = {k: v for k, v in given_sections['controller'].items() if k in _MODEL_KEYS}
     sections: dict[str, dict[str, Any]] = {}
@@ -274,11 +282,15 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
                                        for key, (_, model) in VEHICLE_KEYS.items()}}
         unknown = sorted(set(given) - set(defaults))
         if unknown:
+            robot = {sim_key: key for key, (sim_key, _) in VEHICLE_KEYS.items()}
+            if name == 'sim' and unknown[0] in robot:  # the robot is described once
+                raise ScenarioError(f'sim.{unknown[0]}: unknown key in section sim (the robot '
+                                    f'is vehicle.{robot[unknown[0]]})')
             raise ScenarioError(f'{name}.{unknown[0]}: unknown key in section {name} '
                                 f'(known: {", ".join(sorted(defaults))})')
         if name == 'sim' and 'slip_profile' in given:
             given = {**given, 'slip_profile': _slip_profile(given['slip_profile'])}
-        sections[name] = {k: _coerce(f'{name}.{k}', given.get(k, d), d)
+        sections[name] = {k: _value(f'{name}.{k}', given.get(k, d), d, _spec(name, k))
                           for k, d in defaults.items()}
     windows = _windows(data.get('analysis') or {})
     vehicle = sections['vehicle']
@@ -303,27 +315,18 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
     if abs(period / physics - round(period / physics)) > 1e-6:
         raise ScenarioError(f'sim.physics_dt_s: {physics} s does not divide the control '
                             f'period {period} s')
-    if scenario.path['spacing_m'] <= 0.0:
-        raise ScenarioError('path.spacing_m: must be > 0')
     return scenario
 
 
 def _given_sections(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
-    """Each section as given (controller names dotted); old ``sim.<vehicle key>`` moved over."""
+    """Each section as given (controller names dotted)."""
     given: dict[str, dict[str, Any]] = {}
     for name in section_defaults():
         value = data.get(name) or {}
         if not isinstance(value, Mapping):
             raise ScenarioError(f'{name}: must be a mapping, got {value!r}')
         given[name] = dict(value)
-    # nested, dotted or old flat (deprecated) names → dotted
-    given['controller'] = dotted_parameters(given['controller'], on_deprecated=_future_warning)
-    for key, (sim_key, _) in VEHICLE_KEYS.items():
-        if sim_key in given['sim']:
-            # the old spelling of the robot: it sets the vehicle (simulator AND controller)
-            _future_warning(f'sim.{sim_key} is deprecated (accepted for one release): the '
-                            f'robot is vehicle.{key}, which the controller model follows')
-            given['vehicle'][key] = given['sim'].pop(sim_key)
+    given['controller'] = dotted_parameters(given['controller'])  # nested or dotted → dotted
     return given
 
 
@@ -336,10 +339,6 @@ def _slip_profile(value: Any) -> str:
         return format_slip_profile(parse_slip_profile(value))
     except (ValueError, TypeError) as exc:
         raise ScenarioError(f'sim.{exc}') from exc
-
-
-def _future_warning(message: str) -> None:
-    warnings.warn(message, FutureWarning, stacklevel=3)
 
 
 #: unit of a key from its name's suffix (the package's naming rule: names say their unit)
