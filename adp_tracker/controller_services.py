@@ -24,9 +24,13 @@ class CriticServices:
     """
 
     _lock: threading.RLock
-    controller: TrackingController
     config: ControllerConfig
     _log: ThrottledLog
+
+    @property
+    def controller(self) -> TrackingController:
+        """The node's controller."""
+        raise NotImplementedError
 
     def _critic_call(self, response: Any, what: str, action: Callable[[], str]) -> Any:
         """Answer a critic service: ``action()``'s message, or that it does nothing."""

@@ -93,7 +93,7 @@ def output_problem(out: object, n_weights: int) -> str:
     if not isinstance(status, str) or status not in _STATUS_SET:
         return f'status {status!r} is not one of {", ".join(STATUSES)}'
     try:
-        errors = np.asarray(out.errors, dtype=float)  # type: ignore[attr-defined]
+        errors = np.asarray(getattr(out, 'errors'), dtype=np.float64)  # noqa: B009
     except (AttributeError, TypeError, ValueError):
         return 'errors: expected 7 numbers'
     if errors.shape != (_N_ERRORS,):
