@@ -14,7 +14,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys.stores import ros2_jazzy as jazzy
 
@@ -22,6 +21,7 @@ from adp_tracker import interfaces as itf
 from adp_tracker import msgconv
 from adp_tracker.bag import BagWriter
 from adp_tracker.bag.cdr import RosbagsMessage, typestore
+from adp_tracker.path import VineyardConfig, vineyard_path
 from adp_tracker.rundata import RunData
 
 # rosbags' message classes of ROS 2 Jazzy (the typestore's own classes)
@@ -210,8 +210,7 @@ def synthetic_run(n: int = 1500, dt: float = 0.02, with_path: bool = True) -> Ru
     path = None
     t = np.arange(n) * dt
     if with_path:
-        path_mod = pytest.importorskip('adp_tracker.path')
-        path = path_mod.vineyard_path(path_mod.VineyardConfig())
+        path = vineyard_path(VineyardConfig())
         q = np.array([path.sample(ti).q for ti in t])
     else:
         q = np.column_stack([np.cos(0.05 * t), np.sin(0.05 * t), 0.05 * t + math.pi / 2,

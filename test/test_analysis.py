@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from adp_tracker import analysis
+from adp_tracker import path as path_mod
 from adp_tracker.bag import BagWriter, read_run
 from adp_tracker.metrics import METRIC_NAMES
 from adp_tracker.rundata import RunData
 
-path_mod = pytest.importorskip('adp_tracker.path')
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
 
 

@@ -13,14 +13,12 @@ import bag_messages as bm
 import numpy as np
 import pytest
 
-from adp_tracker import analysis
+from adp_tracker import analysis, batch
+from adp_tracker import path as path_mod
+from adp_tracker import scenario as scenario_mod
 from adp_tracker.bag import BagError, TopicMapping, read_run
 from adp_tracker.metrics import run_errors
 from adp_tracker.rundata import RunData
-
-batch = pytest.importorskip('adp_tracker.batch')
-scenario_mod = pytest.importorskip('adp_tracker.scenario')
-path_mod = pytest.importorskip('adp_tracker.path')
 
 
 @pytest.fixture(scope='module')

@@ -14,6 +14,7 @@ from adp_tracker.metrics import (
     error_metrics,
     run_errors,
 )
+from adp_tracker.path import VineyardConfig, vineyard_path
 from adp_tracker.rundata import RunData
 
 T = 10.0
@@ -144,8 +145,7 @@ def test_compute_metrics_user_window_and_bad_window() -> None:
 
 
 def test_run_errors_against_a_vineyard_path() -> None:
-    path_mod = pytest.importorskip('adp_tracker.path')
-    ref = path_mod.vineyard_path(path_mod.VineyardConfig())
+    ref = vineyard_path(VineyardConfig())
     t = np.arange(0.0, 60.0, 0.02)
     q = np.array([ref.sample(ti).q for ti in t])
     offset = 0.1
@@ -188,8 +188,7 @@ def test_rundata_validates_and_derives() -> None:
 def test_compute_metrics_reports_completion_of_every_run() -> None:
     from adp_tracker.metrics import COMPLETION_NAMES
 
-    path_mod = pytest.importorskip('adp_tracker.path')
-    ref = path_mod.vineyard_path(path_mod.VineyardConfig(n_rows=1))
+    ref = vineyard_path(VineyardConfig(n_rows=1))
     t = np.arange(0.0, ref.t_end_s + 2.0, 0.02)
     q = np.array([ref.sample(ti).q for ti in t])
     m = compute_metrics(RunData(t_s=t, q=q, path=ref))

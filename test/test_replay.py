@@ -10,13 +10,12 @@ import bag_messages as bm
 import numpy as np
 import pytest
 
-from adp_tracker import replay
+from adp_tracker import batch, replay
+from adp_tracker import scenario as scenario_mod
 from adp_tracker.bag import read_run
 from adp_tracker.controllers import ControllerConfig
 from adp_tracker.rundata import RunData
 
-batch = pytest.importorskip('adp_tracker.batch')
-scenario_mod = pytest.importorskip('adp_tracker.scenario')
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
 
 

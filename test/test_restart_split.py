@@ -13,14 +13,12 @@ import bag_messages as bm
 import numpy as np
 import pytest
 
-from adp_tracker import analysis
+from adp_tracker import analysis, batch
 from adp_tracker import interfaces as itf
+from adp_tracker import scenario as scenario_mod
 from adp_tracker.bag import BagWriter, read_run, read_runs
 from adp_tracker.bag.restarts import find_restarts
 from adp_tracker.rundata import RunData
-
-batch = pytest.importorskip('adp_tracker.batch')
-scenario_mod = pytest.importorskip('adp_tracker.scenario')
 
 
 @pytest.fixture(scope='module')
