@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from conftest import WHEELBASE, simulate, straight
 import numpy as np
 import pytest
 
@@ -24,52 +25,12 @@ from adp_tracker.path import VineyardConfig, tracking_errors, vineyard_path
 from adp_tracker.vehicle import ActuatorLimits
 
 NAMES = ('pure_pursuit', 'stanley')
-LIMITS = ActuatorLimits(0.6, 1.0, 0.0, 1.0)
-WHEELBASE = 0.8
 Q0_SCENARIO = (-0.8, -1.2, 4.0 * math.pi / 9.0, 0.0)
 
 
 def make_baseline(name, **dotted):
     """The baseline ``name`` with its defaults, or with the dotted settings given."""
     return make_controller(ControllerConfig.from_mapping({'controller': name, **dotted}))
-
-
-def rhs(q: np.ndarray, v: float, rate: float, slip_m_s: float) -> np.ndarray:
-    """Eq. 1 plus a lateral slip velocity to the RIGHT of the heading: a·[sin θ, −cos θ]."""
-    th, d = q[2], q[3]
-    return np.array([v * math.cos(th) + slip_m_s * math.sin(th),
-                     v * math.sin(th) - slip_m_s * math.cos(th),
-                     v * math.tan(d) / WHEELBASE, rate])
-
-
-def simulate(ctl, path, q0, t_end_s, slip_m_s=0.0, slip_from_s=0.0, dt_s=0.02, substeps=4):
-    """RK4 with a zero-order hold of the command over each control period; returns a log."""
-    ctl.set_path(path)
-    q = np.array(q0, dtype=float)
-    h = dt_s / substeps
-    log = {'t': [], 'q': [], 'v': [], 'rate': [], 'errors': [], 'status': []}
-    n_steps = int(round(t_end_s / dt_s))
-    for k in range(n_steps):
-        t = k * dt_s
-        out = ctl.step(t, q, dt_s)
-        for key, val in (('t', t), ('q', q.copy()), ('v', out.speed_m_s),
-                         ('rate', out.steer_rate_rad_s), ('errors', out.errors),
-                         ('status', out.status)):
-            log[key].append(val)
-        slip = slip_m_s if t >= slip_from_s else 0.0
-        for _ in range(substeps):
-            k1 = rhs(q, out.speed_m_s, out.steer_rate_rad_s, slip)
-            k2 = rhs(q + 0.5 * h * k1, out.speed_m_s, out.steer_rate_rad_s, slip)
-            k3 = rhs(q + 0.5 * h * k2, out.speed_m_s, out.steer_rate_rad_s, slip)
-            k4 = rhs(q + h * k3, out.speed_m_s, out.steer_rate_rad_s, slip)
-            q = q + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        if out.status == STATUS_FINISHED:
-            break
-    return {key: np.array(val) for key, val in log.items()}
-
-
-def straight(length_m=40.0):
-    return vineyard_path(VineyardConfig(n_rows=1, row_length_m=length_m), WHEELBASE)
 
 
 @pytest.fixture(scope='module')

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import math
 import random
 
-from conftest import spin_until
+from conftest import path_msg, spin_until
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry, Path
 import pytest
@@ -22,7 +22,6 @@ from rclpy.exceptions import ParameterException
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from test_controller_node import path_msg
 
 from adp_tracker.controller_node import ControllerNode
 from adp_tracker.controllers import DEPRECATED_NAMES

@@ -12,13 +12,12 @@ import pathlib
 import subprocess
 import sys
 
-from conftest import spin_until
+from conftest import Feeder, Probe, make_loop, path_msg, spin_until
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
-from test_controller_node import Feeder, Probe, make_loop, path_msg
 
 from adp_tracker.controller_node import ControllerNode
 from adp_tracker.msgconv import s_to_sec_nanosec

@@ -4,17 +4,19 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-import pytest
-from test_baselines import LIMITS, simulate, straight
-from test_lqr_i import (
+from conftest import (
+    LIMITS,
     TRACK_BOUND_M,
     assert_within_limits,
     controller,
     line_and_circle_errors,
     saturating_run,
+    simulate,
     slip_offset,
+    straight,
 )
+import numpy as np
+import pytest
 
 from adp_tracker.controllers import ControllerConfig
 

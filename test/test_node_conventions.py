@@ -9,12 +9,11 @@ from __future__ import annotations
 import math
 import pathlib
 
-from conftest import spin_until
+from conftest import Probe, make_loop, spin_until
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
-from test_controller_node import Probe, make_loop  # noqa: E402  (publishes the reference)
 import yaml
 
 from adp_tracker import interfaces as itf

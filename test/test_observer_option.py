@@ -9,10 +9,9 @@ from __future__ import annotations
 
 import math
 
+from conftest import controller, simulate, slip_offset, straight
 import numpy as np
 import pytest
-from test_baselines import simulate, straight
-from test_lqr_i import controller, slip_offset
 
 from adp_tracker.controllers import ControllerConfig
 from adp_tracker.controllers.observed import crab_feed_forward
