@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from adp_tracker.angles import TWO_PI
+from adp_tracker.angles import wrap_angle_exact
 
 if TYPE_CHECKING:
     from adp_tracker.controllers.config import RobustSettings
@@ -130,7 +130,7 @@ class SlipObserver:
         if wheelbase is not None:   # yaw: θ̇ = v_x·(tan δ / L + c), c learnt while rolling
             self._theta_rad += dt_s * vf * (math.tan(self._last_steer_rad) / wheelbase
                                             + self.slip_curvature_1_m)
-            r = math.remainder(theta_rad - self._theta_rad, TWO_PI)
+            r = wrap_angle_exact(theta_rad - self._theta_rad)
             self._theta_rad += k1 * r
             if abs(vf) > _YAW_MIN_SPEED_M_S:
                 lim = self._curvature_max_1_m

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from adp_tracker.angles import TWO_PI, wrap_angle
+from adp_tracker.angles import wrap_angle, wrap_difference
 from adp_tracker.path.errors import PathError
 from adp_tracker.path.geometry import CurvaturePiece, Geometry
 from adp_tracker.path.profiles import TimeProfile
@@ -27,11 +27,6 @@ WINDOW_BACK_M = 2.0
 WINDOW_AHEAD_M = 3.0
 #: positions beyond this [m] are refused by ReferencePath.project
 MAX_COORDINATE_M = 1.0e9
-
-
-def _heading_difference(a_rad: float, b_rad: float) -> float:
-    """wrap(a − b) into (-π, π] [rad], evaluated as π − a + b (the recorded runs' rounding)."""
-    return math.pi - math.fmod(math.fmod(math.pi - a_rad + b_rad, TWO_PI) + TWO_PI, TWO_PI)
 
 
 @dataclass(frozen=True, slots=True)
@@ -163,7 +158,7 @@ class ReferencePath:
         px, py, th, k, _ = self._geo.eval(s)
         c, sn = math.cos(th), math.sin(th)
         cross = -sn * (x_m - px) + c * (y_m - py)
-        he = math.nan if theta_rad is None else _heading_difference(theta_rad, th)
+        he = math.nan if theta_rad is None else wrap_difference(theta_rad, th)
         return Projection(s, px, py, th, k, cross, he)
 
     def to_arrays(self, spacing_m: float = 0.05) -> dict[str, NDArray[np.float64]]:
@@ -200,9 +195,9 @@ def tracking_errors(q: NDArray[np.float64], ref: ReferenceSample,
     """
     qd = ref.q
     th = float(q[2])
-    e_th = _heading_difference(th, float(qd[2]))
+    e_th = wrap_difference(th, float(qd[2]))
     he = proj.heading_error_rad
     if he != he:  # NaN: projection made without a heading
-        he = _heading_difference(th, proj.heading_rad)
+        he = wrap_difference(th, proj.heading_rad)
     return np.array((q[0] - qd[0], q[1] - qd[1], e_th, q[3] - qd[3], proj.cross_track_m,
                      proj.s_m - ref.s_m, he))
