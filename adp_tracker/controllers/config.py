@@ -136,8 +136,9 @@ class RobustSettings(CheckedSection):
         'exact', 'input matrix g of the policy: at the heading error (exact) or at e_ψ (crab)',
         choices=POLICY_INPUT_MATRICES)
     turn_steer_margin: float = setting(
-        0.85, 'unused since the turn margin is derived (turn_headroom_share); kept for one '
-        'release', '-', min_value=0.0, max_value=1.0, min_exclusive=True)
+        0.85, "share of the steering limit the observer option's slip feed-forward (pure "
+        'pursuit, Stanley, rpp, lqr_i, mpc) may take in a turn; robust_adp derives its own '
+        '(turn_headroom_share)', '-', min_value=0.0, max_value=1.0, min_exclusive=True)
     turn_headroom_share: float = setting(
         0.5, "share of a turn's steering headroom (steering limit minus the path's own "
         'steering) the slip feed-forward may take', '-', min_value=0.0, max_value=1.0)
