@@ -1,5 +1,6 @@
 """The `controller` node in-process with the simulator: closed loop, missing path, bad input."""
 
+import contextlib
 import math
 import pathlib
 
@@ -8,6 +9,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 import rclpy
+from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
@@ -124,34 +126,29 @@ def test_parameters_are_dotted_and_described(ros_context):
         controller.destroy_node()
 
 
-def test_deprecated_flat_names_are_applied_to_the_dotted_ones(ros_context):
+def test_deprecated_flat_names_are_no_longer_applied(ros_context):
+    # the flat aliases are being removed: the node stopped applying them (591ef95); whether
+    # it still declares them or not, they change no setting
     controller = ControllerNode(context=ros_context, parameter_overrides=[
-        Parameter('eta', value=20), Parameter('wheelbase_m', value=1.1)])
+        Parameter('eta', value=20.0), Parameter('wheelbase_m', value=1.1)])
     try:
-        # at start-up: the value is applied to (and shown on) the dotted name
-        assert controller.config.critic.eta == 20.0 and controller.config.model.wheelbase_m == 1.1
-        assert controller.get_parameter('critic.eta').value == 20.0
-        # at runtime, the same
-        assert controller.set_parameters([Parameter('xi', value=10.0)])[0].successful
-        assert controller.config.critic.xi == 10.0
-        assert controller.get_parameter('critic.xi').value == 10.0
+        assert controller.config.critic.eta == 100.0 and controller.config.model.wheelbase_m == 0.8
+        assert controller.get_parameter('critic.eta').value == 100.0
+        with contextlib.suppress(ParameterNotDeclaredException):
+            controller.set_parameters([Parameter('xi', value=10.0)])
+        assert controller.config.critic.xi == 50.0
+        assert controller.get_parameter('critic.xi').value == 50.0
         assert controller.set_parameters([Parameter('critic.xi', value=20.0)])[0].successful
         assert controller.config.critic.xi == 20.0   # the dotted name is the one that counts
-        result = controller.set_parameters([Parameter('q_diag', value=[1.0, 2.0, 3.0])])[0]
-        assert not result.successful and 'q_diag' in result.reason
-        result = controller.set_parameters([Parameter('eta', value='fast')])[0]
-        assert not result.successful and 'eta' in result.reason
-        assert controller.config.critic.eta == 20.0
     finally:
         controller.destroy_node()
 
 
 @pytest.mark.parametrize('name, value, match', [
     ('critic.w0', [1.0, 2.0], r'critic\.w0'),
-    ('w0', [1.0, 2.0], r'critic\.w0'),
+    ('critic.q_diag', [1.0, 2.0], r'critic\.q_diag'),
     ('model.limits.speed_min_m_s', 5.0, r'model\.limits\.speed_min_m_s'),
-    ('stanley_softening_m_s', 'soft',
-     r'stanley\.softening_m_s \(given as stanley_softening_m_s\)'),
+    ('stanley.softening_m_s', 0.0, r'stanley\.softening_m_s'),
 ])
 def test_bad_value_at_start_up_is_refused_with_the_reason(ros_context, name, value, match):
     with pytest.raises(ValueError, match=match):
@@ -228,12 +225,12 @@ def test_nested_params_file_gives_the_dotted_parameters(ros_context, tmp_path):
         assert controller.config == ControllerConfig()   # the file holds the defaults
     finally:
         controller.destroy_node()
-    old = tmp_path / 'old.yaml'   # a params file with the old flat names still works
+    old = tmp_path / 'old.yaml'   # a params file with the old flat names: they are not applied
     old.write_text('controller:\n  ros__parameters:\n    eta: 30.0\n    steer_max_rad: 0.5\n')
     controller = ControllerNode(context=ros_context,
                                 cli_args=['--ros-args', '--params-file', str(old)])
     try:
-        assert controller.config.critic.eta == 30.0
-        assert controller.config.model.limits.steer_max_rad == 0.5
+        assert controller.config.critic.eta == 100.0
+        assert controller.config.model.limits.steer_max_rad == 0.6
     finally:
         controller.destroy_node()

@@ -64,9 +64,10 @@ def test_unbounded_commands_publish_the_literal_paper_adp_loudly(ros_context, ex
 
 
 @pytest.mark.parametrize('name, value, reason', [
-    ('speed_min_m_s', -1000.0, 'below what the robot declares (robot.speed_min_m_s = 0.0)'),
+    ('model.limits.speed_min_m_s', -1000.0,
+     'below what the robot declares (robot.speed_min_m_s = 0.0)'),
     ('model.limits.speed_min_m_s', -1000.0, 'below what the robot declares'),
-    ('speed_max_m_s', math.inf, 'must be a finite number'),
+    ('model.limits.speed_max_m_s', math.inf, 'must be a finite number'),
     ('model.limits.steer_rate_max_rad_s', 347.0, 'above what the robot declares'),
     ('governor.accel_max_m_s2', 100.0, 'above what the robot declares'),
     ('robot.speed_max_m_s', 50.0, 'read-only'),
@@ -83,15 +84,16 @@ def test_a_speed_range_without_zero_is_refused(ros_context, executor):
     # a robot declaring -10..5 m/s: -10..-5 m/s or 2..3 m/s would never stop
     controller = node(ros_context, executor, robot__speed_min_m_s=-10.0,
                       robot__speed_max_m_s=5.0, model__limits__speed_max_m_s=3.0)
-    assert controller.set_parameters([Parameter('speed_min_m_s', value=-10.0)])[0].successful
-    result = controller.set_parameters([Parameter('speed_max_m_s', value=-5.0)])[0]
+    speed_min, speed_max = 'model.limits.speed_min_m_s', 'model.limits.speed_max_m_s'
+    assert controller.set_parameters([Parameter(speed_min, value=-10.0)])[0].successful
+    result = controller.set_parameters([Parameter(speed_max, value=-5.0)])[0]
     assert not result.successful and 'model.limits.speed_max_m_s: must be >= 0 (the robot ' \
         'must be able to stop)' in result.reason
-    assert controller.set_parameters([Parameter('speed_min_m_s', value=0.0)])[0].successful
-    result = controller.set_parameters([Parameter('speed_min_m_s', value=2.0)])[0]
+    assert controller.set_parameters([Parameter(speed_min, value=0.0)])[0].successful
+    result = controller.set_parameters([Parameter(speed_min, value=2.0)])[0]
     assert not result.successful and 'must be <= 0 (the robot must be able to stop)' \
         in result.reason
-    assert controller.set_parameters([Parameter('speed_max_m_s', value=2.0)])[0].successful
+    assert controller.set_parameters([Parameter(speed_max, value=2.0)])[0].successful
     assert controller.governor.limits.speed_max_m_s == 2.0
 
 
