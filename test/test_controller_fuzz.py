@@ -24,7 +24,6 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from adp_tracker.controller_node import ControllerNode
-from adp_tracker.controllers import DEPRECATED_NAMES
 from adp_tracker.msgconv import s_to_sec_nanosec
 from adp_tracker.path import VineyardConfig, vineyard_path
 from adp_tracker.rosutil import LATCHED_QOS, RELIABLE_QOS
@@ -56,7 +55,7 @@ def parameter_change(rng: random.Random, t: float) -> Parameter:
     choices = [
         ('model.limits.speed_min_m_s', lambda: rng.uniform(-2.5, 0.5)),
         ('model.limits.speed_max_m_s', lambda: rng.uniform(-0.5, 2.5)),
-        ('speed_max_m_s', lambda: rng.uniform(-0.5, 2.5)),  # deprecated flat name
+        ('speed_max_m_s', lambda: rng.uniform(-0.5, 2.5)),  # old flat name: changes nothing
         ('model.limits.steer_max_rad', lambda: rng.uniform(0.0, 1.6)),
         ('model.limits.steer_rate_max_rad_s', lambda: rng.uniform(-0.5, 4.0)),
         ('steer_rate_max_rad_s', lambda: rng.uniform(-0.5, 4.0)),
@@ -173,9 +172,8 @@ class Run:
         except ParameterException:  # rclpy refuses a wrong type before the node sees it
             ok = False
         self.count('parameter accepted' if ok else 'parameter refused')
-        name = DEPRECATED_NAMES.get(param.name, param.name)
-        if ok and name in self.limits:
-            self.limits[name] = float(param.value)
+        if ok and param.name in self.limits:   # an old flat name is not applied (591ef95)
+            self.limits[param.name] = float(param.value)
 
 
 @pytest.mark.parametrize('trigger, seed', [('timer', 1), ('odometry', 2)])
