@@ -40,7 +40,8 @@ NODE_PARAMS = (
     Param('diagnostics_period_s', 1.0, 'wall time between /diagnostics arrays (0 = none)',
           0.0, 60.0, unit='s', read_only=True),
 ) + tuple(Param(p.name, p.default, p.description, p.min_value, p.max_value,
-                read_only=p.read_only, unit=p.unit) for p in gov.SAFETY_PARAMETERS)
+                read_only=p.read_only, unit=p.unit, min_exclusive=p.min_exclusive)
+          for p in gov.SAFETY_PARAMETERS)
 ALL_PARAMS = CONTROLLER_PARAMS + NODE_PARAMS
 #: parameters that cannot change while the node runs
 AT_START_ONLY: Final = ('control_trigger', 'control_rate_hz', 'unbounded_commands')

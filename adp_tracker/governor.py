@@ -17,7 +17,7 @@ on request) only non-finite commands are replaced.
 pose than the limits allow in the time between them; :class:`OdometryGate` applies it with the
 time-order rules; :class:`FrameCheck` counts messages in another frame.
 :data:`SAFETY_PARAMETERS` and :func:`safety_settings` are these settings as the controller
-node's parameters. ROS-free and numpy-free.
+node's parameters. ROS-free.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from dataclasses import dataclass, fields
 import math
 from types import MappingProxyType
 
+from adp_tracker.angles import wrap_angle_exact
 from adp_tracker.interfaces import ODOM_FRAME
 from adp_tracker.statuses import STATUS_CLIPPED, STATUS_ODOMETRY_JUMP
 
@@ -258,7 +259,7 @@ class JumpCheck:
         if dist_m > allowed_m:
             return (f'odometry moved {dist_m:.3g} m in {dt_s:.3g} s (at most {allowed_m:.3g} m '
                     f'within the limits)')
-        turn = abs(math.remainder(pose[3] - last[3], 2.0 * math.pi))
+        turn = abs(wrap_angle_exact(pose[3] - last[3]))
         allowed_rad = speed * math.tan(limits.steer_max_rad) / wheelbase_m * dt_s \
             + self.tolerance_rad
         if turn > allowed_rad:
@@ -333,6 +334,8 @@ class SafetyParameter:
     max_value: float | None = None
     unit: str = ''
     read_only: bool = False
+    #: the value must lie strictly above ``min_value`` (a limit that must be > 0)
+    min_exclusive: bool = False
 
 
 #: the governor's limits: field of :class:`CommandLimits` → the controller node's parameter
@@ -344,11 +347,11 @@ LIMIT_PARAMETERS: Mapping[str, str] = MappingProxyType({
 #: what the robot declares: field → read-only parameter
 ROBOT_PARAMETERS: Mapping[str, str] = MappingProxyType(
     {key: f'robot.{key}' for key in LIMIT_PARAMETERS})
-_ROBOT_TEXT = (('speed_min_m_s', 'lowest speed', 'm/s', -100.0, 0.0),
-               ('speed_max_m_s', 'highest speed', 'm/s', 0.0, 100.0),
-               ('steer_max_rad', 'steering angle limit |δ|', 'rad', 0.0, 1.57),
-               ('steer_rate_max_rad_s', 'steering rate limit |δ̇|', 'rad/s', 0.0, 100.0),
-               ('accel_max_m_s2', 'acceleration limit', 'm/s^2', 0.0, 1000.0))
+_ROBOT_TEXT = (('speed_min_m_s', 'lowest speed', 'm/s', -100.0, 0.0, False),
+               ('speed_max_m_s', 'highest speed', 'm/s', 0.0, 100.0, False),
+               ('steer_max_rad', 'steering angle limit |δ|', 'rad', 0.0, 1.57, True),
+               ('steer_rate_max_rad_s', 'steering rate limit |δ̇|', 'rad/s', 0.0, 100.0, True),
+               ('accel_max_m_s2', 'acceleration limit', 'm/s^2', 0.0, 1000.0, True))
 _JUMP = JumpCheck()
 #: the node parameters of the governor and the odometry check (the limits themselves are the
 #: controller model's ``model.limits.*``)
@@ -363,7 +366,8 @@ SAFETY_PARAMETERS = (
                     'robot; start-up only'),
     SafetyParameter('governor.accel_max_m_s2', DEFAULT_COMMAND_LIMITS.accel_max_m_s2,
                     'largest speed-up of the command: |v| grows by at most this per second '
-                    '(braking toward zero is not limited)', 0.0, 1000.0, 'm/s^2'),
+                    '(braking toward zero is not limited)', 0.0, 1000.0, 'm/s^2',
+                    min_exclusive=True),
     SafetyParameter('odometry_jump.tolerance_m', _JUMP.tolerance_m, 'odometry farther from '
                     'the last accepted pose than the limits allow, by more than this, is '
                     'rejected (odometry_jump)', 0.0, 1e3, 'm'),
@@ -374,8 +378,8 @@ SAFETY_PARAMETERS = (
 ) + tuple(
     SafetyParameter(ROBOT_PARAMETERS[key], getattr(DEFAULT_COMMAND_LIMITS, key),
                     f'{text} the robot declares (read-only; {LIMIT_PARAMETERS[key]} must lie '
-                    'within)', lo, hi, unit, read_only=True)
-    for key, text, unit, lo, hi in _ROBOT_TEXT)
+                    'within)', lo, hi, unit, read_only=True, min_exclusive=exclusive)
+    for key, text, unit, lo, hi, exclusive in _ROBOT_TEXT)
 
 
 def safety_settings(values: Mapping[str, object]) -> tuple[CommandLimits | None, JumpCheck]:

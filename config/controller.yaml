@@ -1,8 +1,7 @@
 # `ros2 run adp_tracker controller --ros-args --params-file config/controller.yaml`
 # Defaults are the vineyard.yaml scenario: the robust critic with a field robot's limits.
 # Nested mappings become the dotted parameter names (critic.eta, model.limits.steer_max_rad);
-# `ros2 param describe controller <name>` gives each one's unit and range. The old flat names
-# (eta, wheelbase_m, ...) are accepted for one release, with a warning.
+# `ros2 param describe controller <name>` gives each one's unit and range.
 controller:
   ros__parameters:
     use_sim_time: true

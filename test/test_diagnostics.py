@@ -83,7 +83,7 @@ def sim_node(ros_context, executor, **params):
 
 
 def test_sim_reports_its_health(ros_context, executor):
-    from test_sim_node import Driver
+    from conftest import Driver
     sim = sim_node(ros_context, executor, duration_s=0.5)
     Driver(ros_context, executor, command=(0.5, 0.0))
     listener = Listener(ros_context, executor)
@@ -103,7 +103,7 @@ def test_sim_reports_its_health(ros_context, executor):
 
 
 def test_sim_reports_divergence_as_an_error(ros_context, executor):
-    from test_sim_node import Driver
+    from conftest import Driver
     sim = sim_node(ros_context, executor, divergence_limit_m=1.0, slip_model='none')
     Driver(ros_context, executor, command=(1.0, 0.0))
     listener = Listener(ros_context, executor)

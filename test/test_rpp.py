@@ -1,21 +1,22 @@
-"""Closed-loop tests of ``rpp`` (regulated pure pursuit) on test_baselines' RK4 integrator."""
+"""Closed-loop tests of ``rpp`` (regulated pure pursuit) on conftest's RK4 integrator."""
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
-import pytest
-from test_baselines import simulate, straight
-from test_lqr_i import (
+from conftest import (
     TRACK_BOUND_M,
     assert_within_limits,
     circle,
     controller,
     line_and_circle_errors,
     saturating_run,
+    simulate,
     slip_offset,
+    straight,
 )
+import numpy as np
+import pytest
 
 from adp_tracker.controllers import ControllerConfig
 from adp_tracker.controllers.rpp import RegulatedPurePursuitController

@@ -6,17 +6,16 @@ parameter descriptions and unknown keys.
 
 import math
 
-from conftest import spin_until
+from conftest import Driver, spin_until
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.parameter import Parameter
-from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
-from adp_tracker.commands import COMMAND_TOPICS, COMMAND_TYPES, build_command, command_class
+from adp_tracker.commands import COMMAND_TYPES
 from adp_tracker.msgconv import quaternion_to_yaw, stamp_to_s
 from adp_tracker.optional import optional_import
 from adp_tracker.rosutil import RELIABLE_QOS
@@ -33,40 +32,6 @@ def make_sim(ros_context, executor, **params):
     node = SimNode(context=ros_context, parameter_overrides=overrides)
     executor.add_node(node)
     return node
-
-
-class Driver:
-    """A test node: records odometry and /clock; in lockstep answers each odom with a command."""
-
-    def __init__(self, ros_context, executor, command=(0.5, 0.0), answer=True,
-                 command_type='twist_stamped'):
-        self.node = executor_node = __import__('rclpy').create_node(
-            'driver', context=ros_context)
-        executor.add_node(executor_node)
-        self.command = command
-        self.answer = answer
-        self.command_type = command_type
-        self.steer_rad = 0.0  # what the driver commanded so far (for ackermann's angle)
-        self.odom: list[Odometry] = []
-        self.truth: list[Odometry] = []
-        self.clock: list[float] = []
-        self.pub = executor_node.create_publisher(
-            command_class(command_type), COMMAND_TOPICS[command_type], RELIABLE_QOS)
-        executor_node.create_subscription(Odometry, 'odom', self._on_odom, RELIABLE_QOS)
-        executor_node.create_subscription(Odometry, 'ground_truth/odom', self.truth.append,
-                                          RELIABLE_QOS)
-        executor_node.create_subscription(
-            Clock, '/clock', lambda m: self.clock.append(stamp_to_s(m.clock)), RELIABLE_QOS)
-
-    def send(self, v, rate, stamp=None):
-        self.pub.publish(build_command(self.command_type, v, rate, stamp=stamp,
-                                       steer_rad=self.steer_rad, period_s=0.02))
-
-    def _on_odom(self, msg):
-        self.odom.append(msg)
-        if self.answer:
-            self.send(*self.command, stamp=msg.header.stamp)
-            self.steer_rad += self.command[1] * 0.02
 
 
 def test_lockstep_publishes_odometry_and_advances_clock(ros_context, executor):
