@@ -57,6 +57,7 @@ from adp_tracker.controller_params import (
     NODE_PARAMS,
     TRIGGERS,
     command_message_class,
+    plugin_params,
 )
 from adp_tracker.controller_services import CriticServices
 from adp_tracker.controllers import (
@@ -102,10 +103,14 @@ class ControllerNode(CriticServices, Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('controller', **kwargs)
+        self._values = ru.declare_params(self, ALL_PARAMS)
+        #: a plugin controller's own settings (``plugin.*``), declared like the built-in ones
+        self._plugin_params = plugin_params(str(self._values['controller']))
+        self._values.update(ru.declare_params(self, self._plugin_params))
+        self._params = ALL_PARAMS + self._plugin_params
         #: params-file / override keys the node does not declare (warned about, ignored)
         self.unknown_parameters = warn_unknown_parameters(
-            self, (p.name for p in ALL_PARAMS), kwargs)
-        self._values = ru.declare_params(self, ALL_PARAMS)
+            self, (p.name for p in self._params), kwargs)
         self.config = self._make_config(self._values)
         limits, check = gov.safety_settings(self._values)
         self.loop = ControlLoop(make_controller(self.config), limits, check,
@@ -129,7 +134,7 @@ class ControllerNode(CriticServices, Node):
             self._build_path, lambda exc: self.get_logger().error(
                 f'reference path refused, keeping the last one: {exc}'), 'reference_path')
         self.add_on_set_parameters_callback(
-            ru.on_set_validator(self, ALL_PARAMS, self._validate))
+            ru.on_set_validator(self, self._params, self._validate))
         self.add_post_set_parameters_callback(self._after_set)
 
         pub, sub = self.create_publisher, self.create_subscription
@@ -195,14 +200,18 @@ class ControllerNode(CriticServices, Node):
         super().destroy_node()
 
     # -- parameters -------------------------------------------------------------------------
-    @staticmethod
-    def _make_config(values: Mapping[str, object]) -> ControllerConfig:
-        return ControllerConfig.from_mapping({name: values[name] for name in PARAMETER_SPECS})
+    def _make_config(self, values: Mapping[str, object]) -> ControllerConfig:
+        names = [*PARAMETER_SPECS, *(p.name for p in self._plugin_params)]
+        return ControllerConfig.from_mapping({name: values[name] for name in names})
 
     def _validate(self, values: dict[str, Any]) -> None:
         for name in AT_START_ONLY:
             if values[name] != self._values[name]:
                 raise ValueError(f'{name}: cannot change while running (restart the node)')
+        if values['controller'] != self._values['controller'] and (
+                self._plugin_params or plugin_params(str(values['controller']))):
+            raise ValueError('controller: a plugin declares parameters of its own: switching '
+                             'to or from one needs a restart of the node')
         self._make_config(values)
         gov.safety_settings(values)
 

@@ -11,12 +11,12 @@ from typing import Final
 
 from adp_tracker import governor as gov
 from adp_tracker.commands import COMMAND_TYPES, command_class
-from adp_tracker.controllers import PARAMETER_SPECS
+from adp_tracker.controllers import PARAMETER_SPECS, plugin_parameter_specs
 from adp_tracker.optional import OptionalModuleError
 from adp_tracker.rosutil import Param
 
 __all__ = ['ALL_PARAMS', 'AT_START_ONLY', 'CONTROLLER_PARAMS', 'NODE_PARAMS', 'TRIGGERS',
-           'command_message_class']
+           'command_message_class', 'plugin_params']
 
 TRIGGERS: Final = ('timer', 'odometry')
 #: the controller configuration, one parameter per dotted setting (``critic.eta``, ...)
@@ -24,6 +24,16 @@ TRIGGERS: Final = ('timer', 'odometry')
 #: an unusable one with the reason)
 CONTROLLER_PARAMS = tuple(Param.from_spec(spec.name, spec.default, spec.field_spec)
                           for spec in PARAMETER_SPECS.values())
+
+
+def plugin_params(controller: str) -> tuple[Param, ...]:
+    """The ``plugin.*`` parameters of the controller named ``controller`` (() for a built-in).
+
+    ValueError with the reason for a plugin that cannot be used.
+    """
+    return tuple(Param.from_spec(spec.name, spec.default, spec.field_spec)
+                 for spec in plugin_parameter_specs(controller).values())
+
 NODE_PARAMS = (
     Param('control_rate_hz', 50.0, 'control loop rate (timer trigger)', 1.0, 2000.0, unit='Hz'),
     Param('control_trigger', 'timer', 'timer: fixed rate on the node clock; odometry: once '

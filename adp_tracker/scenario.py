@@ -32,8 +32,9 @@ reported by :attr:`Scenario.model_mismatch` (demo and batch print it). The robot
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
+import difflib
 from pathlib import Path
 from typing import Any
 
@@ -44,7 +45,9 @@ from adp_tracker.controllers import (
     SETTING_DEFAULTS,
     ControllerConfig,
     dotted_parameters,
+    setting_defaults,
 )
+from adp_tracker.controllers.plugins import is_plugin
 from adp_tracker.path import ReferencePath, VineyardConfig
 from adp_tracker.path.source import reference_from_settings
 from adp_tracker.settings import FieldSpec, check_value, coerce
@@ -126,6 +129,29 @@ def _spec(section: str, key: str) -> FieldSpec:
         spec = PARAMETER_SPECS.get(key)
         return spec.field_spec if spec is not None else _ANY
     return _SPECS.get(f'{section}.{key}' if section else key, _ANY)
+
+
+def _known_like(key: str, known: Iterable[str]) -> str:
+    """What the user may have meant by ``key``: the keys of its group, else close ones."""
+    group, dot, _ = key.rpartition('.')
+    like = sorted(k for k in known if dot and k.startswith(group + '.'))
+    if not like and group == 'plugin':
+        return 'plugin.* keys are the settings of a plugin controller'
+    if not like:
+        like = difflib.get_close_matches(key, list(known), n=5, cutoff=0.6)
+    listed = f'known here: {", ".join(like)}; ' if like else ''
+    return f'{listed}--list-keys lists every key'
+
+
+def _controller_defaults(given: Mapping[str, Any]) -> dict[str, Any]:
+    """The controller section's keys with their defaults: a plugin's ``plugin.*`` included."""
+    name = given.get('controller', SETTING_DEFAULTS['controller'])
+    if not isinstance(name, str) or not is_plugin(name):
+        return dict(SETTING_DEFAULTS)
+    try:
+        return setting_defaults(ControllerConfig(controller=name))
+    except ValueError as exc:
+        raise ScenarioError(f'controller.{exc}') from None
 
 
 def _value(where: str, value: Any, default: Any, spec: FieldSpec) -> Any:
@@ -277,9 +303,10 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
     sections: dict[str, dict[str, Any]] = {}
     for name, defaults in section_defaults().items():
         given = given_sections[name]
-        if name == 'controller':  # the model defaults to the vehicle
-            defaults = {**defaults, **{model: sections['vehicle'][key]
-                                       for key, (_, model) in VEHICLE_KEYS.items()}}
+        if name == 'controller':  # the model defaults to the vehicle; a plugin's settings
+            defaults = {**_controller_defaults(given),
+                        **{model: sections['vehicle'][key]
+                           for key, (_, model) in VEHICLE_KEYS.items()}}
         unknown = sorted(set(given) - set(defaults))
         if unknown:
             robot = {sim_key: key for key, (sim_key, _) in VEHICLE_KEYS.items()}
@@ -287,7 +314,7 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
                 raise ScenarioError(f'sim.{unknown[0]}: unknown key in section sim (the robot '
                                     f'is vehicle.{robot[unknown[0]]})')
             raise ScenarioError(f'{name}.{unknown[0]}: unknown key in section {name} '
-                                f'(known: {", ".join(sorted(defaults))})')
+                                f'({_known_like(unknown[0], defaults)})')
         if name == 'sim' and 'slip_profile' in given:
             given = {**given, 'slip_profile': _slip_profile(given['slip_profile'])}
         sections[name] = {k: _value(f'{name}.{k}', given.get(k, d), d, _spec(name, k))

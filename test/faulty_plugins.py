@@ -10,9 +10,9 @@ from dataclasses import replace
 import math
 
 import numpy as np
-from plugin_controller import HeadingPursuit
 
 from adp_tracker.controllers import ControlOutput
+from adp_tracker.controllers.example_plugin import HeadingPursuit
 
 
 class FourErrors(HeadingPursuit):

@@ -70,7 +70,7 @@ def test_a_broken_plugin_in_the_batch_runner_runs_to_the_end_with_warnings():
 
 
 def test_output_problem_names_what_is_wrong():
-    loop = _loop('plugin_controller:HeadingPursuit')
+    loop = _loop('adp_tracker.controllers.example_plugin:HeadingPursuit')
     loop.set_path(_path())
     good = loop.controller.step(0.0, np.array([0.05, 0.0, 1.5, 0.0]), 0.02)
     assert output_problem(good, 0) == ''

@@ -11,7 +11,7 @@ from adp_tracker.controllers import ControllerConfig, make_controller
 from adp_tracker.scenario import ScenarioError, load_scenario
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
-PLUGIN = 'plugin_controller:HeadingPursuit'
+PLUGIN = 'adp_tracker.controllers.example_plugin:HeadingPursuit'
 
 
 def test_a_plugin_runs_in_the_batch_runner():
@@ -27,7 +27,7 @@ def test_a_plugin_runs_in_the_batch_runner():
 
 @pytest.mark.parametrize('name, reason', [
     ('no_such_module_xyz:Thing', 'cannot import'),
-    ('plugin_controller:Missing', 'has no class'),
+    ('adp_tracker.controllers.example_plugin:Missing', 'has no class'),
     ('adp_tracker.angles:TWO_PI', 'has no class'),
     ('adp_tracker.vehicle:VehicleConfig', 'does not implement TrackingController'),
 ])
@@ -42,7 +42,7 @@ def test_make_controller_builds_the_plugin_with_the_config():
     config = ControllerConfig.from_mapping({'controller': PLUGIN, 'model.wheelbase_m': 1.1})
     controller = make_controller(config)
     assert type(controller).__name__ == 'HeadingPursuit'
-    assert controller.model.wheelbase_m == 1.1
+    assert controller.config.model.wheelbase_m == 1.1
 
 
 def test_a_plugin_runs_in_the_controller_node(executor, ros_context):
@@ -85,3 +85,58 @@ def test_a_plugin_runs_in_the_controller_node(executor, ros_context):
                                          bool(commands))[2], timeout_s=10.0)
     # the plugin's law: at the reference speed, steering toward the row
     assert commands[-1].twist.linear.x == pytest.approx(0.5, abs=0.05)
+
+
+def test_a_plugin_declares_settings_of_its_own_for_batch_and_scenario():
+    base = {'controller.controller': PLUGIN, 'duration_s': 20.0, 'sim.slip_amplitude': 0.0}
+    default = load_scenario([CONFIG / 'vineyard.yaml'], base)
+    assert default.controller['plugin.heading_gain'] == 1.5
+    tuned = load_scenario([CONFIG / 'vineyard.yaml'],
+                          {**base, 'controller.plugin.heading_gain': 3})  # an int for a float
+    config = tuned.controller_config()
+    assert config.plugin.heading_gain == 3.0
+    assert config.to_parameters()['plugin.heading_gain'] == 3.0
+    # the setting reaches the law: another gain, another run
+    runs = [evaluate(s).run for s in (default, tuned)]
+    assert not (runs[0].cmd == runs[1].cmd).all()
+
+
+@pytest.mark.parametrize('sets, reason', [
+    ({'controller.plugin.heading_gain': -1.0}, 'controller.plugin.heading_gain: must be'),
+    ({'controller.plugin.k': 1.0}, 'known here: plugin.cross_track_gain_1_m'),
+])
+def test_a_plugin_setting_is_validated_like_a_built_in_one(sets, reason):
+    with pytest.raises(ScenarioError, match=reason):
+        load_scenario([CONFIG / 'vineyard.yaml'], {'controller.controller': PLUGIN, **sets})
+
+
+def test_plugin_settings_of_a_built_in_controller_are_refused():
+    with pytest.raises(ValueError, match=r"plugin\.heading_gain \(plugin\.\* settings are"):
+        ControllerConfig.from_mapping({'plugin.heading_gain': 2.0})
+    with pytest.raises(ScenarioError, match='settings of a plugin controller'):
+        load_scenario([CONFIG / 'vineyard.yaml'], {'controller.plugin.heading_gain': 2.0})
+
+
+def test_the_node_declares_the_plugin_settings_as_parameters(ros_context):
+    from rcl_interfaces.msg import ParameterType
+    from rclpy.parameter import Parameter
+
+    from adp_tracker.controller_node import ControllerNode
+
+    node = ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter('controller', value=PLUGIN), Parameter('plugin.heading_gain', value=2)])
+    try:
+        assert node.config.plugin.heading_gain == 2.0
+        descriptor = node.describe_parameter('plugin.heading_gain')
+        assert descriptor.type == ParameterType.PARAMETER_DOUBLE
+        assert 'heading gain' in descriptor.description
+        assert descriptor.floating_point_range[0].from_value == 0.0
+        # changed at runtime like a built-in gain: the controller restarts with it
+        assert node.set_parameters([Parameter('plugin.heading_gain', value=2.5)])[0].successful
+        assert node.controller.settings.heading_gain == 2.5
+        refused = node.set_parameters([Parameter('plugin.heading_gain', value=-1.0)])[0]
+        assert not refused.successful and 'plugin.heading_gain' in refused.reason
+        switch = node.set_parameters([Parameter('controller', value='stanley')])[0]
+        assert not switch.successful and 'restart' in switch.reason
+    finally:
+        node.destroy_node()

@@ -11,7 +11,9 @@
   :mod:`~adp_tracker.controllers.mpc` — the comparison of docs/comparison.md
 
 ``make_controller(ControllerConfig.from_mapping({...}))`` builds any of them; every controller
-implements :class:`TrackingController`. See docs/controller.md.
+implements :class:`TrackingController`. A controller of one's own (``package.module:Class``)
+subclasses :class:`ControllerBase` and declares its settings as a :class:`PluginSettings`
+(:mod:`~adp_tracker.controllers.plugins`, docs/plugins.md). See docs/controller.md.
 """
 
 from adp_tracker.controllers.api import (
@@ -24,6 +26,7 @@ from adp_tracker.controllers.api import (
     ControlOutput,
     TrackingController,
 )
+from adp_tracker.controllers.base import ControllerBase
 from adp_tracker.controllers.config import (
     ADP_CONTROLLERS,
     CONTROLLERS,
@@ -38,11 +41,14 @@ from adp_tracker.controllers.config import (
     PaperSettings,
     ParameterSpec,
     ParameterValue,
+    PluginSettings,
     PurePursuitSettings,
     RobustSettings,
     RppSettings,
     StanleySettings,
     dotted_parameters,
+    plugin_parameter_specs,
+    setting_defaults,
 )
 from adp_tracker.controllers.factory import make_controller
 from adp_tracker.controllers.lqr_i import LqrIController
@@ -56,11 +62,13 @@ from adp_tracker.controllers.stanley import StanleyController
 __all__ = ['ADP_CONTROLLERS', 'CONTROLLERS', 'PAPER_W0', 'PARAMETER_SPECS', 'SETTING_DEFAULTS',
            'STATUSES', 'STATUS_FINISHED', 'STATUS_NO_PATH',
            'STATUS_SATURATED', 'STATUS_STALE_ODOMETRY', 'STATUS_TRACKING',
-           'ControlOutput', 'ControllerConfig', 'CrabFeedForward', 'CriticSettings',
+           'ControlOutput', 'ControllerBase', 'ControllerConfig', 'CrabFeedForward',
+           'CriticSettings',
            'FinishSettings', 'GeometricSettings', 'LqrIController', 'LqrISettings',
            'MpcSettings', 'ObservedController', 'PaperAdpController', 'PaperSettings',
-           'ParameterSpec', 'ParameterValue', 'PurePursuitController',
+           'ParameterSpec', 'ParameterValue', 'PluginSettings', 'PurePursuitController',
            'PurePursuitSettings', 'RegulatedPurePursuitController',
            'RobustAdpController', 'RobustSettings', 'RppSettings', 'StanleyController',
            'StanleySettings', 'TrackingController', 'crab_feed_forward',
-           'dotted_parameters', 'make_controller', 'riccati_warm_start']
+           'dotted_parameters', 'make_controller', 'plugin_parameter_specs',
+           'riccati_warm_start', 'setting_defaults']

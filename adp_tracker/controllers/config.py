@@ -28,10 +28,17 @@ from adp_tracker.controllers.baseline_settings import (
 )
 from adp_tracker.controllers.critic import BOUND_MODES, NORMALIZATIONS
 from adp_tracker.controllers.learning import LearningSettings
-from adp_tracker.controllers.plugins import PLUGIN_PATTERN, is_plugin, load_plugin
+from adp_tracker.controllers.plugins import (
+    PLUGIN_PATTERN,
+    PluginSettings,
+    is_plugin,
+    load_plugin,
+    settings_class,
+)
 from adp_tracker.controllers.settings import (
     SPEC_KEY,
     CheckedSection,
+    ConfigSection,
     FieldSpec,
     SettingValue,
     check_fields,
@@ -45,12 +52,12 @@ from adp_tracker.controllers.settings import (
 from adp_tracker.controllers.slip_observer import OBSERVER_FRAMES
 from adp_tracker.vehicle import VehicleConfig
 
-__all__ = ['ADP_CONTROLLERS', 'CONTROLLERS', 'FILTER_INITS',
-           'PARAMETER_SPECS', 'POLICY_INPUT_MATRICES', 'SETTING_DEFAULTS', 'SLIP_COMPENSATIONS',
-           'ControllerConfig', 'CriticSettings', 'FinishSettings', 'GeometricSettings',
-           'LqrISettings', 'MpcSettings', 'PaperSettings', 'ParameterSpec', 'ParameterValue',
+__all__ = ['ADP_CONTROLLERS', 'CONTROLLERS', 'FILTER_INITS', 'PARAMETER_SPECS',
+           'POLICY_INPUT_MATRICES', 'SETTING_DEFAULTS', 'SLIP_COMPENSATIONS', 'ControllerConfig',
+           'CriticSettings', 'FinishSettings', 'GeometricSettings', 'LqrISettings',
+           'MpcSettings', 'PaperSettings', 'ParameterSpec', 'ParameterValue', 'PluginSettings',
            'PurePursuitSettings', 'RobustSettings', 'RppSettings', 'StanleySettings',
-           'dotted_parameters']
+           'dotted_parameters', 'plugin_parameter_specs', 'setting_defaults']
 
 CONTROLLERS = ('robust_adp', 'paper_adp', 'frozen_adp', 'pure_pursuit', 'stanley', 'mpc',
                'lqr_i', 'rpp')
@@ -222,11 +229,20 @@ class ControllerConfig:
     mpc: MpcSettings = field(default_factory=MpcSettings)
     learning: LearningSettings = field(default_factory=LearningSettings)
     approach: ApproachSettings = field(default_factory=ApproachSettings)
+    #: a plugin's own settings (``plugin.*``: its ``Settings`` class; none for a built-in)
+    plugin: PluginSettings = field(default_factory=PluginSettings)
 
     def __post_init__(self) -> None:
         check_fields(self)  # first: a bad 'controller' is named before the sections' types
+        expected = PluginSettings
         if is_plugin(self.controller):
-            load_plugin(self.controller)  # a plugin that cannot be used is refused now
+            # a plugin that cannot be used is refused now
+            expected = settings_class(load_plugin(self.controller))
+        if type(self.plugin) is PluginSettings and expected is not PluginSettings:
+            object.__setattr__(self, 'plugin', expected())  # the plugin's defaults
+        elif type(self.plugin) is not expected:
+            raise ValueError(f'plugin: the settings of {type(self.plugin).__name__} do not '
+                             f'belong to controller {self.controller!r}')
         for section in fields(self):  # every section is of its declared class
             cls = section.default_factory
             if isinstance(cls, type) and not isinstance(getattr(self, section.name), cls):
@@ -243,12 +259,20 @@ class ControllerConfig:
         (``critic.eta: ...``).
         """
         given = dotted_parameters(values)
-        defaults = SETTING_DEFAULTS
+        name = str(coerce('controller', given.get('controller', SETTING_DEFAULTS['controller']),
+                          SETTING_DEFAULTS['controller']))
+        base = cls(controller=name)  # with the plugin's settings, if it is one
+        defaults = setting_defaults(base)
         unknown = sorted(set(given) - set(defaults))
         if unknown:
-            raise ValueError(f'unknown controller parameter(s): {", ".join(unknown)}')
-        coerced = {name: coerce(name, value, defaults[name]) for name, value in given.items()}
-        return rebuild(cls(), coerced)
+            hint = ''
+            if any(k.startswith('plugin.') for k in unknown):
+                own = sorted(k for k in defaults if k.startswith('plugin.'))
+                hint = (f' ({name} has the settings {", ".join(own) or "(none)"})'
+                        if is_plugin(name) else ' (plugin.* settings are a plugin\'s)')
+            raise ValueError(f'unknown controller parameter(s): {", ".join(unknown)}{hint}')
+        coerced = {key: coerce(key, value, defaults[key]) for key, value in given.items()}
+        return rebuild(base, coerced)
 
     def to_parameters(self) -> dict[str, ParameterValue]:
         """Every setting as dotted name → value, tuples as lists (the node's parameters)."""
@@ -258,6 +282,12 @@ class ControllerConfig:
 
 #: every dotted setting → its default (lists as tuples)
 SETTING_DEFAULTS: Mapping[str, SettingValue] = MappingProxyType(flatten(ControllerConfig()))
+
+
+def setting_defaults(config: ControllerConfig) -> dict[str, SettingValue]:
+    """The dotted settings of ``config``'s controller with their defaults (a plugin's too)."""
+    return {**SETTING_DEFAULTS, **{f'plugin.{key}': value
+                                   for key, value in flatten(type(config.plugin)()).items()}}
 
 
 def dotted_parameters(values: Mapping[str, object]) -> dict[str, object]:
@@ -308,9 +338,11 @@ _MODEL_SPECS = {
 }
 
 
-def _parameter_specs() -> dict[str, ParameterSpec]:
+def _parameter_specs(section: ConfigSection | None = None, prefix: str = ''
+                     ) -> dict[str, ParameterSpec]:
     specs = {}
-    for name, f, value in leaf_fields(ControllerConfig()):
+    for name, f, value in leaf_fields(ControllerConfig() if section is None else section,
+                                      prefix):
         spec = f.metadata.get(SPEC_KEY, _MODEL_SPECS.get(name))
         if not isinstance(spec, FieldSpec):  # a new field in adp_tracker.vehicle: describe it
             raise RuntimeError(f'{name}: setting without a description in _MODEL_SPECS')
@@ -325,3 +357,10 @@ def _parameter_specs() -> dict[str, ParameterSpec]:
 
 #: every dotted setting → its :class:`ParameterSpec`, in declaration order
 PARAMETER_SPECS: Mapping[str, ParameterSpec] = MappingProxyType(_parameter_specs())
+
+
+def plugin_parameter_specs(controller: str) -> dict[str, ParameterSpec]:
+    """The ``plugin.*`` settings of the controller named ``controller`` ({} for a built-in)."""
+    if not is_plugin(controller):
+        return {}
+    return _parameter_specs(settings_class(load_plugin(controller))(), 'plugin.')

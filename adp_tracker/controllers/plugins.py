@@ -1,28 +1,58 @@
 """Controllers of one's own: ``controller: "package.module:ClassName"`` (ROS-free).
 
 Any importable class that implements :class:`~adp_tracker.controllers.api.TrackingController`
-runs in the controller node, the demo and the batch runner, exactly like the built-in ones.
-It is constructed with the :class:`~adp_tracker.controllers.config.ControllerConfig` (its
-``model`` holds the robot's wheelbase and actuator limits). See docs/plugins.md.
+runs in the controller node, the demo, the batch runner and replay, exactly like the built-in
+ones. It is constructed with the :class:`~adp_tracker.controllers.config.ControllerConfig` (its
+``model`` holds the robot's wheelbase and actuator limits). Subclassing
+:class:`~adp_tracker.controllers.base.ControllerBase` gives the bookkeeping (projection, no
+path, end of path, approach, blocked robot): the plugin implements ``_command`` only.
+
+A plugin's own settings are a frozen dataclass subclass of :class:`PluginSettings` whose fields
+are :func:`~adp_tracker.settings.setting` fields, named as the class attribute ``Settings``:
+they become the dotted settings ``plugin.<field>`` (``config.plugin``), validated, declared as
+the controller node's parameters and set in a scenario as ``controller.plugin.<field>``, like
+every built-in setting. See docs/plugins.md and
+:mod:`adp_tracker.controllers.example_plugin`.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, is_dataclass
 import importlib
 import re
 from typing import TYPE_CHECKING
+
+from adp_tracker.settings import CheckedSection
 
 if TYPE_CHECKING:
     from adp_tracker.controllers.api import TrackingController
     from adp_tracker.controllers.config import ControllerConfig
 
-__all__ = ['PLUGIN_PATTERN', 'REQUIRED_MEMBERS', 'is_plugin', 'load_plugin', 'make_plugin']
+__all__ = ['PLUGIN_PATTERN', 'REQUIRED_MEMBERS', 'PluginSettings', 'is_plugin', 'load_plugin',
+           'make_plugin', 'settings_class']
 
 #: ``package.module:ClassName``
 PLUGIN_PATTERN = re.compile(r'^[A-Za-z_][\w]*(\.[A-Za-z_][\w]*)*:[A-Za-z_]\w*$')
 #: what the node and the batch runner call (TrackingController)
 REQUIRED_MEMBERS = ('weight_labels', 'set_path', 'reset', 'set_adaptation', 'step',
                     'command_applied', 'n_weight_resets', 'last_reset_reason')
+
+
+@dataclass(frozen=True)
+class PluginSettings(CheckedSection):
+    """A plugin's settings (``config.plugin``): subclass it with ``setting`` fields.
+
+    A frozen dataclass of :func:`~adp_tracker.settings.setting` fields; this base has none.
+    """
+
+
+def settings_class(plugin: type) -> type[PluginSettings]:
+    """The settings class of ``plugin`` (its ``Settings``; :class:`PluginSettings` if none)."""
+    cls = getattr(plugin, 'Settings', PluginSettings)
+    if not (isinstance(cls, type) and issubclass(cls, PluginSettings) and is_dataclass(cls)):
+        raise ValueError(f'controller: {plugin.__module__}:{plugin.__name__}.Settings must be a '
+                         'frozen dataclass subclass of adp_tracker.controllers.PluginSettings')
+    return cls
 
 
 def is_plugin(name: str) -> bool:
