@@ -16,7 +16,6 @@ import sys
 import threading
 import time
 from typing import Any, Generic, Protocol, TypeVar
-import weakref
 
 from nav_msgs.msg import Path
 import numpy as np
@@ -153,8 +152,9 @@ class Param:
 
 #: the range of a ROS INTEGER parameter (int64) where a bound is not given
 _INT64 = (-2**63, 2**63 - 1)
-#: the parameters :func:`declare_params` declared on each node (its pre-set callback's)
-_DECLARED: weakref.WeakKeyDictionary[Node, dict[str, Param]] = weakref.WeakKeyDictionary()
+#: the node attribute holding the parameters :func:`declare_params` declared on it (read by
+#: its pre-set callback): state of the node, not of this module
+_DECLARED_ATTR = '_adp_tracker_declared_params'
 
 
 def _is_int(value: object) -> bool:
@@ -172,8 +172,11 @@ def declare_params(node: Node, params: Sequence[Param]) -> dict[str, Any]:
     """
     # values are heterogeneous (numbers, strings, tuples): each node reads its own by name
     values: dict[str, Any] = {}
-    first = node not in _DECLARED
-    declared = _DECLARED.setdefault(node, {})
+    declared: dict[str, Param] | None = getattr(node, _DECLARED_ATTR, None)
+    first = declared is None
+    if declared is None:
+        declared = {}
+        setattr(node, _DECLARED_ATTR, declared)
     for param in params:
         value = _plain(_declare(node, param))
         param.check(value)
