@@ -17,7 +17,7 @@ own); unknown params-file keys are warned about. Services
 
 The control step is :class:`adp_tracker.loop.ControlLoop` (the batch runner and replay run
 the same): every command is finite and within ``model.limits.*`` and
-``governor.accel_max_m_s2`` (inside the read-only ``robot.*``; status ``clipped`` when
+``model.limits.accel_max_m_s2`` (inside the read-only ``robot.*``; status ``clipped`` when
 limited) unless ``unbounded_commands`` (the literal ``paper_adp``); odometry jumps give
 ``odometry_jump``, a controller that raises or returns an unusable output
 ``controller_fault``, both with a zero command; odometry stale on the node clock or in wall

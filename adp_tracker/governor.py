@@ -1,9 +1,10 @@
 """The command governor between every controller and ``cmd_vel``, and odometry plausibility.
 
-:class:`CommandLimits` is the robot's limits as one validated set: speed range [m/s] (which
-must contain 0: the robot can always stop), steering angle |δ| [rad], steering rate |δ̇|
-[rad/s] and the acceleration limit [m/s²], all finite. :meth:`CommandLimits.check_within`
-refuses limits outside what the robot declares (another :class:`CommandLimits`).
+The limits are the one limits class, :class:`~adp_tracker.vehicle.ActuatorLimits` (the
+controller model's ``model.limits.*``): the governor needs them finite with the speed range
+around 0 (the robot can always stop) — :func:`check_governable`;
+:meth:`~adp_tracker.vehicle.ActuatorLimits.check_within` refuses limits outside what the robot
+declares (``robot.*``).
 
 :class:`CommandGovernor` makes every command satisfy them, whatever the controller asked for:
 a non-finite command becomes zero; the speed is clipped to its range and may grow in
@@ -23,18 +24,20 @@ node's parameters. ROS-free.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 import math
 from types import MappingProxyType
 
 from adp_tracker.angles import wrap_angle_exact
 from adp_tracker.interfaces import ODOM_FRAME
 from adp_tracker.statuses import STATUS_CLIPPED, STATUS_ODOMETRY_JUMP
+from adp_tracker.vehicle import DEFAULT_LIMITS, ActuatorLimits
 
 __all__ = ['CLIP_NAMES', 'DEFAULT_COMMAND_LIMITS', 'LIMIT_PARAMETERS', 'ROBOT_PARAMETERS',
            'SAFETY_PARAMETERS', 'STATUS_CLIPPED', 'STATUS_ODOMETRY_JUMP', 'CommandGovernor',
-           'CommandLimits', 'FrameCheck', 'GovernedCommand', 'JumpCheck', 'OdometryGate',
-           'Pose2D', 'SafetyParameter', 'limits_from_values', 'safety_settings']
+           'FrameCheck', 'GovernedCommand', 'JumpCheck', 'OdometryGate', 'Pose2D',
+           'SafetyParameter', 'check_governable', 'command_limits', 'limits_from_values',
+           'safety_settings']
 
 #: what can clip a command, in the order the governor applies them
 CLIP_NAMES = ('non_finite', 'speed', 'accel', 'steer_rate', 'steer_angle')
@@ -73,57 +76,33 @@ def _check_values(values: Mapping[str, float], names: Mapping[str, str]) -> None
         _require(values[key] > 0.0, names[key], 'must be > 0', values[key])
 
 
-@dataclass(frozen=True)
-class CommandLimits:
-    """The limits every published command satisfies (finite; the speed range contains 0)."""
+def check_governable(limits: ActuatorLimits,
+                     names: Mapping[str, str] | None = None) -> ActuatorLimits:
+    """``limits`` if the governor can hold commands within them, else ValueError.
 
-    speed_min_m_s: float = 0.0
-    speed_max_m_s: float = 1.0
-    steer_max_rad: float = 0.6
-    steer_rate_max_rad_s: float = 1.0
-    accel_max_m_s2: float = 50.0
-
-    def __post_init__(self) -> None:
-        names = {f.name: f.name for f in fields(self)}
-        _check_values(_numbers({name: getattr(self, name) for name in names}, names), names)
-
-    def as_dict(self) -> dict[str, float]:
-        """Field name → value."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
-
-    def check_within(self, envelope: CommandLimits, names: Mapping[str, str] | None = None,
-                     envelope_names: Mapping[str, str] | None = None) -> None:
-        """ValueError unless every limit is within ``envelope`` (what the robot declares).
-
-        ``names`` / ``envelope_names`` map field names to the names used in the message.
-        """
-        mine, theirs = self.as_dict(), envelope.as_dict()
-        for key, value in mine.items():
-            bound = theirs[key]
-            outside = value < bound if key == 'speed_min_m_s' else value > bound
-            if outside:
-                name = (names or {}).get(key, key)
-                other = (envelope_names or {}).get(key, key)
-                side = 'below' if key == 'speed_min_m_s' else 'above'
-                raise ValueError(f'{name}: {value} is {side} what the robot declares '
-                                 f'({other} = {bound})')
-
-    @property
-    def max_abs_speed_m_s(self) -> float:
-        """The largest speed magnitude allowed [m/s]."""
-        return max(-self.speed_min_m_s, self.speed_max_m_s)
+    Every limit finite, the speed range around 0 (the robot can always stop), |δ|max in
+    (0, π/2), the rates > 0; the message names the field by ``names`` (default: its name).
+    """
+    named = {key: (names or {}).get(key, key) for key in limits.as_dict()}
+    _check_values(_numbers(limits.as_dict(), named), named)
+    return limits
 
 
-#: the default robot (config/vineyard.yaml), with an acceleration limit its simulator (speed
-#: follows the command at once) never reaches at 50 Hz
-DEFAULT_COMMAND_LIMITS = CommandLimits()
+def command_limits(**values: float) -> ActuatorLimits:
+    """The default robot's limits with ``values`` replaced, checked (:func:`check_governable`)."""
+    fields = {**DEFAULT_COMMAND_LIMITS.as_dict(), **values}
+    return limits_from_values(fields, {key: key for key in fields})
 
 
-def limits_from_values(values: Mapping[str, object], names: Mapping[str, str]) -> CommandLimits:
-    """:class:`CommandLimits` from ``values[names[field]]``; ValueError naming ``names[field]``."""
+#: the default robot (config/vineyard.yaml: :data:`adp_tracker.vehicle.DEFAULT_LIMITS`)
+DEFAULT_COMMAND_LIMITS = DEFAULT_LIMITS
+
+
+def limits_from_values(values: Mapping[str, object], names: Mapping[str, str]) -> ActuatorLimits:
+    """Governable limits from ``values[names[field]]``; ValueError naming ``names[field]``."""
     picked = _numbers({key: values[name] for key, name in names.items()}, names)
     _check_values(picked, names)
-    return CommandLimits(**picked)
+    return ActuatorLimits(**picked)
 
 
 @dataclass(frozen=True)
@@ -141,27 +120,27 @@ class GovernedCommand:
 
 
 class CommandGovernor:
-    """Limits each command to :class:`CommandLimits` (``None``: only non-finite ones replaced).
+    """Limits each command to governable limits (``None``: only non-finite ones replaced).
 
     ``counts`` holds, per name of :data:`CLIP_NAMES`, how many commands it clipped;
     ``n_commands`` / ``n_limited`` the commands governed and how many of them were changed.
     """
 
-    def __init__(self, limits: CommandLimits | None = DEFAULT_COMMAND_LIMITS) -> None:
-        self._limits = limits
+    def __init__(self, limits: ActuatorLimits | None = DEFAULT_COMMAND_LIMITS) -> None:
+        self._limits = None if limits is None else check_governable(limits)
         self.last_speed_m_s = 0.0
         self.counts = dict.fromkeys(CLIP_NAMES, 0)
         self.n_commands = 0
         self.n_limited = 0
 
     @property
-    def limits(self) -> CommandLimits | None:
+    def limits(self) -> ActuatorLimits | None:
         """The limits applied (None: unbounded)."""
         return self._limits
 
-    def set_limits(self, limits: CommandLimits | None) -> None:
+    def set_limits(self, limits: ActuatorLimits | None) -> None:
         """Apply ``limits`` from the next command on (the last speed is kept for the ramp)."""
-        self._limits = limits
+        self._limits = None if limits is None else check_governable(limits)
 
     def reset(self) -> None:
         """Counters to zero and the last speed to 0 (the robot at rest)."""
@@ -191,9 +170,8 @@ class CommandGovernor:
         limits = self._limits
         if limits is not None:
             v = self._clip(v, limits.speed_min_m_s, limits.speed_max_m_s, 'speed', clipped)
-            step = limits.accel_max_m_s2 * period_s
-            last = self.last_speed_m_s
-            v = self._clip(v, min(last, 0.0) - step, max(last, 0.0) + step, 'accel', clipped)
+            ramped = limits.limit_speed_change(v, self.last_speed_m_s, period_s)
+            v = self._clip(v, ramped, ramped, 'accel', clipped)
             rate = self._steer_rate(rate, steer_rad, period_s, limits, clipped)
         self.last_speed_m_s = v
         self.n_commands += 1
@@ -203,7 +181,7 @@ class CommandGovernor:
         return GovernedCommand(v, rate, tuple(clipped))
 
     def _steer_rate(self, rate: float, steer_rad: float, period_s: float,
-                    limits: CommandLimits, clipped: list[str]) -> float:
+                    limits: ActuatorLimits, clipped: list[str]) -> float:
         rate_max, steer_max = limits.steer_rate_max_rad_s, limits.steer_max_rad
         if not math.isfinite(steer_rad):  # the angle is unknown: do not move the steering
             if rate != 0.0:
@@ -247,7 +225,7 @@ class JumpCheck:
         _require(math.isfinite(self.speed_factor) and self.speed_factor >= 1.0, 'speed_factor',
                  'must be finite and >= 1', self.speed_factor)
 
-    def reason(self, last: Pose2D, pose: Pose2D, limits: CommandLimits | None,
+    def reason(self, last: Pose2D, pose: Pose2D, limits: ActuatorLimits | None,
                wheelbase_m: float) -> str:
         """Why ``pose`` cannot follow ``last`` under ``limits``; '' when it can (or no limits)."""
         if limits is None:
@@ -288,7 +266,7 @@ class OdometryGate:
         """Forget the last accepted pose (the next one is accepted)."""
         self.last, self.rejected = None, ''
 
-    def offer(self, pose: Pose2D, limits: CommandLimits | None, wheelbase_m: float) -> str:
+    def offer(self, pose: Pose2D, limits: ActuatorLimits | None, wheelbase_m: float) -> str:
         """The verdict on ``pose`` = (stamp [s], x [m], y [m], heading [rad]) (finite)."""
         last = self.last
         verdict = 'accept'
@@ -338,12 +316,12 @@ class SafetyParameter:
     min_exclusive: bool = False
 
 
-#: the governor's limits: field of :class:`CommandLimits` → the controller node's parameter
+#: the governor's limits: field of :class:`ActuatorLimits` → the controller node's parameter
 LIMIT_PARAMETERS: Mapping[str, str] = MappingProxyType({
     'speed_min_m_s': 'model.limits.speed_min_m_s', 'speed_max_m_s': 'model.limits.speed_max_m_s',
     'steer_max_rad': 'model.limits.steer_max_rad',
     'steer_rate_max_rad_s': 'model.limits.steer_rate_max_rad_s',
-    'accel_max_m_s2': 'governor.accel_max_m_s2'})
+    'accel_max_m_s2': 'model.limits.accel_max_m_s2'})
 #: what the robot declares: field → read-only parameter
 ROBOT_PARAMETERS: Mapping[str, str] = MappingProxyType(
     {key: f'robot.{key}' for key in LIMIT_PARAMETERS})
@@ -364,10 +342,6 @@ SAFETY_PARAMETERS = (
     SafetyParameter('unbounded_commands', False, 'publish the commands without the limits '
                     '(only non-finite ones become zero): the literal paper_adp, NEVER on a '
                     'robot; start-up only'),
-    SafetyParameter('governor.accel_max_m_s2', DEFAULT_COMMAND_LIMITS.accel_max_m_s2,
-                    'largest speed-up of the command: |v| grows by at most this per second '
-                    '(braking toward zero is not limited)', 0.0, 1000.0, 'm/s^2',
-                    min_exclusive=True),
     SafetyParameter('odometry_jump.tolerance_m', _JUMP.tolerance_m, 'odometry farther from '
                     'the last accepted pose than the limits allow, by more than this, is '
                     'rejected (odometry_jump)', 0.0, 1e3, 'm'),
@@ -382,7 +356,7 @@ SAFETY_PARAMETERS = (
     for key, text, unit, lo, hi, exclusive in _ROBOT_TEXT)
 
 
-def safety_settings(values: Mapping[str, object]) -> tuple[CommandLimits | None, JumpCheck]:
+def safety_settings(values: Mapping[str, object]) -> tuple[ActuatorLimits | None, JumpCheck]:
     """The governor's limits (None: ``unbounded_commands``) and the odometry check.
 
     ``values`` are the node's parameter values; ValueError naming the parameter and the reason.

@@ -45,6 +45,7 @@ from adp_tracker.statuses import (
     STATUS_TRACKING,
     STATUSES,
 )
+from adp_tracker.vehicle import ActuatorLimits
 
 __all__ = ['TIME_JUMP_BACK_S', 'ControlLoop', 'LoopHealth', 'LoopStep', 'output_problem',
            'safety_values']
@@ -147,7 +148,7 @@ class ControlLoop:
     odometry plausibility check.
     """
 
-    def __init__(self, controller: TrackingController, limits: gov.CommandLimits | None,
+    def __init__(self, controller: TrackingController, limits: ActuatorLimits | None,
                  check: gov.JumpCheck | None = None, *, period_s: float, wheelbase_m: float,
                  time_jump_back_s: float = TIME_JUMP_BACK_S) -> None:
         if not (math.isfinite(period_s) and period_s > 0.0):

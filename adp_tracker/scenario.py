@@ -12,7 +12,7 @@ are the `vineyard.yaml` values)::
       path:        {<VineyardConfig fields>, spacing_m: 0.05,
                     waypoints_file: FILE | bag: BAG [bag_topic: TOPIC]}  # or a path of one's own
       vehicle:     {wheelbase_m, steer_max_rad, steer_rate_max_rad_s, speed_min_m_s,
-                    speed_max_m_s}   # the robot: feeds the simulator AND the controller model
+                    speed_max_m_s, accel_max_m_s2}   # the robot: simulator AND controller model
       sim:         {<sim node parameters: slip_*, noise_*, initial_*, ...>}
       controller:  {<ControllerConfig settings, nested or dotted = controller node params>}
       analysis:    {windows: {name: [t0_s, t1_s]}}
@@ -81,6 +81,7 @@ VEHICLE_KEYS: dict[str, tuple[str, str]] = {
     'steer_rate_max_rad_s': ('steer_rate_max_rad_s', 'model.limits.steer_rate_max_rad_s'),
     'speed_min_m_s': ('speed_min_m_s', 'model.limits.speed_min_m_s'),
     'speed_max_m_s': ('speed_max_m_s', 'model.limits.speed_max_m_s'),
+    'accel_max_m_s2': ('accel_max_m_s2', 'model.limits.accel_max_m_s2'),
 }
 _MODEL_KEYS = frozenset(model for _, model in VEHICLE_KEYS.values())
 #: any value of the default's kind (a number: not NaN)
@@ -220,7 +221,7 @@ class Scenario:
         v = self.vehicle
         return VehicleConfig(v['wheelbase_m'], ActuatorLimits(
             v['steer_max_rad'], v['steer_rate_max_rad_s'], v['speed_min_m_s'],
-            v['speed_max_m_s']))
+            v['speed_max_m_s'], v['accel_max_m_s2']))
 
     def sim_config(self) -> SimConfig:
         """The simulator's configuration."""

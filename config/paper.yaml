@@ -25,6 +25,7 @@ scenario:
     steer_rate_max_rad_s: .inf
     speed_min_m_s: -.inf
     speed_max_m_s: .inf
+    accel_max_m_s2: .inf
   sim:
     physics_dt_s: 0.001
     initial_x_m: -0.8

@@ -165,6 +165,7 @@ SIM_PARAMETER_DEFAULTS: dict[str, float | int | str] = {
     'steer_rate_max_rad_s': 1.0,
     'speed_min_m_s': 0.0,
     'speed_max_m_s': 1.0,
+    'accel_max_m_s2': 50.0,
     'slip_model': 'lateral',
     'slip_amplitude': 0.2,
     'slip_start_s': 20.0,
@@ -208,6 +209,7 @@ SIM_PARAMETER_RANGES: Mapping[str, FieldSpec] = MappingProxyType({
     'steer_rate_max_rad_s': _within(0.0, INF, finite=False, above=True),
     'speed_min_m_s': _within(-INF, INF, finite=False),
     'speed_max_m_s': _within(-INF, INF, finite=False),
+    'accel_max_m_s2': _within(0.0, INF, finite=False, above=True),
     'slip_model': FieldSpec('', choices=SLIP_MODELS),
     'slip_amplitude': _within(-10.0, 10.0),
     'slip_start_s': _within(0.0, INF),
@@ -244,6 +246,7 @@ def _parameter_values(cfg: SimConfig) -> dict[str, object]:
         'initial_steer_rad': steer, 'steer_max_rad': limits.steer_max_rad,
         'steer_rate_max_rad_s': limits.steer_rate_max_rad_s,
         'speed_min_m_s': limits.speed_min_m_s, 'speed_max_m_s': limits.speed_max_m_s,
+        'accel_max_m_s2': limits.accel_max_m_s2,
         'slip_model': slip.model, 'slip_amplitude': slip.amplitude,
         'slip_start_s': slip.start_s, 'slip_stop_s': slip.stop_s,
         'slip_ratio': slip.slip_ratio, 'paper_steer_rate_rad_s': slip.paper_steer_rate_rad_s,
@@ -275,7 +278,8 @@ def sim_config_from_params(values: Mapping[str, object]) -> SimConfig:
 
     limits = ActuatorLimits(
         steer_max_rad=num('steer_max_rad'), steer_rate_max_rad_s=num('steer_rate_max_rad_s'),
-        speed_min_m_s=num('speed_min_m_s'), speed_max_m_s=num('speed_max_m_s'))
+        speed_min_m_s=num('speed_min_m_s'), speed_max_m_s=num('speed_max_m_s'),
+        accel_max_m_s2=num('accel_max_m_s2'))
     slip = SlipConfig(
         model=str(given['slip_model']), amplitude=num('slip_amplitude'),
         start_s=num('slip_start_s'), stop_s=num('slip_stop_s'),
@@ -382,8 +386,9 @@ class Simulator:
     def advance(self, speed_m_s: float, steer_rate_rad_s: float, duration_s: float) -> None:
         """Hold (v, δ̇) for ``duration_s`` and integrate with RK4 at the physics step.
 
-        The command is clipped to the actuator limits; the steering angle saturates at
-        |δ| ≤ steer_max_rad. ``duration_s`` is rounded to whole physics steps (at least one).
+        The command is clipped to the actuator limits (the speed also to the acceleration
+        limit from the last command); the steering angle saturates at |δ| ≤ steer_max_rad.
+        ``duration_s`` is rounded to whole physics steps (at least one).
         Non-finite commands raise ValueError, and a step whose result is not finite or farther
         than ``divergence_limit_m`` from the origin raises DivergedError; both leave the
         state and time untouched.
@@ -394,6 +399,8 @@ class Simulator:
         if not (math.isfinite(duration_s) and duration_s > 0.0):
             raise ValueError(f'duration_s: must be finite and > 0, got {duration_s}')
         v, rate, _ = cfg.limits.clip_command(speed_m_s, steer_rate_rad_s, self._x[3])
+        if cfg.limits.accel_max_m_s2 != math.inf:
+            v = cfg.limits.limit_speed_change(v, self._last_command[0], duration_s)
         n_steps = max(1, int(round(duration_s / cfg.physics_dt_s)))
         try:
             new = integrator.integrate(self._x, v, rate, cfg, self._t_origin_s, self._steps,

@@ -61,6 +61,8 @@ PARAMS = (
     _sim('steer_rate_max_rad_s', 'steering rate limit |δ̇| (.inf = none)', unit='rad/s'),
     _sim('speed_min_m_s', 'lowest speed (-.inf = none)', unit='m/s'),
     _sim('speed_max_m_s', 'highest speed (.inf = none)', unit='m/s'),
+    _sim('accel_max_m_s2', 'largest speed-up: |v| grows by at most this per second (braking '
+         'is not limited; .inf = none)', unit='m/s^2'),
     _sim('slip_model', 'wheel slip model'),
     _sim('slip_amplitude', 'paper: D amplitude; lateral: slip velocity, positive = to the '
          'right of the heading; sideslip: rear slip angle, positive = lateral velocity to the '

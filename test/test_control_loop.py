@@ -11,7 +11,7 @@ import pytest
 
 from adp_tracker.batch import control_loop, evaluate, run_scenario
 from adp_tracker.controllers import ControllerConfig, make_controller
-from adp_tracker.governor import CommandLimits, JumpCheck
+from adp_tracker.governor import JumpCheck, command_limits
 from adp_tracker.loop import ControlLoop, output_problem
 from adp_tracker.path import VineyardConfig, vineyard_path
 from adp_tracker.scenario import ScenarioError, load_scenario
@@ -22,16 +22,17 @@ from adp_tracker.statuses import (
     STATUS_ODOMETRY_JUMP,
     STATUSES,
 )
+from adp_tracker.vehicle import ActuatorLimits
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 BAD_PLUGINS = ('faulty_plugins:FourErrors', 'faulty_plugins:NanSpeed', 'faulty_plugins:Raises',
                'faulty_plugins:NotAnOutput', 'faulty_plugins:UnknownStatus')
 
 
-DEFAULT_LIMITS = CommandLimits()
+DEFAULT_LIMITS = command_limits()
 
 
-def _loop(name: str = 'robust_adp', limits: CommandLimits | None = DEFAULT_LIMITS,
+def _loop(name: str = 'robust_adp', limits: ActuatorLimits | None = DEFAULT_LIMITS,
           ) -> ControlLoop:
     config = ControllerConfig(controller=name)
     return ControlLoop(make_controller(config), limits, JumpCheck(), period_s=0.02,
@@ -169,7 +170,7 @@ def test_an_odometry_jump_is_held_and_time_back_restarts():
 
 def test_the_governor_acts_in_the_loop_and_the_controller_hears_the_governed_command():
     # a speed limit tighter than the controller's model: the governor clips
-    loop = _loop(limits=CommandLimits(speed_max_m_s=0.1))
+    loop = _loop(limits=command_limits(speed_max_m_s=0.1))
     loop.set_path(_path())
     step = loop.step_measured(0.0, np.array([0.05, 0.0, 1.5, 0.0]))
     assert step.status == STATUS_CLIPPED and step.speed_m_s == pytest.approx(0.1)

@@ -37,7 +37,7 @@ SPECIAL = (math.nan, math.inf, -math.inf, 1e308, -1e308, 1e300, -0.0, 5e-324, 1e
 ROBOT = {'robot.speed_min_m_s': -2.0, 'robot.speed_max_m_s': 2.0, 'robot.steer_max_rad': 1.2,
          'robot.steer_rate_max_rad_s': 3.0, 'robot.accel_max_m_s2': 100.0}
 LIMIT_NAMES = ('model.limits.speed_min_m_s', 'model.limits.speed_max_m_s',
-               'model.limits.steer_rate_max_rad_s', 'governor.accel_max_m_s2')
+               'model.limits.steer_rate_max_rad_s', 'model.limits.accel_max_m_s2')
 
 
 def weird(rng: random.Random, value: float, p: float = 0.03) -> float:
@@ -59,7 +59,7 @@ def parameter_change(rng: random.Random, t: float) -> Parameter:
         ('model.limits.steer_max_rad', lambda: rng.uniform(0.0, 1.6)),
         ('model.limits.steer_rate_max_rad_s', lambda: rng.uniform(-0.5, 4.0)),
         ('steer_rate_max_rad_s', lambda: rng.uniform(-0.5, 4.0)),
-        ('governor.accel_max_m_s2', lambda: rng.choice((rng.uniform(0.05, 5.0),
+        ('model.limits.accel_max_m_s2', lambda: rng.choice((rng.uniform(0.05, 5.0),
                                                          rng.uniform(5.0, 120.0), -1.0))),
         ('odometry_jump.tolerance_m', lambda: rng.uniform(-1.0, 5.0)),
         ('odometry_jump.speed_factor', lambda: rng.uniform(0.0, 5.0)),
@@ -130,7 +130,7 @@ class Run:
     timer: bool
     limits: dict[str, float] = field(default_factory=lambda: {
         'model.limits.speed_min_m_s': 0.0, 'model.limits.speed_max_m_s': 1.0,
-        'model.limits.steer_rate_max_rad_s': 1.0, 'governor.accel_max_m_s2': 50.0})
+        'model.limits.steer_rate_max_rad_s': 1.0, 'model.limits.accel_max_m_s2': 50.0})
     checked: int = 0
     counts: dict[str, int] = field(default_factory=dict)
 
@@ -146,7 +146,7 @@ class Run:
             assert abs(rate) <= lim['model.limits.steer_rate_max_rad_s'], rate
             if self.timer:  # one command per control period of 1/RATE_HZ
                 prev = self.probe.cmd[self.checked - 1].linear.x if self.checked else 0.0
-                step = lim['governor.accel_max_m_s2'] * PERIOD_S * (1 + 1e-9)
+                step = lim['model.limits.accel_max_m_s2'] * PERIOD_S * (1 + 1e-9)
                 assert min(prev, 0.0) - step <= v <= max(prev, 0.0) + step, (prev, v)
             self.checked += 1
 
@@ -234,7 +234,7 @@ def test_fuzzed_inputs_never_give_a_bad_command(ros_context, executor, trigger, 
         run.send(executor, joint, odom, clock_t)
     # still alive and tracking: a good path, limits and odometry give a moving command
     for name, value in (('controller', 'robust_adp'), ('model.limits.speed_min_m_s', 0.0),
-                        ('model.limits.speed_max_m_s', 1.0), ('governor.accel_max_m_s2', 50.0),
+                        ('model.limits.speed_max_m_s', 1.0), ('model.limits.accel_max_m_s2', 50.0),
                         ('frame_id', 'odom')):
         run.set_parameter(Parameter(name, value=value))
     probe.path_pub.publish(path_msg(vineyard_path(VineyardConfig(

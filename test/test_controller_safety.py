@@ -68,7 +68,7 @@ def test_unbounded_commands_publish_the_literal_paper_adp_loudly(ros_context, ex
      'below what the robot declares (robot.speed_min_m_s = 0.0)'),
     ('model.limits.speed_max_m_s', math.inf, 'must be a finite number'),
     ('model.limits.steer_rate_max_rad_s', 347.0, 'above what the robot declares'),
-    ('governor.accel_max_m_s2', 100.0, 'above what the robot declares'),
+    ('model.limits.accel_max_m_s2', 100.0, 'above what the robot declares'),
     ('robot.speed_max_m_s', 50.0, 'read-only'),
 ])
 def test_absurd_limits_are_refused_at_runtime(ros_context, executor, name, value, reason):

@@ -14,15 +14,15 @@ from adp_tracker.governor import (
     ROBOT_PARAMETERS,
     SAFETY_PARAMETERS,
     CommandGovernor,
-    CommandLimits,
     FrameCheck,
     JumpCheck,
     OdometryGate,
+    command_limits,
     limits_from_values,
     safety_settings,
 )
 
-LIMITS = CommandLimits(speed_min_m_s=-0.5, speed_max_m_s=1.0, steer_max_rad=0.6,
+LIMITS = command_limits(speed_min_m_s=-0.5, speed_max_m_s=1.0, steer_max_rad=0.6,
                        steer_rate_max_rad_s=1.0, accel_max_m_s2=2.0)
 
 
@@ -48,19 +48,19 @@ def parameter_values(**changes: object) -> dict[str, object]:
 ])
 def test_limits_are_refused_with_the_reason(changes, match):
     with pytest.raises(ValueError, match=match):
-        CommandLimits(**{**DEFAULT_COMMAND_LIMITS.as_dict(), **changes})
+        command_limits(**{**DEFAULT_COMMAND_LIMITS.as_dict(), **changes})
 
 
 def test_limits_must_lie_within_what_the_robot_declares():
-    robot = CommandLimits(speed_min_m_s=-1.0, speed_max_m_s=2.0)
-    CommandLimits(speed_min_m_s=-1.0, speed_max_m_s=2.0).check_within(robot)
+    robot = command_limits(speed_min_m_s=-1.0, speed_max_m_s=2.0)
+    command_limits(speed_min_m_s=-1.0, speed_max_m_s=2.0).check_within(robot)
     with pytest.raises(ValueError, match=r'^speed_min_m_s: -1000.0 is below what the robot'):
-        CommandLimits(speed_min_m_s=-1000.0).check_within(robot)
+        command_limits(speed_min_m_s=-1000.0).check_within(robot)
     with pytest.raises(ValueError, match=r'^a\.max: 3.0 is above .* \(b\.max = 2.0\)'):
-        CommandLimits(speed_max_m_s=3.0).check_within(
+        command_limits(speed_max_m_s=3.0).check_within(
             robot, {'speed_max_m_s': 'a.max'}, {'speed_max_m_s': 'b.max'})
     with pytest.raises(ValueError, match='accel_max_m_s2'):
-        CommandLimits(accel_max_m_s2=100.0).check_within(robot)
+        command_limits(accel_max_m_s2=100.0).check_within(robot)
 
 
 def test_limits_from_values_name_the_parameter():
@@ -125,9 +125,11 @@ def test_every_governed_command_satisfies_the_limits():
     rng = random.Random(12)
     extremes = (math.nan, math.inf, -math.inf, 1e308, -1e308, 0.0)
     for _ in range(200):
-        limits = CommandLimits(-rng.uniform(0.0, 3.0), rng.uniform(0.01, 3.0),
-                               rng.uniform(0.01, 1.5), rng.uniform(0.01, 5.0),
-                               rng.uniform(0.01, 20.0))
+        limits = command_limits(speed_min_m_s=-rng.uniform(0.0, 3.0),
+                                speed_max_m_s=rng.uniform(0.01, 3.0),
+                                steer_max_rad=rng.uniform(0.01, 1.5),
+                                steer_rate_max_rad_s=rng.uniform(0.01, 5.0),
+                                accel_max_m_s2=rng.uniform(0.01, 20.0))
         gov = CommandGovernor(limits)
         steer = rng.uniform(-limits.steer_max_rad, limits.steer_max_rad)
         for _ in range(100):

@@ -335,6 +335,10 @@ _MODEL_SPECS = {
         'steering rate limit |δ̇| of the controller model (.inf = none)', 'rad/s', 0.0),
     'model.limits.speed_min_m_s': FieldSpec('lowest commanded speed (-.inf = none)', 'm/s'),
     'model.limits.speed_max_m_s': FieldSpec('highest commanded speed (.inf = none)', 'm/s'),
+    'model.limits.accel_max_m_s2': FieldSpec(
+        'largest speed-up of the command: |v| grows by at most this per second (braking toward '
+        'zero is not limited; .inf = none); the governor enforces it', 'm/s^2', 0.0,
+        min_exclusive=True),
 }
 
 
