@@ -27,13 +27,13 @@ setup(
     entry_points={
         'console_scripts': [
             'sim = sim_node.sim:main',
-            'reference = adp_tracker.reference_node:main',
-            'controller = adp_tracker.controller_node:main',
-            'recorder = adp_tracker.recorder_node:main',
-            'analyze = adp_tracker.analysis:main',
-            'demo = adp_tracker.demo:main',
-            'batch = adp_tracker.batch_cli:main',
-            'replay = adp_tracker.replay:main',
+            'reference = adp_tracker.nodes.reference:main',
+            'controller = adp_tracker.nodes.controller:main',
+            'recorder = adp_tracker.nodes.recorder:main',
+            'analyze = adp_tracker.analysis.report:main',
+            'demo = adp_tracker.runs.demo:main',
+            'batch = adp_tracker.runs.batch_cli:main',
+            'replay = adp_tracker.runs.replay:main',
         ],
     },
 )

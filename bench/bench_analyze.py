@@ -20,9 +20,9 @@ sys.path.insert(0, str(ROOT / 'test'))
 
 from bag_messages import write_run  # noqa: E402
 
-from adp_tracker.analysis import main as analyze  # noqa: E402
-from adp_tracker.batch import reference_arrays, run_scenario  # noqa: E402
-from adp_tracker.scenario import load_scenario  # noqa: E402
+from adp_tracker.analysis.report import main as analyze  # noqa: E402
+from adp_tracker.runs.batch import reference_arrays, run_scenario  # noqa: E402
+from adp_tracker.runs.scenario import load_scenario  # noqa: E402
 
 
 def main() -> None:

@@ -22,8 +22,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from adp_tracker.controllers import ControllerConfig, make_controller  # noqa: E402
 from adp_tracker.controllers.config import PaperSettings  # noqa: E402
+from adp_tracker.core.vehicle import ActuatorLimits  # noqa: E402
 from adp_tracker.path import VineyardConfig, tracking_errors, vineyard_path  # noqa: E402
-from adp_tracker.vehicle import ActuatorLimits  # noqa: E402
 from sim_node.model import SimConfig, Simulator, SlipConfig  # noqa: E402
 
 PAPER_FINAL_W = (18.5, -1.3, -5.0, -5.9, 9.8, -16.3, 29.7, 51.3, 9.1, 93.0)

@@ -40,7 +40,7 @@ def path_message(n_poses: int, t0_s: float, spacing_m: float) -> object:
     from nav_msgs.msg import Path as PathMsg
     import numpy as np
 
-    from adp_tracker.msgconv import s_to_sec_nanosec, yaw_to_quaternion
+    from adp_tracker.ros.msgconv import s_to_sec_nanosec, yaw_to_quaternion
 
     s = np.arange(n_poses) * spacing_m
     x, y = 0.5 * np.sin(s / 20.0), s
@@ -65,7 +65,7 @@ def serve_path(n_poses: int, t0_s: float, at_s: float) -> None:
     from nav_msgs.msg import Path as PathMsg
     import rclpy
 
-    from adp_tracker.rosutil import LATCHED_QOS
+    from adp_tracker.ros.qos import LATCHED_QOS
 
     rclpy.init(args=[])
     node = rclpy.create_node('big_path_publisher')
@@ -95,14 +95,14 @@ def one_run(n_poses: int, before_s: float, after_s: float, pythonpath: str,
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
 
-    from adp_tracker.msgconv import s_to_sec_nanosec, yaw_to_quaternion
-    from adp_tracker.rosutil import LATCHED_QOS, RELIABLE_QOS
+    from adp_tracker.ros.msgconv import s_to_sec_nanosec, yaw_to_quaternion
+    from adp_tracker.ros.qos import LATCHED_QOS, RELIABLE_QOS
 
     env = dict(os.environ, PYTHONPATH=pythonpath)
     t0 = time.time() + 2.0
     with tempfile.TemporaryFile('w+') as log:
         controller = subprocess.Popen(
-            [sys.executable, '-m', 'adp_tracker.controller_node', '--ros-args',
+            [sys.executable, '-m', 'adp_tracker.nodes.controller', '--ros-args',
              '-p', 'control_trigger:=timer', '-p', f'control_rate_hz:={RATE_HZ}',
              '-p', 'command_type:=twist',  # what this probe subscribes to
              *(arg for param in ros_params for arg in ('-p', param))],

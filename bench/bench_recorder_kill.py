@@ -33,14 +33,14 @@ def one_kill(seconds: float, flush_period_s: float) -> tuple[int, int]:
     from rclpy.executors import SingleThreadedExecutor
 
     from adp_tracker.bag import read_run
-    from adp_tracker.msgconv import s_to_sec_nanosec
-    from adp_tracker.rosutil import RELIABLE_QOS
+    from adp_tracker.ros.msgconv import s_to_sec_nanosec
+    from adp_tracker.ros.qos import RELIABLE_QOS
 
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'killed'
         env = dict(os.environ, PYTHONPATH=str(ROOT))
         proc = subprocess.Popen(
-            [sys.executable, '-m', 'adp_tracker.recorder_node', '--ros-args',
+            [sys.executable, '-m', 'adp_tracker.nodes.recorder', '--ros-args',
              '-p', f'bag_path:={bag}', '-p', f'flush_period_s:={flush_period_s}',
              '-p', "topics:=['odom', 'cmd_vel']", '-p', 'command_type:=twist'],
             env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

@@ -89,9 +89,9 @@ def timed(owners: list[tuple[type, str]]) -> Iterator[dict[str, float]]:
 
 def bench_batch(repeats: int, profile: bool) -> None:
     """`run_scenario` on vineyard.yaml: median wall, then where the time goes."""
-    from adp_tracker.batch import run_scenario
     from adp_tracker.controllers import make_controller
-    from adp_tracker.scenario import load_scenario
+    from adp_tracker.runs.batch import run_scenario
+    from adp_tracker.runs.scenario import load_scenario
     from sim_node.model import Simulator
     scenario = load_scenario([SCENARIO])
     run_scenario(scenario)  # warm caches (as bench_sweep does)
@@ -132,7 +132,7 @@ def bench_ros(sim_s: float, lockstep: bool) -> float:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from adp_tracker.rosutil import RELIABLE_QOS
+    from adp_tracker.ros.qos import RELIABLE_QOS
     from sim_node.sim import SimNode
 
     context = Context()

@@ -13,9 +13,9 @@ from pathlib import Path
 import statistics
 import time
 
-from adp_tracker import sweep as sweeps
-from adp_tracker.batch import run_scenario
-from adp_tracker.scenario import load_scenario
+from adp_tracker.runs import sweep as sweeps
+from adp_tracker.runs.batch import run_scenario
+from adp_tracker.runs.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -31,10 +31,10 @@ sys.path.insert(0, str(ROOT / 'bench'))
 
 from docblock import replace_block  # noqa: E402
 
-from adp_tracker.batch import RunResult, evaluate, stability_boundary  # noqa: E402
 from adp_tracker.controllers import make_controller  # noqa: E402
 from adp_tracker.path import VineyardConfig, vineyard_path  # noqa: E402
-from adp_tracker.scenario import Scenario, load_scenario  # noqa: E402
+from adp_tracker.runs.batch import RunResult, evaluate, stability_boundary  # noqa: E402
+from adp_tracker.runs.scenario import Scenario, load_scenario  # noqa: E402
 
 CONFIG = ROOT / 'config'
 _OBS = 'observer'

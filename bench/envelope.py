@@ -1,7 +1,7 @@
 """The operating envelope (issue 11): any start, slip, sideslip, tight turns, a sharp corner.
 
 Batch runs (no ROS) of config/vineyard.yaml with overrides, ground-truth errors, the metrics
-of adp_tracker.metrics (completion, stalls). Prints the tables of docs/benchmarks.md:
+of adp_tracker.analysis.metrics (completion, stalls). Prints the tables of docs/benchmarks.md:
 
 - starts on a grid around the path's first pose (0, 0), heading +y: the centre, 1.5 m
   (4 directions) and 3 m (8 directions) away, headings −150° … +150° off the path's, with
@@ -34,13 +34,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from adp_tracker.angles import wrap_angle  # noqa: E402
-from adp_tracker.batch import reference_path, run_scenario  # noqa: E402
+from adp_tracker.analysis.metrics import compute_metrics, run_errors  # noqa: E402
 from adp_tracker.controllers import make_controller  # noqa: E402
-from adp_tracker.metrics import compute_metrics, run_errors  # noqa: E402
+from adp_tracker.core.angles import wrap_angle  # noqa: E402
+from adp_tracker.core.rundata import RunData  # noqa: E402
 from adp_tracker.path import ReferencePath, path_from_arrays  # noqa: E402
-from adp_tracker.rundata import RunData  # noqa: E402
-from adp_tracker.scenario import Scenario, load_scenario  # noqa: E402
+from adp_tracker.runs.batch import reference_path, run_scenario  # noqa: E402
+from adp_tracker.runs.scenario import Scenario, load_scenario  # noqa: E402
 from sim_node.model import Simulator  # noqa: E402
 
 SCENARIO = ROOT / 'config' / 'vineyard.yaml'

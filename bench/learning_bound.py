@@ -27,10 +27,10 @@ from typing import Any
 
 from learning_suite import cases
 
-from adp_tracker import sweep as sweeps
 from adp_tracker.controllers import riccati_warm_start
 from adp_tracker.controllers.robust_adp import ROBUST_Q_DIAG, ROBUST_R_DIAG
-from adp_tracker.scenario import Scenario, load_scenario
+from adp_tracker.runs import sweep as sweeps
+from adp_tracker.runs.scenario import Scenario, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SKIP = 'poor warm start (0.2 x Riccati)'

@@ -19,9 +19,9 @@ import time
 
 import numpy as np
 
-from adp_tracker import sweep as sweeps
-from adp_tracker.batch import evaluate
-from adp_tracker.scenario import load_scenario
+from adp_tracker.runs import sweep as sweeps
+from adp_tracker.runs.batch import evaluate
+from adp_tracker.runs.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 CONTROLLERS = ('robust_adp', 'frozen_adp')

@@ -20,11 +20,11 @@ import time
 
 import numpy as np
 
-from adp_tracker import sweep as sweeps
-from adp_tracker.batch import evaluate
 from adp_tracker.controllers import riccati_warm_start
 from adp_tracker.controllers.learning import convergence_summary
-from adp_tracker.scenario import load_scenario
+from adp_tracker.runs import sweep as sweeps
+from adp_tracker.runs.batch import evaluate
+from adp_tracker.runs.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 RAMP = '[{t0_s: 20.0, t1_s: 140.0, model: lateral, amplitude: 0.3, shape: ramp}]'

@@ -28,8 +28,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from adp_tracker.batch import evaluate, stability_boundary  # noqa: E402
-from adp_tracker.metrics import run_errors  # noqa: E402
+from adp_tracker.analysis.metrics import run_errors  # noqa: E402
 from adp_tracker.reproduction import report  # noqa: E402
 from adp_tracker.reproduction.critic_ode import DivergenceLimits, SolverSettings  # noqa: E402
 from adp_tracker.reproduction.paper_ode import (  # noqa: E402
@@ -37,7 +36,8 @@ from adp_tracker.reproduction.paper_ode import (  # noqa: E402
     PaperOdeResult,
     run_paper_ode,
 )
-from adp_tracker.scenario import Scenario, load_scenario  # noqa: E402
+from adp_tracker.runs.batch import evaluate, stability_boundary  # noqa: E402
+from adp_tracker.runs.scenario import Scenario, load_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_TABLE1 = {  # the paper's Table 1 (slip amplitude 0.5)
@@ -119,7 +119,7 @@ def _figures(figures: list[Path], write_docs: bool) -> str:
 def discrete(paper: Scenario, out: Path, amplitudes: list[float], boundary: bool,
              write_docs: bool) -> tuple[list[str], dict[str, Any]]:
     """Table 1, Fig. 8 and the boundary from the batch runner (the ROS path's numbers)."""
-    from adp_tracker import plots  # noqa: PLC0415
+    from adp_tracker.analysis import plots  # noqa: PLC0415
 
     text: list[str] = []
     table_results = {}
@@ -199,7 +199,7 @@ def discrete(paper: Scenario, out: Path, amplitudes: list[float], boundary: bool
 def paper_ode_section(paper: Scenario, out: Path, amplitudes: list[float],
                       write_docs: bool) -> tuple[list[str], dict[str, Any]]:
     """The literal loop as one ODE: outcome, agreement, weights, Table 1, figures."""
-    from adp_tracker import plots  # noqa: PLC0415
+    from adp_tracker.analysis import plots  # noqa: PLC0415
 
     onset = paper.sim_config().slip.onset_s
     limits, budget = DivergenceLimits(), ODE_RUNS[0][2]

@@ -1,4 +1,4 @@
-# Parameters of the `reference` node (adp_tracker/reference_node.py); defaults = the paper's
+# Parameters of the `reference` node (adp_tracker/nodes/reference.py); defaults = the paper's
 # vineyard: 5 rows of 10 m along +y from (0, 0), 5 m apart, half-circle U-turns of 5 m
 # diameter, first turn to the right, 0.5 m/s.
 reference:

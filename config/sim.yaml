@@ -10,7 +10,7 @@ sim:
     lockstep: false
     lockstep_timeout_s: 1.0
     cmd_timeout_s: 0.5
-    command_type: twist_stamped  # twist_stamped | twist | ackermann (adp_tracker/commands.py)
+    command_type: twist_stamped  # twist_stamped | twist | ackermann (adp_tracker/ros/commands.py)
     initial_x_m: -0.8
     initial_y_m: -1.2
     initial_heading_rad: 1.3962634015954636  # 4*pi/9

@@ -17,8 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 from sensor_msgs.msg import JointState
 
-from adp_tracker import interfaces as itf
-from adp_tracker.msgconv import yaw_to_quaternion
+from adp_tracker.core import interfaces as itf
+from adp_tracker.ros.msgconv import yaw_to_quaternion
 
 __all__ = ['SLIP_STATE_LABELS', 'UNKNOWN_VARIANCE', 'VARIANCE_FLOOR', 'joint_state_message',
            'odometry_message', 'planar_covariance', 'transform_message']

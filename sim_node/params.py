@@ -7,7 +7,7 @@ slip, noise, actuators) take their defaults and allowed values from ``sim_node.m
 node's pacing, topics and frames are declared here.
 
 :func:`override_names` and :func:`unknown_overrides` (the keys a node's ROS arguments set,
-and those that name no declared parameter) live in :mod:`adp_tracker.param_overrides`;
+and those that name no declared parameter) live in :mod:`adp_tracker.ros.param_overrides`;
 re-exported here.
 """
 
@@ -16,10 +16,10 @@ from __future__ import annotations
 from dataclasses import replace
 import math
 
-from adp_tracker import interfaces as itf
-from adp_tracker.commands import COMMAND_TYPES
-from adp_tracker.param_overrides import override_names, unknown_overrides
-from adp_tracker.rosutil import Param
+from adp_tracker.core import interfaces as itf
+from adp_tracker.ros.commands import COMMAND_TYPES
+from adp_tracker.ros.param_overrides import override_names, unknown_overrides
+from adp_tracker.ros.params import Param
 from sim_node.model import SIM_PARAMETER_DEFAULTS, SIM_PARAMETER_RANGES
 
 __all__ = ['PARAMS', 'TRUTH_FRAME', 'override_names', 'unknown_overrides']

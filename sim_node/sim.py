@@ -1,6 +1,6 @@
 """The `sim` node: the kinematic simulator on ROS, owner of sim time (`/clock`).
 
-Subscribes the command of ``command_type`` (adp_tracker.commands: `twist` — Twist on
+Subscribes the command of ``command_type`` (adp_tracker.ros.commands: `twist` — Twist on
 `cmd_vel`, linear.x = speed [m/s], angular.z = steering RATE [rad/s], non-standard;
 `twist_stamped` — TwistStamped on `cmd_vel`; `ackermann` — AckermannDriveStamped on
 `ackermann_cmd`). Publishes, once per odometry period: `/clock`, `joint_states` (steering
@@ -39,8 +39,8 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
-from adp_tracker import interfaces as itf
-from adp_tracker.commands import (
+from adp_tracker.core import interfaces as itf
+from adp_tracker.ros.commands import (
     COMMAND_TOPICS,
     AckermannLike,
     DriveCommand,
@@ -49,17 +49,14 @@ from adp_tracker.commands import (
     command_class,
     parse_command,
 )
-from adp_tracker.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, Status
-from adp_tracker.msgconv import s_to_sec_nanosec
-from adp_tracker.optional import OptionalModuleError, optional_import
-from adp_tracker.param_overrides import warn_unknown_parameters
-from adp_tracker.rosutil import (
-    RELIABLE_QOS,
-    declare_params,
-    labelled_array,
-    on_set_validator,
-    spin_node,
-)
+from adp_tracker.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, Status
+from adp_tracker.ros.messages import labelled_array
+from adp_tracker.ros.msgconv import s_to_sec_nanosec
+from adp_tracker.ros.optional import OptionalModuleError, optional_import
+from adp_tracker.ros.param_overrides import warn_unknown_parameters
+from adp_tracker.ros.params import declare_params, on_set_validator
+from adp_tracker.ros.qos import RELIABLE_QOS
+from adp_tracker.ros.spin import spin_node
 from sim_node.messages import (
     SLIP_STATE_LABELS,
     joint_state_message,

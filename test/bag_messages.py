@@ -17,12 +17,12 @@ import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys.stores import ros2_jazzy as jazzy
 
-from adp_tracker import interfaces as itf
-from adp_tracker import msgconv
 from adp_tracker.bag import BagWriter
 from adp_tracker.bag.cdr import RosbagsMessage, typestore
+from adp_tracker.core import interfaces as itf
+from adp_tracker.core.rundata import RunData
 from adp_tracker.path import VineyardConfig, vineyard_path
-from adp_tracker.rundata import RunData
+from adp_tracker.ros import msgconv
 
 # rosbags' message classes of ROS 2 Jazzy (the typestore's own classes)
 Time = jazzy.builtin_interfaces__msg__Time
@@ -97,7 +97,7 @@ def joint_state_msg(t_s: float, steer_rad: float) -> JointState:
 
 def labelled_array_msg(labels: Sequence[str],
                        values: Sequence[float] | np.ndarray) -> Float64MultiArray:
-    """A labelled ``Float64MultiArray`` (as ``rosutil.labelled_array``) as a rosbags message."""
+    """A labelled ``Float64MultiArray`` (as ``ros.messages.labelled_array``) for rosbags."""
     dim = MultiArrayDimension(label=','.join(labels), size=len(values), stride=len(values))
     return Float64MultiArray(layout=MultiArrayLayout(dim=[dim], data_offset=0),
                              data=np.asarray(values, dtype=float))

@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 
 from adp_tracker.controllers import STATUS_FINISHED, ControllerConfig, make_controller
+from adp_tracker.core.vehicle import ActuatorLimits
 from adp_tracker.path import VineyardConfig, path_from_arrays, vineyard_path
-from adp_tracker.vehicle import ActuatorLimits
 
 # DDS stays on this machine whatever the caller's environment.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

@@ -15,11 +15,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, String
 
-from adp_tracker.commands import COMMAND_TOPICS, build_command, command_class, stamp_ns
-from adp_tracker.controller_node import ControllerNode
-from adp_tracker.msgconv import s_to_sec_nanosec, stamp_to_s, yaw_to_quaternion
+from adp_tracker.nodes.controller import ControllerNode
 from adp_tracker.path import VineyardConfig, vineyard_path
-from adp_tracker.rosutil import LATCHED_QOS, RELIABLE_QOS
+from adp_tracker.ros.commands import COMMAND_TOPICS, build_command, command_class, stamp_ns
+from adp_tracker.ros.msgconv import s_to_sec_nanosec, stamp_to_s, yaw_to_quaternion
+from adp_tracker.ros.qos import LATCHED_QOS, RELIABLE_QOS
 from sim_node.sim import SimNode
 
 __all__ = ['Driver', 'Feeder', 'Probe', 'make_loop', 'path_msg']

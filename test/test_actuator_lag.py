@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from adp_tracker.vehicle import ActuatorLimits
+from adp_tracker.core.vehicle import ActuatorLimits
 from sim_node.model import (
     SIM_PARAMETER_DEFAULTS,
     SimConfig,

@@ -11,11 +11,11 @@ from bag_messages import run_without_rclpy, write_run
 import numpy as np
 import pytest
 
-from adp_tracker import analysis
 from adp_tracker import path as path_mod
+from adp_tracker.analysis import report as analysis
+from adp_tracker.analysis.metrics import METRIC_NAMES
 from adp_tracker.bag import BagWriter, read_run
-from adp_tracker.metrics import METRIC_NAMES
-from adp_tracker.rundata import RunData
+from adp_tracker.core.rundata import RunData
 
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
 

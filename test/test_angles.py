@@ -1,4 +1,4 @@
-"""adp_tracker.angles: the three wraps agree on the angle and differ only where they say."""
+"""adp_tracker.core.angles: the three wraps agree on the angle and differ only where they say."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import random
 import numpy as np
 import pytest
 
-from adp_tracker.angles import TWO_PI, wrap_angle, wrap_angle_exact, wrap_difference
+from adp_tracker.core.angles import TWO_PI, wrap_angle, wrap_angle_exact, wrap_difference
 
 
 def pairs(n: int = 20000) -> list[tuple[float, float]]:

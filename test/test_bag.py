@@ -11,7 +11,6 @@ import pytest
 import yaml
 
 from adp_tracker import bag as bag_pkg
-from adp_tracker import interfaces as itf
 from adp_tracker.bag import (
     DAMAGE_CODES,
     BagError,
@@ -23,6 +22,7 @@ from adp_tracker.bag import (
     read_run,
 )
 from adp_tracker.bag.writer import MESSAGE_RECORD_OVERHEAD_BYTES
+from adp_tracker.core import interfaces as itf
 
 
 def sample_messages() -> dict[str, object]:

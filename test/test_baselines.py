@@ -21,8 +21,8 @@ from adp_tracker.controllers.config import (
     PurePursuitSettings,
     StanleySettings,
 )
+from adp_tracker.core.vehicle import ActuatorLimits
 from adp_tracker.path import VineyardConfig, tracking_errors, vineyard_path
-from adp_tracker.vehicle import ActuatorLimits
 
 NAMES = ('pure_pursuit', 'stanley')
 Q0_SCENARIO = (-0.8, -1.2, 4.0 * math.pi / 9.0, 0.0)

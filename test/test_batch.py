@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from adp_tracker.batch import (
+from adp_tracker.runs.batch import (
     as_received,
     evaluate,
     reference_arrays,
@@ -15,8 +15,8 @@ from adp_tracker.batch import (
     sweep,
     write_table,
 )
-from adp_tracker.batch_cli import main
-from adp_tracker.scenario import build_scenario
+from adp_tracker.runs.batch_cli import main
+from adp_tracker.runs.scenario import build_scenario
 
 SHORT = {'duration_s': 30.0, 'sim': {'slip_start_s': 5.0, 'slip_stop_s': 30.0}}
 

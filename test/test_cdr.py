@@ -8,9 +8,10 @@ import bag_messages as bm
 import numpy as np
 import pytest
 
-from adp_tracker import interfaces as itf
-from adp_tracker import msgconv, plain_cdr
 from adp_tracker.bag import cdr, read_run
+from adp_tracker.core import interfaces as itf
+from adp_tracker.core import plain_cdr
+from adp_tracker.ros import msgconv
 
 
 def serialize(msg: cdr.RosbagsMessage, little_endian: bool = True) -> bytes:

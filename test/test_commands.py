@@ -9,7 +9,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from adp_tracker.commands import (
+from adp_tracker.ros.commands import (
     COMMAND_MSG_TYPES,
     COMMAND_TOPICS,
     COMMAND_TYPES,
@@ -18,7 +18,7 @@ from adp_tracker.commands import (
     command_class,
     parse_command,
 )
-from adp_tracker.optional import OptionalModuleError, optional_import
+from adp_tracker.ros.optional import OptionalModuleError, optional_import
 
 HAVE_ACKERMANN = optional_import('ackermann_msgs.msg') is not None
 needs_ros = pytest.mark.skipif(optional_import('geometry_msgs.msg') is None,

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from adp_tracker.metrics import (
+from adp_tracker.analysis.metrics import (
     STALL_MOVING_FACTOR,
     STALL_S,
     completion_metrics,
@@ -16,8 +16,8 @@ from adp_tracker.metrics import (
     is_lost,
     run_errors,
 )
+from adp_tracker.core.rundata import RunData
 from adp_tracker.path import VineyardConfig, vineyard_path
-from adp_tracker.rundata import RunData
 
 DT = 0.02
 STRAIGHT = vineyard_path(VineyardConfig(n_rows=1))   # 10 m along +y from (0, 0), 0.5 m/s

@@ -23,9 +23,9 @@ from adp_tracker.controllers import (
     riccati_warm_start,
 )
 from adp_tracker.controllers.critic import BOUND_MODES, quadratic_form_from_weights
+from adp_tracker.core.vehicle import ActuatorLimits, VehicleConfig
 from adp_tracker.path import VineyardConfig, vineyard_path
-from adp_tracker.scenario import ScenarioError, build_scenario, parse_set
-from adp_tracker.vehicle import ActuatorLimits, VehicleConfig
+from adp_tracker.runs.scenario import ScenarioError, build_scenario, parse_set
 from sim_node.model import SimConfig, Simulator, SlipConfig
 
 DT = 0.02

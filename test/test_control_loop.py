@@ -9,20 +9,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from adp_tracker.batch import control_loop, evaluate, run_scenario
 from adp_tracker.controllers import ControllerConfig, make_controller
-from adp_tracker.governor import JumpCheck, command_limits
-from adp_tracker.loop import ControlLoop, output_problem
-from adp_tracker.path import VineyardConfig, vineyard_path
-from adp_tracker.scenario import ScenarioError, load_scenario
-from adp_tracker.statuses import (
+from adp_tracker.core.governor import JumpCheck, command_limits
+from adp_tracker.core.loop import ControlLoop, output_problem
+from adp_tracker.core.statuses import (
     STATUS_CLIPPED,
     STATUS_CONTROLLER_FAULT,
     STATUS_NO_PATH,
     STATUS_ODOMETRY_JUMP,
     STATUSES,
 )
-from adp_tracker.vehicle import ActuatorLimits
+from adp_tracker.core.vehicle import ActuatorLimits
+from adp_tracker.path import VineyardConfig, vineyard_path
+from adp_tracker.runs.batch import control_loop, evaluate, run_scenario
+from adp_tracker.runs.scenario import ScenarioError, load_scenario
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 BAD_PLUGINS = ('faulty_plugins:FourErrors', 'faulty_plugins:NanSpeed', 'faulty_plugins:Raises',
@@ -95,10 +95,10 @@ def test_a_broken_plugin_in_the_node_gives_a_fault_and_zero_commands(executor, r
     from sensor_msgs.msg import JointState
     from std_msgs.msg import String
 
-    from adp_tracker.controller_node import ControllerNode
-    from adp_tracker.msgconv import yaw_to_quaternion
-    from adp_tracker.reference_node import path_message
-    from adp_tracker.rosutil import LATCHED_QOS, RELIABLE_QOS
+    from adp_tracker.nodes.controller import ControllerNode
+    from adp_tracker.nodes.reference import path_message
+    from adp_tracker.ros.msgconv import yaw_to_quaternion
+    from adp_tracker.ros.qos import LATCHED_QOS, RELIABLE_QOS
 
     node = ControllerNode(context=ros_context, parameter_overrides=[
         Parameter('controller', value='faulty_plugins:FourErrors'),
@@ -185,7 +185,7 @@ def test_the_paper_scenario_is_refused_by_batch_without_unbounded_commands():
 
 
 def test_batch_main_refuses_the_limitless_scenario_with_exit_2(capsys, tmp_path):
-    from adp_tracker.batch_cli import main
+    from adp_tracker.runs.batch_cli import main
     code = main(['--scenario', str(CONFIG / 'paper.yaml'), '--set', 'unbounded_commands=false',
                  '--set', 'duration_s=0.05', '--out', str(tmp_path)])
     assert code == 2

@@ -23,10 +23,10 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from adp_tracker.controller_node import ControllerNode
-from adp_tracker.msgconv import s_to_sec_nanosec
+from adp_tracker.nodes.controller import ControllerNode
 from adp_tracker.path import VineyardConfig, vineyard_path
-from adp_tracker.rosutil import LATCHED_QOS, RELIABLE_QOS
+from adp_tracker.ros.msgconv import s_to_sec_nanosec
+from adp_tracker.ros.qos import LATCHED_QOS, RELIABLE_QOS
 
 #: control steps (odometry + steering, and a clock tick in the timer run) per run
 N_STEPS = int(__import__('os').environ.get('FUZZ_STEPS', 10_000))

@@ -12,10 +12,10 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
-from adp_tracker.controller_node import ControllerNode
 from adp_tracker.controllers import ControllerConfig
-from adp_tracker.msgconv import s_to_sec_nanosec, yaw_to_quaternion
-from adp_tracker.rosutil import RELIABLE_QOS
+from adp_tracker.nodes.controller import ControllerNode
+from adp_tracker.ros.msgconv import s_to_sec_nanosec, yaw_to_quaternion
+from adp_tracker.ros.qos import RELIABLE_QOS
 
 
 def test_closed_loop_straight_row_converges(ros_context, executor):

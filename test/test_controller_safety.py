@@ -19,9 +19,9 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
 
-from adp_tracker.controller_node import ControllerNode
-from adp_tracker.msgconv import s_to_sec_nanosec
+from adp_tracker.nodes.controller import ControllerNode
 from adp_tracker.path import VineyardConfig, vineyard_path
+from adp_tracker.ros.msgconv import s_to_sec_nanosec
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 #: the default robot (config/vineyard.yaml)
@@ -220,7 +220,7 @@ def test_wrong_frames_are_warned_once_and_counted(ros_context, executor, capfd):
 def run_controller(*ros_args):
     env = {**os.environ, 'PYTHONPATH': str(ROOT)}
     return subprocess.run(
-        [sys.executable, '-c', 'from adp_tracker.controller_node import main; main()',
+        [sys.executable, '-c', 'from adp_tracker.nodes.controller import main; main()',
          '--ros-args', *ros_args], capture_output=True, text=True, timeout=60, env=env,
         cwd=ROOT)
 

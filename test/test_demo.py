@@ -6,9 +6,9 @@ import math
 import pytest
 
 from adp_tracker.bag import read_run
-from adp_tracker.batch import evaluate
-from adp_tracker.demo import DemoError, run_demo
-from adp_tracker.scenario import build_scenario
+from adp_tracker.runs.batch import evaluate
+from adp_tracker.runs.demo import DemoError, run_demo
+from adp_tracker.runs.scenario import build_scenario
 
 SHORT = {'duration_s': 24.0, 'sim': {'slip_start_s': 8.0, 'slip_stop_s': 24.0}}
 
@@ -41,7 +41,7 @@ def test_demo_refuses_an_existing_bag(ros_context, tmp_path):
 
 
 def test_demo_command_line_refuses_bad_input_with_exit_2(tmp_path, capfd):
-    from adp_tracker.demo import main
+    from adp_tracker.runs.demo import main
     bad = tmp_path / 'bad.yaml'
     bad.write_text('scenario:\n  sim:\n    slip_amplitud: 0.3\n')
     assert main(['--scenario', str(bad), '--out', str(tmp_path / 'a')]) == 2
@@ -55,7 +55,7 @@ def test_demo_command_line_refuses_bad_input_with_exit_2(tmp_path, capfd):
 
 
 def test_demo_errors_are_one_line_with_exit_2(tmp_path, capfd):
-    from adp_tracker.demo import main
+    from adp_tracker.runs.demo import main
     a_file = tmp_path / 'a_file'
     a_file.write_text('')
     # on the landed main: a NotADirectoryError traceback
@@ -75,8 +75,8 @@ def test_the_paper_scenario_gives_the_same_states_in_the_demo_and_in_batch(
     """config/paper.yaml (no limits: it sets unbounded_commands itself) runs in both."""
     import numpy as np
 
-    from adp_tracker.batch import run_scenario
-    from adp_tracker.scenario import default_scenario_file, load_scenario
+    from adp_tracker.runs.batch import run_scenario
+    from adp_tracker.runs.scenario import default_scenario_file, load_scenario
 
     scenario = load_scenario([default_scenario_file('paper.yaml')], {
         'duration_s': 0.4, 'controller.controller': controller})

@@ -8,7 +8,7 @@ pytest.importorskip('diagnostic_msgs')
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from adp_tracker.diagnostics import (  # noqa: E402
+from adp_tracker.ros.diagnostics import (  # noqa: E402
     DIAGNOSTICS_QOS,
     ERROR,
     OK,

@@ -168,7 +168,7 @@ def known_names(doc: str) -> dict[str, object]:
     known: dict[str, object] = dict(SETTING_DEFAULTS)
     if doc == 'reference.md':   # it documents the reference node's parameters too
         pytest.importorskip('rclpy')
-        from adp_tracker.reference_node import PARAMS
+        from adp_tracker.nodes.reference import PARAMS
         known.update({p.name: p.default for p in PARAMS})
     return known
 

@@ -12,12 +12,12 @@ import math
 import numpy as np
 import pytest
 
-from adp_tracker.batch import run_scenario
+from adp_tracker.analysis.metrics import run_errors
 from adp_tracker.controllers import ControllerConfig, make_controller
-from adp_tracker.metrics import run_errors
+from adp_tracker.core.rundata import RunData
 from adp_tracker.path import ReferencePath, VineyardConfig, path_from_arrays, vineyard_path
-from adp_tracker.rundata import RunData
-from adp_tracker.scenario import default_scenario_file, load_scenario
+from adp_tracker.runs.batch import run_scenario
+from adp_tracker.runs.scenario import default_scenario_file, load_scenario
 from sim_node.model import SimConfig, Simulator
 
 DT = 0.02

@@ -13,12 +13,13 @@ import bag_messages as bm
 import numpy as np
 import pytest
 
-from adp_tracker import analysis, batch
 from adp_tracker import path as path_mod
-from adp_tracker import scenario as scenario_mod
+from adp_tracker.analysis import report as analysis
+from adp_tracker.analysis.metrics import run_errors
 from adp_tracker.bag import BagError, TopicMapping, read_run
-from adp_tracker.metrics import run_errors
-from adp_tracker.rundata import RunData
+from adp_tracker.core.rundata import RunData
+from adp_tracker.runs import batch
+from adp_tracker.runs import scenario as scenario_mod
 
 
 @pytest.fixture(scope='module')

@@ -7,7 +7,7 @@ import random
 
 import pytest
 
-from adp_tracker.governor import (
+from adp_tracker.core.governor import (
     CLIP_NAMES,
     DEFAULT_COMMAND_LIMITS,
     LIMIT_PARAMETERS,

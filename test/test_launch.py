@@ -15,9 +15,9 @@ import yaml
 ROOT = Path(__file__).resolve().parent.parent
 LAUNCH_FILE = ROOT / 'launch' / 'tracking.launch.py'
 #: node name -> the module declaring its parameters (tuples of Param named *PARAMS)
-NODE_MODULES = {'sim': 'sim_node.sim', 'reference': 'adp_tracker.reference_node',
-                'controller': 'adp_tracker.controller_node',
-                'recorder': 'adp_tracker.recorder_node'}
+NODE_MODULES = {'sim': 'sim_node.sim', 'reference': 'adp_tracker.nodes.reference',
+                'controller': 'adp_tracker.nodes.controller',
+                'recorder': 'adp_tracker.nodes.recorder'}
 EVERY_NODE = {'use_sim_time', 'start_type_description_service'}
 
 

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from adp_tracker.batch import reference_path
 from adp_tracker.controllers import make_controller, riccati_warm_start
 from adp_tracker.controllers.critic import (
     Critic,
@@ -24,7 +23,8 @@ from adp_tracker.controllers.learning import (
     convergence_summary,
     learning_settings,
 )
-from adp_tracker.scenario import load_scenario
+from adp_tracker.runs.batch import reference_path
+from adp_tracker.runs.scenario import load_scenario
 from sim_node.model import Simulator
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -7,15 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from adp_tracker.metrics import (
+from adp_tracker.analysis.metrics import (
     compute_metrics,
     default_windows,
     effort_metrics,
     error_metrics,
     run_errors,
 )
+from adp_tracker.core.rundata import RunData
 from adp_tracker.path import VineyardConfig, vineyard_path
-from adp_tracker.rundata import RunData
 
 T = 10.0
 
@@ -186,7 +186,7 @@ def test_rundata_validates_and_derives() -> None:
 
 
 def test_compute_metrics_reports_completion_of_every_run() -> None:
-    from adp_tracker.metrics import COMPLETION_NAMES
+    from adp_tracker.analysis.metrics import COMPLETION_NAMES
 
     ref = vineyard_path(VineyardConfig(n_rows=1))
     t = np.arange(0.0, ref.t_end_s + 2.0, 0.02)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from adp_tracker.vehicle import ActuatorLimits
+from adp_tracker.core.vehicle import ActuatorLimits
 from sim_node import integrator
 from sim_node.model import (
     SimConfig,

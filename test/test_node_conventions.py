@@ -16,15 +16,15 @@ import pytest
 from rclpy.parameter import Parameter
 import yaml
 
-from adp_tracker import interfaces as itf
-from adp_tracker.commands import COMMAND_TOPICS, COMMAND_TYPES
-from adp_tracker.controller_node import ControllerNode
 from adp_tracker.controllers.learning import CONVERGENCE_LABELS
-from adp_tracker.diagnostics import ERROR, OK, WARN
-from adp_tracker.optional import optional_import
-from adp_tracker.recorder_node import RecorderNode
-from adp_tracker.reference_node import ReferenceNode
-from adp_tracker.rosutil import RELIABLE_QOS
+from adp_tracker.core import interfaces as itf
+from adp_tracker.nodes.controller import ControllerNode
+from adp_tracker.nodes.recorder import RecorderNode
+from adp_tracker.nodes.reference import ReferenceNode
+from adp_tracker.ros.commands import COMMAND_TOPICS, COMMAND_TYPES
+from adp_tracker.ros.diagnostics import ERROR, OK, WARN
+from adp_tracker.ros.optional import optional_import
+from adp_tracker.ros.qos import RELIABLE_QOS
 from sim_node.sim import SimNode
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -192,7 +192,7 @@ def test_every_params_file_names_only_declared_parameters(ros_context, name):
         if node is not None:
             node.destroy_node()
     if name == 'recorder':
-        from adp_tracker.recorder_node import PARAMS
+        from adp_tracker.nodes.recorder import PARAMS
         assert set(flat) <= {p.name for p in PARAMS} | {'use_sim_time'}
 
 

@@ -14,11 +14,11 @@ import pytest
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 
-from adp_tracker.controller_node import ControllerNode
-from adp_tracker.controller_params import ALL_PARAMS
 from adp_tracker.controllers import PARAMETER_SPECS
-from adp_tracker.recorder_node import RecorderNode
-from adp_tracker.reference_node import ReferenceNode
+from adp_tracker.nodes.controller import ControllerNode
+from adp_tracker.nodes.controller_params import ALL_PARAMS
+from adp_tracker.nodes.recorder import RecorderNode
+from adp_tracker.nodes.reference import ReferenceNode
 from sim_node.sim import SimNode
 
 NODES = {'controller': ControllerNode, 'sim': SimNode, 'reference': ReferenceNode,

@@ -19,7 +19,7 @@ ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'pyth
                'matplotlib': 'python3-matplotlib', 'tqdm': 'python3-tqdm'}
 #: no rosdep key: installed with pip (requirements.txt), documented in package.xml
 PIP_ONLY = {'rosbags', 'mcap', 'mcap_ros2', 'dask', 'osqp'}
-#: ROS packages not on PyPI: imported where available (adp_tracker.optional)
+#: ROS packages not on PyPI: imported where available (adp_tracker.ros.optional)
 OPTIONAL = {'tf2_msgs', 'ackermann_msgs', 'launch', 'launch_ros'}
 #: on PyPI, but installed with rclpy (no line of their own in requirements.txt)
 WITH_RCLPY = {'builtin_interfaces', 'rcl_interfaces', 'ament_index_python'}
@@ -89,6 +89,6 @@ def test_pip_only_dependencies_are_documented_and_pinned():
 
 def test_the_collector_sees_lazy_and_optional_imports():
     imports = imported_packages()
-    # a lazy import inside a function, and the ones through adp_tracker.optional
+    # a lazy import inside a function, and the ones through adp_tracker.ros.optional
     assert 'rclpy' in imports and 'tf2_msgs' in imports and 'ackermann_msgs' in imports
     assert 'launch_ros' in imports and 'launch/tracking.launch.py' in imports['launch_ros']

@@ -13,7 +13,7 @@ from adp_tracker.controllers import ControllerConfig, PaperAdpController
 from adp_tracker.controllers.critic import CriticConfig, weights_from_quadratic_form
 from adp_tracker.reproduction.critic_ode import CriticOde, DivergenceLimits, SolverSettings
 from adp_tracker.reproduction.paper_ode import INITIAL_WEIGHTS, paper_ode, run_paper_ode
-from adp_tracker.scenario import load_scenario
+from adp_tracker.runs.scenario import load_scenario
 from sim_node.model import state_derivative
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'

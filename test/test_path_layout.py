@@ -10,9 +10,9 @@ import sys
 
 import pytest
 
-import adp_tracker.angles
-import adp_tracker.msgconv
+import adp_tracker.core.angles
 import adp_tracker.path
+import adp_tracker.ros.msgconv
 
 PACKAGE_DIR = Path(adp_tracker.path.__file__).resolve().parent
 MODULES = ['adp_tracker.path'] + [f'adp_tracker.path.{m.name}'
@@ -42,12 +42,12 @@ def test_the_public_api_is_reexported():
 
 def test_one_wrap_angle_and_one_stamp_rule():
     # the re-export is for compatibility only and may go; if present it is the same function
-    wrap = adp_tracker.angles.wrap_angle
+    wrap = adp_tracker.core.angles.wrap_angle
     assert getattr(adp_tracker.path, 'wrap_angle', wrap) is wrap
     for name in MODULES:
         module = importlib.import_module(name)
         assert getattr(module, 'wrap_angle', wrap) is wrap, name
-    assert not hasattr(adp_tracker.msgconv, 'path_is_stamped')
+    assert not hasattr(adp_tracker.ros.msgconv, 'path_is_stamped')
 
 
 def test_importing_the_path_package_loads_no_ros():

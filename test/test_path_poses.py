@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from adp_tracker.angles import wrap_angle
+from adp_tracker.core.angles import wrap_angle
 from adp_tracker.path import (
     PathError,
     VineyardConfig,

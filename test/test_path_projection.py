@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from adp_tracker.angles import wrap_angle
+from adp_tracker.core.angles import wrap_angle
 from adp_tracker.path import path_from_arrays, tracking_errors
 
 # fixtures `vineyard` (the analytic path) and `rebuilt` (from its poses): conftest.py

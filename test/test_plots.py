@@ -1,4 +1,4 @@
-"""Figures (adp_tracker.plots) read as matplotlib objects, and the demo's printed summary."""
+"""Figures (analysis.plots) read as matplotlib objects, and the demo's printed summary."""
 
 from __future__ import annotations
 
@@ -9,11 +9,11 @@ import re
 import numpy as np
 import pytest
 
-from adp_tracker import plots
-from adp_tracker.metrics import compute_metrics, run_errors
+from adp_tracker.analysis import plots
+from adp_tracker.analysis.metrics import compute_metrics, run_errors
+from adp_tracker.core.rundata import RunData
 from adp_tracker.path import VineyardConfig, vineyard_path
-from adp_tracker.rundata import RunData
-from adp_tracker.scenario import build_scenario
+from adp_tracker.runs.scenario import build_scenario
 
 UNIT = re.compile(r'\[[^\]]+\]')
 CRAB_RAD = 0.3
@@ -140,7 +140,7 @@ def test_make_figures_writes_the_same_files(run, errors, metrics, tmp_path):
 
 
 def test_demo_summary_leads_with_the_slip_window_and_names_units(run, errors):
-    from adp_tracker.demo import demo_summary
+    from adp_tracker.runs.demo import demo_summary
     scenario = build_scenario({'analysis': {'windows': {'tracking': [10.0, 15.0]}}})
     metrics = compute_metrics(run, scenario.windows, errors)
     metrics['demo'] = {'wall_s_run': 1.0, 'wall_s_total': 2.0, 'diverged_at_s': None}

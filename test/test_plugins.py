@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from adp_tracker.batch import evaluate
 from adp_tracker.controllers import ControllerConfig, make_controller
-from adp_tracker.scenario import ScenarioError, load_scenario
+from adp_tracker.runs.batch import evaluate
+from adp_tracker.runs.scenario import ScenarioError, load_scenario
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 PLUGIN = 'adp_tracker.controllers.example_plugin:HeadingPursuit'
@@ -28,8 +28,8 @@ def test_a_plugin_runs_in_the_batch_runner():
 @pytest.mark.parametrize('name, reason', [
     ('no_such_module_xyz:Thing', 'cannot import'),
     ('adp_tracker.controllers.example_plugin:Missing', 'has no class'),
-    ('adp_tracker.angles:TWO_PI', 'has no class'),
-    ('adp_tracker.vehicle:VehicleConfig', 'does not implement TrackingController'),
+    ('adp_tracker.core.angles:TWO_PI', 'has no class'),
+    ('adp_tracker.core.vehicle:VehicleConfig', 'does not implement TrackingController'),
 ])
 def test_a_plugin_that_cannot_be_used_is_refused_with_the_reason(name, reason):
     with pytest.raises(ValueError, match=reason):
@@ -53,11 +53,11 @@ def test_a_plugin_runs_in_the_controller_node(executor, ros_context):
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
 
-    from adp_tracker.controller_node import ControllerNode
-    from adp_tracker.msgconv import yaw_to_quaternion
+    from adp_tracker.nodes.controller import ControllerNode
+    from adp_tracker.nodes.reference import path_message
     from adp_tracker.path import VineyardConfig, vineyard_path
-    from adp_tracker.reference_node import path_message
-    from adp_tracker.rosutil import LATCHED_QOS, RELIABLE_QOS
+    from adp_tracker.ros.msgconv import yaw_to_quaternion
+    from adp_tracker.ros.qos import LATCHED_QOS, RELIABLE_QOS
 
     node = ControllerNode(context=ros_context, parameter_overrides=[
         Parameter('controller', value=PLUGIN), Parameter('control_trigger', value='odometry')])
@@ -121,7 +121,7 @@ def test_the_node_declares_the_plugin_settings_as_parameters(ros_context):
     from rcl_interfaces.msg import ParameterType
     from rclpy.parameter import Parameter
 
-    from adp_tracker.controller_node import ControllerNode
+    from adp_tracker.nodes.controller import ControllerNode
 
     node = ControllerNode(context=ros_context, parameter_overrides=[
         Parameter('controller', value=PLUGIN), Parameter('plugin.heading_gain', value=2)])

@@ -30,12 +30,13 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, String  # noqa: E402
 
-from adp_tracker import interfaces as itf  # noqa: E402
 from adp_tracker.bag import BagError, iter_messages, read_raw, read_run, typestore  # noqa: E402
 from adp_tracker.bag.writer import MESSAGE_RECORD_OVERHEAD_BYTES  # noqa: E402
 from adp_tracker.controllers.learning import CONVERGENCE_LABELS  # noqa: E402
-from adp_tracker.recorder_node import RecorderNode, parse_topics, resolve_bag_path  # noqa: E402
-from adp_tracker.rosutil import LATCHED_QOS, RELIABLE_QOS, labelled_array  # noqa: E402
+from adp_tracker.core import interfaces as itf  # noqa: E402
+from adp_tracker.nodes.recorder import RecorderNode, parse_topics, resolve_bag_path  # noqa: E402
+from adp_tracker.ros.messages import labelled_array  # noqa: E402
+from adp_tracker.ros.qos import LATCHED_QOS, RELIABLE_QOS  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 TWIST_TOPIC = '/' + itf.TOPIC_CMD_VEL
@@ -230,7 +231,7 @@ def test_default_bag_name_is_timestamped(tmp_path: Path) -> None:
 def start_recorder(ros_context, bag: Path, *params: str) -> subprocess.Popen:
     env = dict(os.environ, ROS_DOMAIN_ID=str(ros_context.get_domain_id()),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONPATH=str(REPO))
-    cmd = [sys.executable, '-m', 'adp_tracker.recorder_node', '--ros-args',
+    cmd = [sys.executable, '-m', 'adp_tracker.nodes.recorder', '--ros-args',
            '-p', f'bag_path:={bag}', '-p', 'use_sim_time:=false',
            '-p', f"topics:=['{itf.TOPIC_CMD_VEL}', '{itf.TOPIC_ODOM}']",
            '-p', 'command_type:=twist']

@@ -17,16 +17,16 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 import yaml  # noqa: E402
 
-from adp_tracker import interfaces  # noqa: E402
-from adp_tracker.msgconv import path_to_arrays, stamp_to_s  # noqa: E402
+from adp_tracker.core import interfaces  # noqa: E402
+from adp_tracker.nodes.reference import PARAMS, ReferenceNode, build_reference  # noqa: E402
 from adp_tracker.path import (  # noqa: E402
     VineyardConfig,
     path_from_arrays,
     path_is_stamped,
     vineyard_path,
 )
-from adp_tracker.reference_node import PARAMS, ReferenceNode, build_reference  # noqa: E402
-from adp_tracker.rosutil import LATCHED_QOS, RELIABLE_QOS  # noqa: E402
+from adp_tracker.ros.msgconv import path_to_arrays, stamp_to_s  # noqa: E402
+from adp_tracker.ros.qos import LATCHED_QOS, RELIABLE_QOS
 
 CONFIG_DIR = FilePath(__file__).resolve().parents[1] / 'config'
 
@@ -165,7 +165,7 @@ def test_yaml_defaults_match_the_declared_parameters():
 
 
 def test_vehicle_defaults_come_from_the_one_vehicle_description():
-    from adp_tracker.vehicle import VehicleConfig
+    from adp_tracker.core.vehicle import VehicleConfig
 
     defaults = {p.name: p.default for p in PARAMS}
     vehicle = VehicleConfig()

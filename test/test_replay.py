@@ -10,11 +10,11 @@ import bag_messages as bm
 import numpy as np
 import pytest
 
-from adp_tracker import batch, replay
-from adp_tracker import scenario as scenario_mod
 from adp_tracker.bag import read_run
 from adp_tracker.controllers import ControllerConfig
-from adp_tracker.rundata import RunData
+from adp_tracker.core.rundata import RunData
+from adp_tracker.runs import batch, replay
+from adp_tracker.runs import scenario as scenario_mod
 
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
 

@@ -13,12 +13,13 @@ import bag_messages as bm
 import numpy as np
 import pytest
 
-from adp_tracker import analysis, batch
-from adp_tracker import interfaces as itf
-from adp_tracker import scenario as scenario_mod
+from adp_tracker.analysis import report as analysis
 from adp_tracker.bag import BagWriter, read_run, read_runs
 from adp_tracker.bag.restarts import find_restarts
-from adp_tracker.rundata import RunData
+from adp_tracker.core import interfaces as itf
+from adp_tracker.core.rundata import RunData
+from adp_tracker.runs import batch
+from adp_tracker.runs import scenario as scenario_mod
 
 
 @pytest.fixture(scope='module')

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from adp_tracker.scenario import ScenarioError, build_scenario, load_scenario, parse_set
+from adp_tracker.runs.scenario import ScenarioError, build_scenario, load_scenario, parse_set
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from adp_tracker.bag import BagWriter
-from adp_tracker.batch import evaluate
 from adp_tracker.path import PathError, VineyardConfig, vineyard_path
 from adp_tracker.path.source import bag_path_arrays
-from adp_tracker.scenario import ScenarioError, load_scenario
+from adp_tracker.runs.batch import evaluate
+from adp_tracker.runs.scenario import ScenarioError, load_scenario
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 SHORT = {'duration_s': 16.0, 'sim.slip_start_s': 6.0, 'sim.slip_stop_s': 16.0}
@@ -76,7 +76,7 @@ def test_bad_waypoints_are_refused_naming_the_field(tmp_path):
 @pytest.mark.parametrize('kind', ['waypoints', 'bag'])
 def test_a_path_of_ones_own_gives_the_same_metrics_in_batch_and_demo(kind, ros_context,
                                                                       tmp_path):
-    from adp_tracker.demo import run_demo
+    from adp_tracker.runs.demo import run_demo
     if kind == 'waypoints':
         scenario = load_scenario([CONFIG / 'vineyard.yaml', CONFIG / 'orchard.yaml'], SHORT)
     else:

@@ -15,10 +15,10 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
-from adp_tracker.commands import COMMAND_TYPES
-from adp_tracker.msgconv import quaternion_to_yaw, stamp_to_s
-from adp_tracker.optional import optional_import
-from adp_tracker.rosutil import RELIABLE_QOS
+from adp_tracker.ros.commands import COMMAND_TYPES
+from adp_tracker.ros.msgconv import quaternion_to_yaw, stamp_to_s
+from adp_tracker.ros.optional import optional_import
+from adp_tracker.ros.qos import RELIABLE_QOS
 from sim_node.model import SimConfig, Simulator
 from sim_node.sim import PARAMS, SimNode
 

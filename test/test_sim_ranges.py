@@ -10,8 +10,8 @@ import math
 
 import pytest
 
-from adp_tracker.scenario import VEHICLE_KEYS, ScenarioError, build_scenario
-from adp_tracker.settings import FieldSpec
+from adp_tracker.core.settings import FieldSpec
+from adp_tracker.runs.scenario import VEHICLE_KEYS, ScenarioError, build_scenario
 from sim_node.model import SIM_PARAMETER_DEFAULTS, SIM_PARAMETER_RANGES, sim_config_from_params
 from sim_node.params import PARAMS
 

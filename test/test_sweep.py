@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from adp_tracker import batch_cli
-from adp_tracker import sweep as sweeps
 from adp_tracker.controllers import riccati_warm_start
-from adp_tracker.scenario import ScenarioError, load_scenario
+from adp_tracker.runs import batch_cli
+from adp_tracker.runs import sweep as sweeps
+from adp_tracker.runs.scenario import ScenarioError, load_scenario
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 SHORT = {'duration_s': 6.0, 'sim.slip_start_s': 2.0}

@@ -4,7 +4,7 @@ The analysis needs a few fields of many messages (odometry pose, the steering jo
 Float64MultiArrays, commands as Twist, TwistStamped or AckermannDriveStamped, /tf transforms).
 Deserializing each message into a rosbags object dominates the
 reading time, so each :class:`FieldDecoder` takes its fields straight from little-endian CDR
-(XCDR1, read with :mod:`adp_tracker.plain_cdr`, the reader the controller's path decoding
+(XCDR1, read with :mod:`adp_tracker.core.plain_cdr`, the reader the controller's path decoding
 shares) and falls back to the rosbags decoder for anything it cannot parse; both paths give
 the same row (tested field by field in ``test/test_cdr.py``).
 
@@ -27,9 +27,9 @@ import numpy as np
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.stores import ros2_jazzy as jazzy
 
-from adp_tracker import interfaces as itf
-from adp_tracker import msgconv
-from adp_tracker.plain_cdr import CDR_LE, DECODE_ERRORS, align, stamp_at, string_at
+from adp_tracker.core import interfaces as itf
+from adp_tracker.core.plain_cdr import CDR_LE, DECODE_ERRORS, align, stamp_at, string_at
+from adp_tracker.ros import msgconv
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore

@@ -12,7 +12,7 @@ from enum import StrEnum
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from adp_tracker.rundata import RunData
+    from adp_tracker.core.rundata import RunData
 
 __all__ = ['DAMAGE_CODES', 'BagError', 'BagWarning', 'WarningCode', 'damage_of']
 

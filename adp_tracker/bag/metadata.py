@@ -23,7 +23,7 @@ from rosbags.interfaces import (
 )
 import yaml
 
-from adp_tracker import interfaces as itf
+from adp_tracker.core import interfaces as itf
 
 __all__ = [
     'METADATA_FILE', 'NO_MESSAGE_START_NS', 'ROS_DISTRO', 'ROSBAG_VERSION', 'STORAGE_ID',

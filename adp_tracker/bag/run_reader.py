@@ -1,4 +1,4 @@
-"""A recorded bag → one :class:`~adp_tracker.rundata.RunData` per run it holds.
+"""A recorded bag → one :class:`~adp_tracker.core.rundata.RunData` per run it holds.
 
 Any rosbag2 bag (sqlite3 or MCAP): the topics of each role are named (:class:`TopicMapping`)
 or found by type (:func:`~adp_tracker.bag.topics.resolve_topics`); the state comes from
@@ -15,7 +15,6 @@ from typing import Any
 
 import numpy as np
 
-from adp_tracker import interfaces as itf
 from adp_tracker.bag import cdr
 from adp_tracker.bag.errors import BagError, BagWarning, WarningCode, damage_of
 from adp_tracker.bag.reader import ORDER_LOG_TIME, RawBag, read_raw
@@ -37,7 +36,8 @@ from adp_tracker.bag.series import (
 )
 from adp_tracker.bag.tf import PoseSamples, TfChain, collect_edges, compose, find_chain
 from adp_tracker.bag.topics import ResolvedTopics, TopicMapping, joint_choice, resolve_topics
-from adp_tracker.rundata import PathVersion, RunData
+from adp_tracker.core import interfaces as itf
+from adp_tracker.core.rundata import PathVersion, RunData
 
 __all__ = ['BagRuns', 'read_run', 'read_runs']
 

@@ -17,12 +17,12 @@ from typing import Any, Generic, TypeVar
 
 import numpy as np
 
-from adp_tracker import msgconv
 from adp_tracker.bag import cdr
 from adp_tracker.bag.errors import BagWarning, WarningCode
 from adp_tracker.bag.reader import RawBag
 from adp_tracker.bag.tf import PoseSamples
-from adp_tracker.rundata import PathVersion
+from adp_tracker.core.rundata import PathVersion
+from adp_tracker.ros import msgconv
 
 __all__ = ['CLOCK_OFFSET_TOL_S', 'LogClock', 'Rows', 'commands_series', 'decode_topic',
            'path_versions', 'pose_samples', 'sorted_unique', 'stamped_times']

@@ -17,9 +17,9 @@ import math
 
 import numpy as np
 
-from adp_tracker import msgconv
 from adp_tracker.bag.cdr import TransformRow
 from adp_tracker.bag.errors import BagError
+from adp_tracker.ros import msgconv
 
 __all__ = ['Edge', 'PoseSamples', 'TfChain', 'collect_edges', 'compose', 'find_chain']
 

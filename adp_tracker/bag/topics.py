@@ -13,8 +13,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Final
 
-from adp_tracker import interfaces as itf
 from adp_tracker.bag.errors import BagError, BagWarning, WarningCode
+from adp_tracker.core import interfaces as itf
 
 __all__ = ['CMD_TYPES', 'JOINT_TYPES', 'ODOM_TYPES', 'PATH_TYPES', 'PREFERRED_NAMES',
            'TF_TOPICS', 'TF_TYPE', 'ResolvedTopics', 'TopicChoice', 'TopicMapping',

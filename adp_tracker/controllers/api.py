@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from adp_tracker.statuses import (  # re-exported: defined in one place
+from adp_tracker.core.statuses import (  # re-exported: defined in one place
     FAULT_STATUSES,
     STATUS_APPROACHING,
     STATUS_BLOCKED,
@@ -39,7 +39,7 @@ FloatArray = NDArray[np.float64]
 class ControlOutput:
     """One control step's result.
 
-    ``errors`` follows ``adp_tracker.interfaces.TRACKING_ERROR_LABELS``: world-frame e_x, e_y
+    ``errors`` follows ``adp_tracker.core.interfaces.TRACKING_ERROR_LABELS``: world-frame e_x, e_y
     [m], e_theta, e_delta [rad], then path-frame cross_track (positive = robot left of the
     path), along_track (positive = ahead of the reference) [m] and heading error [rad].
     ``weights`` is the critic weight vector (None for controllers without a critic).

@@ -27,11 +27,11 @@ from dataclasses import dataclass
 import math
 from typing import TYPE_CHECKING
 
-from adp_tracker.angles import wrap_angle
 from adp_tracker.controllers.dubins import dubins_path
-from adp_tracker.controllers.settings import CheckedSection, setting
 from adp_tracker.controllers.slip_observer import SlipObserver
-from adp_tracker.vehicle import VehicleConfig
+from adp_tracker.core.angles import wrap_angle
+from adp_tracker.core.settings import CheckedSection, setting
+from adp_tracker.core.vehicle import VehicleConfig
 
 if TYPE_CHECKING:
     from adp_tracker.controllers.api import FloatArray

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from adp_tracker.controllers.settings import CheckedSection, setting
+from adp_tracker.core.settings import CheckedSection, setting
 
 __all__ = ['SLIP_COMPENSATIONS', 'LqrISettings', 'MpcSettings', 'RppSettings']
 

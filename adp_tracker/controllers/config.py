@@ -35,7 +35,8 @@ from adp_tracker.controllers.plugins import (
     load_plugin,
     settings_class,
 )
-from adp_tracker.controllers.settings import (
+from adp_tracker.controllers.slip_observer import OBSERVER_FRAMES
+from adp_tracker.core.settings import (
     SPEC_KEY,
     CheckedSection,
     ConfigSection,
@@ -49,8 +50,7 @@ from adp_tracker.controllers.settings import (
     rebuild,
     setting,
 )
-from adp_tracker.controllers.slip_observer import OBSERVER_FRAMES
-from adp_tracker.vehicle import VehicleConfig
+from adp_tracker.core.vehicle import VehicleConfig
 
 __all__ = ['ADP_CONTROLLERS', 'CONTROLLERS', 'FILTER_INITS', 'PARAMETER_SPECS',
            'POLICY_INPUT_MATRICES', 'SETTING_DEFAULTS', 'SLIP_COMPENSATIONS', 'ControllerConfig',
@@ -308,7 +308,7 @@ class ParameterSpec:
 
     ``from_value`` / ``to_value`` are the inclusive numeric bounds (None: unbounded) for
     ``ros2 param describe``; ``field_spec`` is the exact rule (e.g. strictly > 0) that the
-    configuration and the node's parameter check (:mod:`adp_tracker.settings`).
+    configuration and the node's parameter check (:mod:`adp_tracker.core.settings`).
     """
 
     name: str
@@ -326,7 +326,7 @@ class ParameterSpec:
         return f'{self.summary} [{self.unit}]' if self.unit else self.summary
 
 
-#: what the ``model`` section's fields (adp_tracker.vehicle) mean, as a parameter
+#: what the ``model`` section's fields (adp_tracker.core.vehicle) mean, as a parameter
 _MODEL_SPECS = {
     'model.wheelbase_m': FieldSpec('wheelbase L of the controller model', 'm', 0.0),
     'model.limits.steer_max_rad': FieldSpec(
@@ -348,7 +348,7 @@ def _parameter_specs(section: ConfigSection | None = None, prefix: str = ''
     for name, f, value in leaf_fields(ControllerConfig() if section is None else section,
                                       prefix):
         spec = f.metadata.get(SPEC_KEY, _MODEL_SPECS.get(name))
-        if not isinstance(spec, FieldSpec):  # a new field in adp_tracker.vehicle: describe it
+        if not isinstance(spec, FieldSpec):  # a new field in adp_tracker.core.vehicle: describe it
             raise RuntimeError(f'{name}: setting without a description in _MODEL_SPECS')
         default: ParameterValue = list(value) if isinstance(value, tuple) else value
         numeric = isinstance(value, float) and not isinstance(value, bool)

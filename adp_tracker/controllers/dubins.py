@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 import math
 
-from adp_tracker.angles import TWO_PI, wrap_angle
+from adp_tracker.core.angles import TWO_PI, wrap_angle
 from adp_tracker.path.geometry import Segment, SegmentGeometry
 
 __all__ = ['Pose', 'dubins_path', 'segment_end']

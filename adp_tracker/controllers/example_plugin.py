@@ -18,10 +18,10 @@ from dataclasses import dataclass
 import math
 from typing import TYPE_CHECKING, ClassVar
 
-from adp_tracker.angles import wrap_angle
 from adp_tracker.controllers.base import ControllerBase
 from adp_tracker.controllers.plugins import PluginSettings
-from adp_tracker.settings import setting
+from adp_tracker.core.angles import wrap_angle
+from adp_tracker.core.settings import setting
 
 if TYPE_CHECKING:
     from adp_tracker.controllers.api import FloatArray

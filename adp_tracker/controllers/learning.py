@@ -35,7 +35,7 @@ import numpy as np
 
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.critic import Critic
-from adp_tracker.controllers.settings import CheckedSection, setting
+from adp_tracker.core.settings import CheckedSection, setting
 
 __all__ = ['CONVERGENCE_LABELS', 'LEARNING_MODES', 'LearningSettings', 'MeasuredLearner',
            'convergence_summary', 'learning_settings']

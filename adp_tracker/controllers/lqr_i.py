@@ -24,10 +24,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 import scipy.linalg
 
-from adp_tracker.angles import wrap_angle
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.config import ControllerConfig
 from adp_tracker.controllers.observed import ObservedController
+from adp_tracker.core.angles import wrap_angle
 
 if TYPE_CHECKING:
     from adp_tracker.path import Projection, ReferencePath, ReferenceSample

@@ -29,7 +29,6 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from adp_tracker.angles import wrap_angle
 from adp_tracker.controllers.api import (
     STATUS_SATURATED,
     STATUS_TRACKING,
@@ -39,7 +38,8 @@ from adp_tracker.controllers.api import (
 from adp_tracker.controllers.config import ControllerConfig
 from adp_tracker.controllers.mpc_qp import N_INPUTS, N_STATES, LtvQp, QpResult
 from adp_tracker.controllers.observed import ObservedController
-from adp_tracker.statuses import STATUS_SOLVER_FALLBACK
+from adp_tracker.core.angles import wrap_angle
+from adp_tracker.core.statuses import STATUS_SOLVER_FALLBACK
 
 if TYPE_CHECKING:
     from adp_tracker.path import Projection, ReferencePath, ReferenceSample

@@ -16,7 +16,7 @@ from adp_tracker.controllers.adp_base import AdpController, critic_config, initi
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.config import ControllerConfig
 from adp_tracker.controllers.critic import Critic
-from adp_tracker.vehicle import ActuatorLimits
+from adp_tracker.core.vehicle import ActuatorLimits
 
 if TYPE_CHECKING:
     from adp_tracker.path import Projection, ReferenceSample

@@ -8,7 +8,7 @@ ones. It is constructed with the :class:`~adp_tracker.controllers.config.Control
 path, end of path, approach, blocked robot): the plugin implements ``_command`` only.
 
 A plugin's own settings are a frozen dataclass subclass of :class:`PluginSettings` whose fields
-are :func:`~adp_tracker.settings.setting` fields, named as the class attribute ``Settings``:
+are :func:`~adp_tracker.core.settings.setting` fields, named as the class attribute ``Settings``:
 they become the dotted settings ``plugin.<field>`` (``config.plugin``), validated, declared as
 the controller node's parameters and set in a scenario as ``controller.plugin.<field>``, like
 every built-in setting. See docs/plugins.md and
@@ -22,7 +22,7 @@ import importlib
 import re
 from typing import TYPE_CHECKING
 
-from adp_tracker.settings import CheckedSection
+from adp_tracker.core.settings import CheckedSection
 
 if TYPE_CHECKING:
     from adp_tracker.controllers.api import TrackingController
@@ -42,7 +42,7 @@ REQUIRED_MEMBERS = ('weight_labels', 'set_path', 'reset', 'set_adaptation', 'ste
 class PluginSettings(CheckedSection):
     """A plugin's settings (``config.plugin``): subclass it with ``setting`` fields.
 
-    A frozen dataclass of :func:`~adp_tracker.settings.setting` fields; this base has none.
+    A frozen dataclass of :func:`~adp_tracker.core.settings.setting` fields; this base has none.
     """
 
 

@@ -17,7 +17,6 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 import scipy.linalg
 
-from adp_tracker.angles import wrap_angle
 from adp_tracker.controllers.adp_base import (
     N_ERRORS,
     AdpController,
@@ -38,6 +37,7 @@ from adp_tracker.controllers.turn_margin import (
     speed_floor_m_s,
     turn_tan_max_1_m,
 )
+from adp_tracker.core.angles import wrap_angle
 
 if TYPE_CHECKING:
     from adp_tracker.path import Projection, ReferenceSample

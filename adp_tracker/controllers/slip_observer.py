@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from adp_tracker.angles import wrap_angle_exact
+from adp_tracker.core.angles import wrap_angle_exact
 
 if TYPE_CHECKING:
     from adp_tracker.controllers.config import RobustSettings

@@ -17,11 +17,11 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from adp_tracker.angles import wrap_angle
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.config import ControllerConfig
 from adp_tracker.controllers.geometric import GeometricController
 from adp_tracker.controllers.observed import CrabFeedForward
+from adp_tracker.core.angles import wrap_angle
 
 if TYPE_CHECKING:
     from adp_tracker.path import Projection, ReferencePath, ReferenceSample

@@ -57,5 +57,5 @@ __all__ = [
     'path_is_stamped',
     'tracking_errors',
     'vineyard_path',
-    # compatibility only: import it from adp_tracker.angles (control.py still imports it here)
+    # compatibility only: import it from adp_tracker.core.angles (control.py still imports it here)
 ]

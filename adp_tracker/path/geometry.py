@@ -14,7 +14,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from adp_tracker.angles import TWO_PI
+from adp_tracker.core.angles import TWO_PI
 
 __all__ = ['CurvaturePiece', 'Geometry', 'GeometryPoint', 'SampledGeometry', 'Segment',
            'SegmentGeometry']

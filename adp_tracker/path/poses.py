@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from adp_tracker.angles import TWO_PI, wrap_angle
+from adp_tracker.core.angles import TWO_PI, wrap_angle
 from adp_tracker.path.errors import PathError
 from adp_tracker.path.geometry import SampledGeometry
 from adp_tracker.path.profiles import SpeedProfile, StampProfile, TimeProfile

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from adp_tracker.angles import wrap_angle, wrap_difference
+from adp_tracker.core.angles import wrap_angle, wrap_difference
 from adp_tracker.path.errors import PathError
 from adp_tracker.path.geometry import CurvaturePiece, Geometry
 from adp_tracker.path.profiles import TimeProfile

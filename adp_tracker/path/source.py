@@ -18,12 +18,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from adp_tracker.msgconv import path_to_arrays
 from adp_tracker.path.errors import PathError
 from adp_tracker.path.poses import path_from_arrays
 from adp_tracker.path.reference import ReferencePath
 from adp_tracker.path.vineyard import VineyardConfig, vineyard_path
 from adp_tracker.path.waypoints import load_waypoints
+from adp_tracker.ros.msgconv import path_to_arrays
 
 __all__ = ['PATH_SOURCE_KEYS', 'VINEYARD_FIELDS', 'bag_path_arrays', 'reference_from_settings',
            'source_arrays']

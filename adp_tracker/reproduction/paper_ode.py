@@ -21,12 +21,13 @@ from typing import Any
 
 import numpy as np
 
-from adp_tracker.angles import wrap_angle
+from adp_tracker.analysis.metrics import LOST_CROSS_TRACK_M, compute_metrics, run_errors
 from adp_tracker.controllers.adp_base import critic_config, initial_filters
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.critic import weight_labels
 from adp_tracker.controllers.paper_adp import PAPER_Q_DIAG, PAPER_R_DIAG, PAPER_W0
-from adp_tracker.metrics import LOST_CROSS_TRACK_M, compute_metrics, run_errors
+from adp_tracker.core.angles import wrap_angle
+from adp_tracker.core.rundata import RunData
 from adp_tracker.path import ReferencePath
 from adp_tracker.reproduction.critic_ode import (
     CriticOde,
@@ -34,8 +35,7 @@ from adp_tracker.reproduction.critic_ode import (
     OdeRun,
     SolverSettings,
 )
-from adp_tracker.rundata import RunData
-from adp_tracker.scenario import Scenario
+from adp_tracker.runs.scenario import Scenario
 from sim_node.slip import SlipConfig, disturbance
 
 __all__ = ['HEADING_GUARD_RAD', 'INITIAL_WEIGHTS', 'PAPER_FINAL_WEIGHTS', 'STEER_GUARD_RAD',
@@ -237,8 +237,8 @@ class PaperOdeResult:
     """One literal continuous-time run: the solve, its RunData, errors, metrics, the verdict.
 
     ``lost_at_s``: first time at or after the slip onset with |cross-track| above
-    ``adp_tracker.metrics.LOST_CROSS_TRACK_M`` (None: never); ``tracked``: the solve reached
-    the end and was never lost.
+    ``adp_tracker.analysis.metrics.LOST_CROSS_TRACK_M`` (None: never); ``tracked``: the solve
+    reached the end and was never lost.
     """
 
     start: str

@@ -99,7 +99,7 @@ def continuous_main(scenario: Any, start: str, out_dir: str | Path, plots: bool,
 
     0 tracked, 3 not tracked (diverged or lost; the results are written), 2 bad scenario.
     """
-    from adp_tracker.analysis import analyze_run, markdown_table  # noqa: PLC0415
+    from adp_tracker.analysis.report import analyze_run, markdown_table  # noqa: PLC0415
     from adp_tracker.reproduction.paper_ode import run_paper_ode  # noqa: PLC0415
 
     try:

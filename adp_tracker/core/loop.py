@@ -1,0 +1,305 @@
+"""The closed loop around any controller: one step for the node, the batch runner and replay.
+
+:class:`ControlLoop` is what stands between a measurement and a published command, ROS-free:
+
+1. the odometry gate (:class:`~adp_tracker.core.governor.OdometryGate`): odometry in time order and
+   plausible under the limits; a jump is answered with a zero command (``odometry_jump``),
+   time going back restarts the controller from its warm start;
+2. the controller's step, whose output is checked (a command of two finite numbers, 7 error
+   entries, a status of :data:`~adp_tracker.core.statuses.STATUSES`, as many weights as
+   ``weight_labels``): an exception or an unusable output is the fault status
+   ``controller_fault`` and a zero command, never an exception out of the loop (a controller
+   refusing its input with ValueError/ArithmeticError gives ``stale_odometry``, as before);
+3. the command governor (:class:`~adp_tracker.core.governor.CommandGovernor`): within the limits
+   (``clipped`` when it changed the command), or unbounded (``unbounded_commands``: only
+   non-finite commands become zero);
+4. the applied command fed back to the controller (``command_applied``: its slip observer
+   integrates what was sent, not what it asked for) — here, and nowhere else;
+5. the step counts (:class:`LoopHealth`) the node's ``/diagnostics`` report.
+
+:func:`safety_values` turns dotted controller settings, what the robot declares and
+``unbounded_commands`` into the values :func:`~adp_tracker.core.governor.safety_settings` reads, so
+every runner builds the governor from a scenario exactly as the controller node does from its
+parameters.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+import math
+from typing import Any
+
+import numpy as np
+
+from adp_tracker.controllers.api import ControlOutput, FloatArray, TrackingController
+from adp_tracker.core import governor as gov
+from adp_tracker.core.interfaces import TRACKING_ERROR_LABELS
+from adp_tracker.core.statuses import (
+    STATUS_CLIPPED,
+    STATUS_CONTROLLER_FAULT,
+    STATUS_NO_PATH,
+    STATUS_ODOMETRY_JUMP,
+    STATUS_SATURATED,
+    STATUS_STALE_ODOMETRY,
+    STATUS_TRACKING,
+    STATUSES,
+)
+from adp_tracker.core.vehicle import ActuatorLimits
+
+__all__ = ['TIME_JUMP_BACK_S', 'ControlLoop', 'LoopHealth', 'LoopStep', 'output_problem',
+           'safety_values']
+
+#: odometry older than the last one by more than this [s] means time restarted
+TIME_JUMP_BACK_S = 1.0
+#: what a controller may raise when it refuses its input (a bad measurement, not a bug)
+_REFUSALS = (ValueError, ArithmeticError, np.linalg.LinAlgError)
+_N_ERRORS = len(TRACKING_ERROR_LABELS)
+_STATUS_SET = frozenset(STATUSES)
+
+
+@dataclass(frozen=True)
+class LoopStep:
+    """One answer of the loop: the command to publish [m/s, rad/s] and the status.
+
+    ``output`` is the controller's (checked) output, None for a zero command the loop chose
+    (``held``); ``clipped`` names what the governor limited; ``message`` says why a command
+    was held or what was clipped, ``weight_reset`` why the critic's weights were reset in
+    this step (for log lines; '' otherwise).
+    """
+
+    speed_m_s: float
+    steer_rate_rad_s: float
+    status: str
+    output: ControlOutput | None = None
+    clipped: tuple[str, ...] = ()
+    message: str = ''
+    weight_reset: str = ''
+
+    @property
+    def held(self) -> bool:
+        """The loop answered with a zero command (no path, stale, jump, fault)."""
+        return self.output is None
+
+
+def output_problem(out: object, n_weights: int) -> str:
+    """What is wrong with a controller's output ('' when it is usable)."""
+    try:
+        command = (float(out.speed_m_s), float(out.steer_rate_rad_s))  # type: ignore[attr-defined]
+    except (AttributeError, TypeError, ValueError):
+        return f'expected a ControlOutput with a numeric command, got {type(out).__name__}'
+    if not (math.isfinite(command[0]) and math.isfinite(command[1])):
+        return f'non-finite command (v, steering rate) = {command}'
+    status = getattr(out, 'status', None)
+    if not isinstance(status, str) or status not in _STATUS_SET:
+        return f'status {status!r} is not one of {", ".join(STATUSES)}'
+    try:
+        errors = np.asarray(getattr(out, 'errors'), dtype=np.float64)  # noqa: B009
+    except (AttributeError, TypeError, ValueError):
+        return 'errors: expected 7 numbers'
+    if errors.shape != (_N_ERRORS,):
+        return f'errors: expected {_N_ERRORS} entries ({", ".join(TRACKING_ERROR_LABELS)}), ' \
+               f'got shape {errors.shape}'
+    weights = getattr(out, 'weights', None)
+    if weights is not None and np.shape(weights) != (n_weights,):
+        return f'weights: expected {n_weights} entries (weight_labels), got shape ' \
+               f'{np.shape(weights)}'
+    return ''
+
+
+class LoopHealth:
+    """Control steps since the last report: count, clock span, saturated and clipped ones."""
+
+    def __init__(self) -> None:
+        self.steps = 0        # control steps in all
+        self.holds = 0        # zero commands for a fault (stale, no path, jump, ...)
+        self.faults = 0       # controller_fault holds among them
+        self.restarts = 0     # the controller was rebuilt (new gains)
+        self.resets_reported = 0
+        self.new_window()
+
+    def new_window(self) -> None:
+        """Start counting a new report window."""
+        self.window_steps = 0
+        self.window_saturated = 0
+        self.window_clipped = 0
+        self.window_clock: tuple[float, float] | None = None  # first, last step [s]
+
+    def stepped(self, status: str, clock_s: float) -> None:
+        """One control step ending in ``status`` at clock time ``clock_s`` [s]."""
+        self.steps += 1
+        self.window_steps += 1
+        self.window_saturated += status == STATUS_SATURATED
+        self.window_clipped += status == STATUS_CLIPPED
+        first = clock_s if self.window_clock is None else self.window_clock[0]
+        self.window_clock = (first, clock_s)
+
+    def held(self, status: str) -> None:
+        """A zero command was published for ``status``."""
+        self.holds += 1
+        self.faults += status == STATUS_CONTROLLER_FAULT
+
+
+class ControlLoop:
+    """Odometry gate → controller → output check → governor → applied command (module doc).
+
+    ``limits`` None is unbounded; ``period_s`` [s] is the nominal control period (the first
+    step's dt and the hold time of a timer-driven command); ``wheelbase_m`` [m] scales the
+    odometry plausibility check.
+    """
+
+    def __init__(self, controller: TrackingController, limits: ActuatorLimits | None,
+                 check: gov.JumpCheck | None = None, *, period_s: float, wheelbase_m: float,
+                 time_jump_back_s: float = TIME_JUMP_BACK_S) -> None:
+        if not (math.isfinite(period_s) and period_s > 0.0):
+            raise ValueError(f'period_s: must be finite and > 0, got {period_s!r}')
+        self.controller = controller
+        self.governor = gov.CommandGovernor(limits)
+        self.gate = gov.OdometryGate(check, time_jump_back_s)
+        self.period_s = float(period_s)
+        self.wheelbase_m = float(wheelbase_m)
+        self.path: Any = None
+        self.health = LoopHealth()
+        self.last_step_s: float | None = None
+        self._weight_resets = 0
+
+    # -- configuration ----------------------------------------------------------------------
+    def set_controller(self, controller: TrackingController) -> str:
+        """Run ``controller`` from now on (new gains), on the current path; '' or why not."""
+        self.controller = controller
+        self._weight_resets = 0
+        self.health.restarts += 1
+        self.health.resets_reported = 0
+        return self._track(self.path)
+
+    def set_path(self, path: Any) -> str:
+        """Track ``path``; '' when the controller took it, else why not (the old one kept)."""
+        problem = self._track(path)
+        if problem:
+            self._track(self.path)
+        else:
+            self.path = path
+        return problem
+
+    def _track(self, path: Any) -> str:
+        if path is None:
+            return ''
+        try:
+            self.controller.set_path(path)
+        except (ValueError, ArithmeticError, MemoryError) as exc:
+            return f'the controller refused the reference path: {exc}'
+        return ''
+
+    def restart(self) -> None:
+        """The controller back to its warm start on the current path; step history cleared."""
+        self.last_step_s = None
+        try:
+            self.controller.reset()
+        except Exception:  # noqa: BLE001 (a plugin's bug must not stop the loop)
+            self.health.faults += 1
+        self._track(self.path)
+
+    # -- one step ---------------------------------------------------------------------------
+    def offer(self, t_s: float, x_m: float, y_m: float, theta_rad: float) -> str:
+        """The gate's verdict on a finite odometry pose (``restart`` restarts the controller)."""
+        verdict = self.gate.offer((t_s, x_m, y_m, theta_rad), self.governor.limits,
+                                  self.wheelbase_m)
+        if verdict == 'restart':
+            self.restart()
+        return verdict
+
+    def step_measured(self, t_s: float, q: FloatArray, *,
+                      applied: tuple[float, float] | None = None) -> LoopStep | None:
+        """Offer ``q`` = [x, y, θ, δ] at ``t_s`` to the gate, then step (or hold on a jump)."""
+        verdict = self.offer(t_s, float(q[0]), float(q[1]), float(q[2]))
+        if verdict == 'out_of_order':
+            return None
+        if verdict == 'jump':
+            return self.hold(STATUS_ODOMETRY_JUMP, f'{self.gate.rejected}: rejected')
+        return self.step(t_s, q, applied=applied)
+
+    def step(self, t_s: float, q: FloatArray, *, clock_s: float | None = None,
+             applied: tuple[float, float] | None = None) -> LoopStep | None:
+        """The command for state ``q`` = [x, y, θ, δ] measured at ``t_s`` [s].
+
+        ``clock_s`` is the node clock's time for a timer-driven step (default: ``t_s``, one
+        step per measurement, the command holding until the next one); None when this clock
+        time was answered already (a repeated measurement gets no second command).
+        ``applied`` is the command the robot will execute instead of the published one (replay
+        of a recorded run): it is what the controller is told.
+        """
+        if self.path is None:
+            return self.hold(STATUS_NO_PATH, 'no reference path yet: commanding zero')
+        clock = t_s if clock_s is None else clock_s
+        last = self.last_step_s
+        if last is not None and clock <= last:
+            return None
+        dt = self.period_s if last is None else clock - last
+        try:
+            out = self.controller.step(t_s, q, dt)
+        except _REFUSALS as exc:
+            return self.hold(STATUS_STALE_ODOMETRY, f'control step refused its input: {exc}')
+        except Exception as exc:  # noqa: BLE001 (a plugin's bug: a fault, never a crash)
+            return self._fault(f'the controller raised {type(exc).__name__}: {exc}')
+        problem = output_problem(out, len(self.controller.weight_labels))
+        if problem:
+            return self._fault(f'unusable controller output: {problem}')
+        self.last_step_s = clock
+        hold_s = dt if clock_s is None and 0.0 < dt <= 1.0 else self.period_s
+        cmd = self.governor.govern(out.speed_m_s, out.steer_rate_rad_s, float(q[3]), hold_s)
+        status, message = out.status, ''
+        if cmd.limited:
+            if status in (STATUS_TRACKING, STATUS_SATURATED):
+                status = STATUS_CLIPPED
+            message = (
+                f'command limited ({", ".join(cmd.clipped)}): v {out.speed_m_s:.4g} -> '
+                f'{cmd.speed_m_s:.4g} m/s, steering rate {out.steer_rate_rad_s:.4g} -> '
+                f'{cmd.steer_rate_rad_s:.4g} rad/s')
+        self._applied(*(applied or (cmd.speed_m_s, cmd.steer_rate_rad_s)))
+        self.health.stepped(status, clock)
+        return LoopStep(cmd.speed_m_s, cmd.steer_rate_rad_s, status, out, cmd.clipped, message,
+                        self._weight_reset_message())
+
+    def hold(self, status: str, why: str) -> LoopStep:
+        """A zero command for ``status``; the controller is told (its observer: no slip)."""
+        self.governor.stop()
+        self.health.held(status)
+        self._applied(0.0, 0.0)
+        return LoopStep(0.0, 0.0, status, None, (), why)
+
+    def _fault(self, why: str) -> LoopStep:
+        """A controller fault: a zero command, and the controller back to its warm start."""
+        try:
+            self.controller.reset()
+        except Exception:  # noqa: BLE001 (a plugin's bug must not stop the loop)
+            self.health.faults += 1
+        return self.hold(STATUS_CONTROLLER_FAULT, f'{why}: commanding zero')
+
+    def _applied(self, speed_m_s: float, steer_rate_rad_s: float) -> None:
+        try:
+            self.controller.command_applied(speed_m_s, steer_rate_rad_s)
+        except Exception:  # noqa: BLE001 (a plugin's bug must not stop the loop)
+            self.health.faults += 1
+
+    def _weight_reset_message(self) -> str:
+        resets = self.controller.n_weight_resets
+        if resets <= self._weight_resets:
+            return ''
+        self._weight_resets = resets
+        return (f'critic weights reset to the warm start ({resets} so far): '
+                f'{self.controller.last_reset_reason}')
+
+
+def safety_values(settings: Mapping[str, object], robot: Mapping[str, float],
+                  unbounded_commands: bool) -> dict[str, object]:
+    """The controller node's safety parameter values from dotted controller ``settings``.
+
+    ``robot`` holds what the robot declares (``robot.*`` names; the node's defaults for the
+    others) and ``unbounded_commands`` lifts the limits; the governor's own settings take
+    their node defaults. Feed the result to :func:`adp_tracker.core.governor.safety_settings`.
+    """
+    values: dict[str, object] = {p.name: p.default for p in gov.SAFETY_PARAMETERS}
+    values.update(settings)
+    values.update(robot)
+    values['unbounded_commands'] = bool(unbounded_commands)
+    return values

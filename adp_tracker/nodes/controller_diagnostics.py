@@ -1,0 +1,83 @@
+"""The `controller` node's `/diagnostics` status: rate achieved, saturation, critic health.
+
+The control loop counts the steps (and their statuses) between two reports
+(:class:`~adp_tracker.core.loop.LoopHealth`); :meth:`ControllerHealth.status` turns them and the
+node's current status into one :class:`~adp_tracker.ros.diagnostics.Status`: ERROR while
+``blocked``, ``odometry_jump`` or ``controller_fault``, WARN while ``stale_odometry`` or
+``no_path``, or when the critic's weights were reset since the last report; OK otherwise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+import math
+import time
+from typing import Final
+
+from adp_tracker.controllers import TrackingController
+from adp_tracker.core.loop import LoopHealth
+from adp_tracker.core.statuses import (
+    STATUS_BLOCKED,
+    STATUS_CONTROLLER_FAULT,
+    STATUS_NO_PATH,
+    STATUS_ODOMETRY_JUMP,
+    STATUS_STALE_ODOMETRY,
+)
+from adp_tracker.ros.diagnostics import ERROR, OK, WARN, Status, ValueLike
+
+__all__ = ['ERROR_STATUSES', 'WARN_STATUSES', 'ControllerHealth']
+
+#: controller statuses reported as ERROR / WARN on /diagnostics
+ERROR_STATUSES: Final = frozenset((STATUS_BLOCKED, STATUS_ODOMETRY_JUMP,
+                                   STATUS_CONTROLLER_FAULT))
+WARN_STATUSES: Final = frozenset((STATUS_STALE_ODOMETRY, STATUS_NO_PATH))
+
+
+class ControllerHealth:
+    """The ``/diagnostics`` report of the loop's counts, one window of wall time each."""
+
+    def __init__(self, counts: LoopHealth) -> None:
+        self.counts = counts
+        self._window_wall = time.monotonic()
+
+    @property
+    def steps(self) -> int:
+        """Control steps in all."""
+        return self.counts.steps
+
+    def status(self, name: str, current: str, controller: TrackingController,
+               values: Mapping[str, ValueLike]) -> Status:
+        """The report since the last one (starts a new window); ``values`` added as given."""
+        counts = self.counts
+        wall = time.monotonic()
+        steps, wall_s = counts.window_steps, wall - self._window_wall
+        span = counts.window_clock
+        # steps per node-clock second: n steps span n - 1 periods
+        rate = (steps - 1) / (span[1] - span[0]) if span and steps > 1 and span[1] > span[0] \
+            else math.nan
+        share = 100.0 / steps if steps else math.nan
+        resets = controller.n_weight_resets
+        rejected = getattr(controller, 'n_rejected_updates', 0)
+        level, message = OK, current
+        if current in ERROR_STATUSES:
+            level = ERROR
+        elif current in WARN_STATUSES:
+            level = WARN
+        elif resets > counts.resets_reported:
+            level = WARN
+            message = (f'{current}; critic weights reset {resets - counts.resets_reported} '
+                       f'time(s): {controller.last_reset_reason}')
+        counts.resets_reported = resets
+        out: dict[str, ValueLike] = {
+            'status': current, 'control_steps': counts.steps,
+            'zero_command_holds': counts.holds, 'controller_faults': counts.faults,
+            'rate_achieved_hz': rate, 'steps_per_wall_s': steps / wall_s if wall_s > 0 else 0.0,
+            'saturated_percent': counts.window_saturated * share,
+            'clipped_percent': counts.window_clipped * share,
+            'critic': bool(controller.weight_labels), 'critic_weight_resets': resets,
+            'critic_rejected_updates': int(rejected), 'controller_restarts': counts.restarts,
+            **values}
+        counts.new_window()
+        self._window_wall = wall
+        return Status(name=name, level=level, message=message,
+                      hardware_id='adp_tracker/controller', values=out)

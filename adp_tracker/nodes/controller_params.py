@@ -1,0 +1,65 @@
+"""The `controller` node's parameters: the controller configuration and the node's own.
+
+One parameter per dotted setting of :class:`~adp_tracker.controllers.ControllerConfig`
+(``critic.eta``, ...) with unit, range and choices, and the node's own (trigger, rate, command
+type, safety limits of :mod:`adp_tracker.core.governor`, diagnostics period).
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+from adp_tracker.controllers import PARAMETER_SPECS, plugin_parameter_specs
+from adp_tracker.core import governor as gov
+from adp_tracker.ros.commands import COMMAND_TYPES, command_class
+from adp_tracker.ros.optional import OptionalModuleError
+from adp_tracker.ros.params import Param
+
+__all__ = ['ALL_PARAMS', 'AT_START_ONLY', 'CONTROLLER_PARAMS', 'NODE_PARAMS', 'TRIGGERS',
+           'command_message_class', 'plugin_params']
+
+TRIGGERS: Final = ('timer', 'odometry')
+#: the controller configuration, one parameter per dotted setting (``critic.eta``, ...)
+#: (``controller`` also takes a plugin ``package.module:ClassName``; ControllerConfig refuses
+#: an unusable one with the reason)
+CONTROLLER_PARAMS = tuple(Param.from_spec(spec.name, spec.default, spec.field_spec)
+                          for spec in PARAMETER_SPECS.values())
+
+
+def plugin_params(controller: str) -> tuple[Param, ...]:
+    """The ``plugin.*`` parameters of the controller named ``controller`` (() for a built-in).
+
+    ValueError with the reason for a plugin that cannot be used.
+    """
+    return tuple(Param.from_spec(spec.name, spec.default, spec.field_spec)
+                 for spec in plugin_parameter_specs(controller).values())
+
+NODE_PARAMS = (
+    Param('control_rate_hz', 50.0, 'control loop rate (timer trigger)', 1.0, 2000.0, unit='Hz'),
+    Param('control_trigger', 'timer', 'timer: fixed rate on the node clock; odometry: once '
+          'per odometry stamp (deterministic with the simulator in lockstep)',
+          choices=TRIGGERS),
+    Param('command_type', 'twist_stamped', 'command message: twist_stamped (TwistStamped on '
+          'cmd_vel, stamp = the odometry stamp answered), twist (Twist on cmd_vel, angular.z = '
+          'steering RATE, non-standard), ackermann (AckermannDriveStamped on ackermann_cmd)',
+          choices=COMMAND_TYPES, read_only=True),
+    Param('odom_timeout_s', 0.5, 'odometry older than this on the node clock is stale: '
+          'zero command', 0.001, 60.0, unit='s'),
+    Param('reference_speed_m_s', 0.5, 'speed profile for an unstamped reference path', 0.01,
+          10.0, unit='m/s'),
+    Param('diagnostics_period_s', 1.0, 'wall time between /diagnostics arrays (0 = none)',
+          0.0, 60.0, unit='s', read_only=True),
+) + tuple(Param(p.name, p.default, p.description, p.min_value, p.max_value,
+                read_only=p.read_only, unit=p.unit, min_exclusive=p.min_exclusive)
+          for p in gov.SAFETY_PARAMETERS)
+ALL_PARAMS = CONTROLLER_PARAMS + NODE_PARAMS
+#: parameters that cannot change while the node runs
+AT_START_ONLY: Final = ('control_trigger', 'control_rate_hz', 'unbounded_commands')
+
+
+def command_message_class(command_type: str) -> type:
+    """The message class of ``command_type``; ValueError (the reason) when it is missing."""
+    try:
+        return command_class(command_type)
+    except OptionalModuleError as exc:  # ackermann without ackermann_msgs
+        raise ValueError(f'command_type: {exc}') from exc
