@@ -89,7 +89,7 @@ def rebuilt(vineyard):
 
 # ------------------------------------------------ closed loop without ROS (the controllers' tests)
 
-LIMITS = ActuatorLimits(0.6, 1.0, 0.0, 1.0)
+LIMITS = ActuatorLimits(0.6, 1.0, 0.0, 1.0, 50.0)
 WHEELBASE = 0.8
 CIRCLE_RADIUS_M = 3.0
 #: the cross-track bound of the "tracks a line / a circle" tests [m]
