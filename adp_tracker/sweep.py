@@ -198,11 +198,107 @@ def _run_dask(specs: Sequence[RunSpec], executor: str,
     except OSError as exc:
         raise ScenarioError(f'--executor {executor}: no Dask scheduler there ({exc})') from exc
     try:
+        _check_cluster(client, executor, timeout_s)
         futures = {client.submit(_run_one, spec, pure=False): i for i, spec in enumerate(specs)}
         for done, future in enumerate(dask_completed(list(futures)), 1):
             finished(futures[future], future.result(), done)
     finally:
         client.close()
+
+
+#: the longest the cluster check waits for the scheduler and every worker to answer [s]
+#: (each imports adp_tracker.sweep: numpy, scipy, yaml); a missing package answers at once
+CLUSTER_CHECK_TIMEOUT_S = 60.0
+#: what the scheduler and each worker run to say whether they can run a sweep: source text
+#: (pickled code cannot cross Python versions) setting ``result`` to {'version', 'path'} or
+#: {'error'}; the version is package.xml's, next to a source tree's package or in a colcon
+#: install's share/adp_tracker/
+_PROBE_SOURCE = r"""
+import importlib
+import pathlib
+import re
+try:
+    package = pathlib.Path(importlib.import_module('adp_tracker.sweep').__file__).parent
+except Exception as exc:
+    result = {'error': f'{type(exc).__name__}: {exc}'}
+else:
+    xmls = [package.parent / 'package.xml']
+    if len(package.parents) > 3:
+        xmls.append(package.parents[3] / 'share' / 'adp_tracker' / 'package.xml')
+    found = [re.search(r'<version>\s*([^<\s]+)', x.read_text()) for x in xmls if x.is_file()]
+    versions = [m.group(1) for m in found if m]
+    result = {'version': versions[0] if versions else 'unknown', 'path': str(package)}
+"""
+#: the probe as one expression, for ``eval`` (a builtin: nothing of ours to unpickle there)
+_PROBE = f'(lambda ns: exec({_PROBE_SOURCE!r}, ns) or ns["result"])({{}})'
+
+
+def _check_cluster(client: Any, executor: str, timeout_s: float) -> None:
+    """Refuse a cluster whose scheduler or workers lack this adp_tracker version.
+
+    The ScenarioError is one line: who, the cause, the fix. Without the package the
+    scheduler cannot read the task graph (Dask's "Error during deserialization") and a worker
+    drops the connection that brings it a task (the sweep waits forever). Waits up to
+    ``timeout_s`` [s] for a first worker to join.
+    """
+    local: dict[str, str] = eval(_PROBE)
+    fix = _environment_fix(Path(local['path']))
+    scheduler = client.scheduler.address
+    try:
+        problem = _probe_problem(client.run_on_scheduler(
+            eval, _PROBE, callback_timeout=CLUSTER_CHECK_TIMEOUT_S), local)
+        if problem:
+            raise ScenarioError(f'--executor {executor}: the scheduler at {scheduler} '
+                                f'{problem}: start the scheduler and workers {fix}')
+        try:
+            client.wait_for_workers(1, timeout=timeout_s)
+        except TimeoutError:
+            raise ScenarioError(f'--executor {executor}: no worker joined the scheduler at '
+                                f'{scheduler} in {timeout_s:g} s: start workers (dask worker '
+                                f'{scheduler}) {fix}') from None
+        answers = client.run(eval, _PROBE, on_error='return',
+                             callback_timeout=CLUSTER_CHECK_TIMEOUT_S)
+    except (OSError, TimeoutError) as exc:  # a scheduler or worker that does not answer
+        raise ScenarioError(f'--executor {executor}: could not check the cluster '
+                            f'({type(exc).__name__}: {exc})') from exc
+    failing: dict[str, list[str]] = {}
+    for worker, answer in sorted(answers.items()):
+        problem = _probe_problem(answer, local)
+        if problem:
+            failing.setdefault(problem, []).append(worker)
+    if failing:   # the first problem, with the workers that have it
+        problem, workers = next(iter(failing.items()))
+        who = f'the worker at {workers[0]}' if len(workers) == 1 else \
+            f'the workers at {", ".join(workers[:3])}' + \
+            (f' and {len(workers) - 3} more' if len(workers) > 3 else '')
+        raise ScenarioError(f'--executor {executor}: {who} {problem}: start the scheduler and '
+                            f'workers {fix}')
+
+
+def _probe_problem(answer: Any, local: Mapping[str, str]) -> str:
+    """What keeps the process that gave probe ``answer`` from running our tasks ('' if none)."""
+    if isinstance(answer, BaseException):
+        return f'did not answer the check ({type(answer).__name__}: {answer})'
+    if not isinstance(answer, dict) or 'error' in answer:
+        error = answer.get('error') if isinstance(answer, dict) else repr(answer)
+        return f'cannot import adp_tracker ({error})'
+    if answer.get('version') != local['version']:
+        return (f'imports adp_tracker {answer.get("version")} ({answer.get("path")}), not '
+                f'this {local["version"]} ({local["path"]})')
+    return ''
+
+
+def _environment_fix(package: Path) -> str:
+    """How to start a cluster that imports the adp_tracker at ``package`` (its directory)."""
+    if (package.parent / 'package.xml').is_file():            # a source tree
+        root = package.parent
+        sourced = root / 'install' / 'setup.bash'
+        return (f'from a shell where the workspace is sourced (. {sourced}) or with '
+                f'PYTHONPATH={root}' if sourced.is_file() else f'with PYTHONPATH={root}')
+    # a colcon install: <install>/adp_tracker/lib/pythonX.Y/site-packages/adp_tracker
+    if len(package.parents) > 4 and (package.parents[4] / 'setup.bash').is_file():
+        return f'from a shell where the workspace is sourced (. {package.parents[4]}/setup.bash)'
+    return f'with {package.parent} on their PYTHONPATH'
 
 
 def _bar(total: int) -> Any:
