@@ -6,7 +6,8 @@
 # platform) and python3.11 that runs; the pinned wheels (numpy 2.4.6 and scipy 1.17.1 among
 # them) exist for CPython 3.12 and 3.11 only. The venv and the colcon install record what they
 # were made with ($(VENV)/.python, install/.python); another interpreter (or VENV) rebuilds
-# them. To keep one venv per interpreter: make test PYTHON=python3.12 VENV=<dir>.
+# them. One venv per interpreter: make test PYTHON=python3.12 VENV=<dir outside the tree> (ruff
+# and git would see one inside it; the install is shared and rebuilt, seconds, on a switch).
 PYTHON_VERSIONS := 3.12 3.11
 ifeq ($(origin PYTHON),undefined)
 PYTHON := $(shell for p in $(PYTHON_VERSIONS:%=python%); do \
