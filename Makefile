@@ -3,11 +3,11 @@
 # first command on a new clone.
 #
 # The interpreter: PYTHON=... if given, else the first of python3.12 (Ubuntu 24.04's, Jazzy's
-# platform) and python3.11 that runs; the pinned wheels (numpy 2.4.6 and scipy 1.17.1 among
-# them) exist for CPython 3.12 and 3.11 only. The venv and the colcon install record what they
-# were made with ($(VENV)/.python, install/.python); another interpreter (or VENV) rebuilds
-# them. One venv per interpreter: make test PYTHON=python3.12 VENV=<dir outside the tree> (ruff
-# and git would see one inside it; the install is shared and rebuilt, seconds, on a switch).
+# platform) and python3.11 that runs: the CPython versions every pinned wheel exists for
+# (numpy 2.4.6 and scipy 1.17.1 have none for 3.10). The venv and the colcon install record
+# what they were made with ($(VENV)/.python, install/.python); another interpreter (or VENV)
+# rebuilds them. One venv per interpreter: make test PYTHON=python3.12 VENV=<a dir outside
+# the tree> (ruff and git would see one inside; the install is shared, rebuilt in seconds).
 PYTHON_VERSIONS := 3.12 3.11
 ifeq ($(origin PYTHON),undefined)
 PYTHON := $(shell for p in $(PYTHON_VERSIONS:%=python%); do \
