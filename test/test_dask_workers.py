@@ -23,9 +23,9 @@ from typing import Any
 
 import pytest
 
-from adp_tracker import batch
-from adp_tracker import sweep as sweeps
-from adp_tracker.scenario import ScenarioError, load_scenario
+from adp_tracker.runs import batch_cli
+from adp_tracker.runs import sweep as sweeps
+from adp_tracker.runs.scenario import ScenarioError, load_scenario
 
 distributed = pytest.importorskip('dask.distributed')
 
@@ -120,7 +120,7 @@ def test_workers_without_the_package_are_named_with_the_cause_and_the_fix(bare_c
 def test_the_batch_command_exits_2_with_one_line(bare_cluster, tmp_path, capsys):
     argv = [*SCENARIO, '--seeds', '0:2', '--out', str(tmp_path / 'out'),
             '--executor', executor_of(bare_cluster)]
-    assert within(HANG_S, lambda: batch.main(argv)) == 2
+    assert within(HANG_S, lambda: batch_cli.main(argv)) == 2
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert len(err) == 1 and err[0].startswith('error: --executor dask://'), err
     assert 'cannot import adp_tracker' in err[0] and 'PYTHONPATH=' in err[0]
@@ -130,8 +130,9 @@ def test_the_batch_command_exits_2_with_one_line(bare_cluster, tmp_path, capsys)
 def test_workers_with_another_version_are_refused(tmp_path):
     other = tmp_path / 'other'
     (other / 'adp_tracker').mkdir(parents=True)
-    (other / 'adp_tracker' / '__init__.py').write_text('')
-    (other / 'adp_tracker' / 'sweep.py').write_text('')
+    (other / 'adp_tracker' / 'runs').mkdir()
+    for name in ('__init__.py', 'runs/__init__.py', 'runs/sweep.py'):
+        (other / 'adp_tracker' / name).write_text('')
     (other / 'package.xml').write_text('<package><version>0.0.7</version></package>\n')
     with local_cluster(tmp_path, extra_path=[other]) as cluster:
         message = sweep_error(executor_of(cluster))

@@ -48,7 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--jobs', type=int, default=0, metavar='N',
                         help='runs in parallel in a process pool (default 0 = every core)')
     parser.add_argument('--executor', default='', metavar='dask://HOST:PORT',
-                        help='run the sweep on a Dask distributed scheduler instead')
+                        help='run the sweep on a Dask distributed scheduler instead (its '
+                             'scheduler and workers are checked to import this adp_tracker '
+                             'first)')
     parser.add_argument('--list-keys', action='store_true',
                         help='print every scenario key with its default and unit, and exit')
     parser.add_argument('--boundary', metavar='SECTION.KEY', default='',

@@ -127,8 +127,10 @@ def run_specs(specs: Sequence[RunSpec], *, jobs: int = 1, executor: str = '',
     """Run ``specs``; results in spec order whatever order they finish in.
 
     ``jobs`` ≤ 0 means every core. ``executor`` ``dask://HOST:PORT`` sends the runs to a Dask
-    scheduler instead. ``progress(done, total, result)`` after each run; ``progress_bar``
-    shows a tqdm bar on stderr (on a terminal only).
+    scheduler instead, once its scheduler and workers are checked to import this version of
+    adp_tracker (ScenarioError naming the cause and the fix otherwise); ``connect_timeout_s``
+    [s] bounds the connection and the wait for a first worker. ``progress(done, total,
+    result)`` after each run; ``progress_bar`` shows a tqdm bar on stderr (on a terminal only).
     """
     total = len(specs)
     results: list[RunResult | None] = [None] * total
@@ -207,7 +209,7 @@ def _run_dask(specs: Sequence[RunSpec], executor: str,
 
 
 #: the longest the cluster check waits for the scheduler and every worker to answer [s]
-#: (each imports adp_tracker.sweep: numpy, scipy, yaml); a missing package answers at once
+#: (each imports adp_tracker.runs.sweep: numpy, scipy, yaml); a missing package answers at once
 CLUSTER_CHECK_TIMEOUT_S = 60.0
 #: what the scheduler and each worker run to say whether they can run a sweep: source text
 #: (pickled code cannot cross Python versions) setting ``result`` to {'version', 'path'} or
@@ -218,7 +220,7 @@ import importlib
 import pathlib
 import re
 try:
-    package = pathlib.Path(importlib.import_module('adp_tracker.sweep').__file__).parent
+    package = pathlib.Path(importlib.import_module('adp_tracker.runs.sweep').__file__).parents[1]
 except Exception as exc:
     result = {'error': f'{type(exc).__name__}: {exc}'}
 else:
