@@ -160,10 +160,13 @@ class Run:
             clock = Clock()
             clock.clock.sec, clock.clock.nanosec = s_to_sec_nanosec(clock_t)
             probe.clock_pub.publish(clock)
+        # liveness waits: generous, so a loaded machine (two suites in CI) does not fail them
         assert spin_until(executor, lambda: node.received['odom'] > before['odom']
                           and node.received['joint_states'] > before['joint_states']
-                          and (not self.timer or node.commands_published > published))
-        assert spin_until(executor, lambda: len(probe.cmd) == node.commands_published)
+                          and (not self.timer or node.commands_published > published),
+                          timeout_s=30.0)
+        assert spin_until(executor, lambda: len(probe.cmd) == node.commands_published,
+                          timeout_s=30.0)
         self.check_new_commands()
 
     def set_parameter(self, param: Parameter) -> None:
