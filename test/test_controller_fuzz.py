@@ -142,8 +142,10 @@ class Run:
         for cmd in self.probe.cmd[self.checked:]:
             v, rate = cmd.linear.x, cmd.angular.z
             assert math.isfinite(v) and math.isfinite(rate), (v, rate)
-            assert lim['model.limits.speed_min_m_s'] <= v <= lim['model.limits.speed_max_m_s']
-            assert abs(rate) <= lim['model.limits.steer_rate_max_rad_s'], rate
+            held = (v, rate, self.checked, lim, self.controller.governor.limits)
+            assert lim['model.limits.speed_min_m_s'] <= v <= lim['model.limits.speed_max_m_s'], \
+                held
+            assert abs(rate) <= lim['model.limits.steer_rate_max_rad_s'], held
             if self.timer:  # one command per control period of 1/RATE_HZ
                 prev = self.probe.cmd[self.checked - 1].linear.x if self.checked else 0.0
                 step = lim['model.limits.accel_max_m_s2'] * PERIOD_S * (1 + 1e-9)
@@ -165,11 +167,20 @@ class Run:
                           and node.received['joint_states'] > before['joint_states']
                           and (not self.timer or node.commands_published > published),
                           timeout_s=30.0)
-        assert spin_until(executor, lambda: len(probe.cmd) == node.commands_published,
-                          timeout_s=30.0)
+        self.drain(executor)
+
+    def drain(self, executor) -> None:
+        """Receive every command published so far and check it against the limits in force.
+
+        Called before a limit changes too: a command still on its way was governed by the old
+        limits. Waits for the count published now (a later one is checked next time).
+        """
+        target = self.controller.commands_published
+        assert spin_until(executor, lambda: len(self.probe.cmd) >= target, timeout_s=30.0)
         self.check_new_commands()
 
-    def set_parameter(self, param: Parameter) -> None:
+    def set_parameter(self, param: Parameter, executor) -> None:
+        self.drain(executor)
         try:
             ok = self.controller.set_parameters([param])[0].successful
         except ParameterException:  # rclpy refuses a wrong type or an undeclared name
@@ -208,7 +219,7 @@ def test_fuzzed_inputs_never_give_a_bad_command(ros_context, executor, trigger, 
             run.count('path')
             continue
         if event < 0.08:
-            run.set_parameter(parameter_change(rng, odom_t))
+            run.set_parameter(parameter_change(rng, odom_t), executor)
             continue
         steps += 1
         # the robot follows its last command (roughly), the odometry says so, mostly
@@ -239,7 +250,7 @@ def test_fuzzed_inputs_never_give_a_bad_command(ros_context, executor, trigger, 
     for name, value in (('controller', 'robust_adp'), ('model.limits.speed_min_m_s', 0.0),
                         ('model.limits.speed_max_m_s', 1.0), ('model.limits.accel_max_m_s2', 50.0),
                         ('frame_id', 'odom')):
-        run.set_parameter(Parameter(name, value=value))
+        run.set_parameter(Parameter(name, value=value), executor)
     probe.path_pub.publish(path_msg(vineyard_path(VineyardConfig(
         n_rows=1, t_start_s=odom_t)).to_arrays(0.05)))
     assert spin_until(executor, lambda: controller.path is not None
