@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from adp_tracker.analysis.smoothness import run_smoothness
 from adp_tracker.core.interfaces import TRACKING_ERROR_LABELS
 from adp_tracker.core.rundata import RunData
 
@@ -346,8 +347,10 @@ def compute_metrics(run: RunData, windows: Mapping[str, tuple[float, float]] | N
     floats, NaN where undefined.
 
     Returns ``{'source', 'missing', 't0_s', 't1_s', 'n_samples', 'slip_intervals_s',
-    'errors': {name: {metric: value}} (the whole run), 'effort': {...} (only with commands),
-    'windows': {window: {'t0_s', 't1_s', 'errors': {...}, 'effort': {...}}},
+    'errors': {name: {metric: value}} (the whole run), 'effort': {...}, 'smoothness': {...}
+    (both only with commands; ``smoothness.run_smoothness``),
+    'windows': {window: {'t0_s', 't1_s', 'errors': {...}, 'effort': {...},
+    'smoothness': {...}}},
     'completion': {completed, progress, t_complete_s, stalled, t_stall_s}}``
     (:func:`completion_metrics`).
     """
@@ -366,6 +369,7 @@ def compute_metrics(run: RunData, windows: Mapping[str, tuple[float, float]] | N
             ename: error_metrics(run.t_s, e, t_run, t0, t1) for ename, e in errors.items()}}
         if has_cmd:
             block['effort'] = effort_metrics(run.cmd_t_s, run.cmd, run.end_s, t0, t1)
+            block['smoothness'] = run_smoothness(run, t0, t1)
         blocks[wname] = block
     whole = blocks.get('whole', {'errors': {}})
     out: dict[str, Any] = {
@@ -381,6 +385,7 @@ def compute_metrics(run: RunData, windows: Mapping[str, tuple[float, float]] | N
     if has_cmd:
         out['effort'] = whole.get(
             'effort', effort_metrics(run.cmd_t_s, run.cmd, run.end_s))
+        out['smoothness'] = whole.get('smoothness', run_smoothness(run))
     out['completion'] = completion_metrics(run, errors)
     if run.weights.size and run.weights.ndim == 2:
         # how the critic learnt: total and last-60 s change of the weights (settling)
