@@ -103,6 +103,10 @@ def test_a_window_sees_only_its_commands() -> None:
 def test_too_few_commands_give_nan_and_bad_input_raises() -> None:
     one = smoothness_metrics(T[:1], commands(T[:1]))
     assert one['n_steps'] == 0 and all(math.isnan(one[k]) for k in SMOOTHNESS_NAMES)
+    empty = smoothness_metrics(T, commands(T), 20.0, 30.0)      # a window after the run
+    assert empty['n_steps'] == 0 and all(math.isnan(empty[k]) for k in SMOOTHNESS_NAMES)
+    q = np.zeros((T.size, 4))
+    assert all(math.isnan(v) for v in robot_jerk_metrics(T, q, 20.0, 30.0).values())
     two = smoothness_metrics(T[:2], commands(T[:2]))
     assert math.isfinite(two['dv_step_p50_m_s']) and math.isnan(two['jerk_cmd_rms_m_s3'])
     with pytest.raises(ValueError, match='non-decreasing'):

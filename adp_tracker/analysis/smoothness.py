@@ -95,7 +95,7 @@ def smoothness_metrics(t_s: np.ndarray, cmd: np.ndarray, t0_s: float = -math.inf
     finite = np.all(np.isfinite(cmd), axis=1) & np.isfinite(t_s)
     out['n_nonfinite'] = float(np.count_nonzero(in_window & ~finite))
     t, c = t_s[in_window & finite], cmd[in_window & finite]
-    last = np.append(t[1:] != t[:-1], True)   # of equal stamps the last command counts
+    last = np.append(t[1:] != t[:-1], True)[:t.size]   # of equal stamps the last counts
     t, v, r = t[last], c[last, 0], c[last, 1]
     out['n_steps'] = float(max(t.size - 1, 0))
     if t.size < 2:
@@ -130,7 +130,7 @@ def robot_jerk_metrics(t_s: np.ndarray, q: np.ndarray, t0_s: float = -math.inf,
     q = np.asarray(q, dtype=float).reshape(t_s.size, -1)
     keep = (t_s >= t0_s) & (t_s <= t1_s) & np.all(np.isfinite(q[:, :3]), axis=1)
     t, x, y, th = t_s[keep], q[keep, 0], q[keep, 1], q[keep, 2]
-    unique = np.append(np.diff(t) > 0.0, True)
+    unique = np.append(np.diff(t) > 0.0, True)[:t.size]
     t, x, y, th = t[unique], x[unique], y[unique], th[unique]
     out = dict.fromkeys(JERK_ROBOT_NAMES, math.nan)
     if t.size < 4:
