@@ -205,3 +205,31 @@ def test_metrics_say_which_state_and_path_version_they_used(bag: Path, tmp_path:
     assert all(block['path_versions'] == [0] for block in metrics['windows'].values())
     saved = json.loads((tmp_path / 'o' / 'metrics.json').read_text())
     assert saved['path_versions'][0]['t_from_s'] is None        # -inf: before the first too
+
+
+def test_analyze_prints_the_window_tables_and_the_smoothness_of_a_bag(
+        run: RunData, bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    from adp_tracker.analysis.smoothness import SMOOTHNESS_NAMES, smoothness_metrics
+
+    out = tmp_path / 'out'
+    assert analysis.main([str(bag), '--out', str(out), '--window', '30', '40',
+                          '--no-plots']) == 0
+    printed = capsys.readouterr().out
+    metrics = json.loads((out / 'metrics.json').read_text())
+    window = metrics['windows']['window_30_40']
+    # on the landed main only the whole-run table was printed, --window went to metrics.md
+    assert 'window 30 40: [30, 40] s\n' + analysis.markdown_table(window['errors']) in printed
+    assert '| during slip | [20, 60] |' in printed and '| window 30 40 | [30, 40] |' in printed
+    for name, block in metrics['windows'].items():
+        assert set(SMOOTHNESS_NAMES) <= set(block['smoothness']), name
+    assert metrics['smoothness'] == metrics['windows']['whole']['smoothness']
+    direct = smoothness_metrics(run.cmd_t_s, run.cmd, 20.0, 60.0)
+    during = metrics['windows']['during_slip']['smoothness']
+    for key in ('dv_step_p50_m_s', 'dv_step_p95_m_s', 'speed_rate_rms_m_s2',
+                'steer_rate_tv_rad_s2', 'steer_rate_sign_changes_per_s', 'jerk_cmd_rms_m_s3'):
+        assert during[key] == pytest.approx(direct[key], rel=1e-6, abs=1e-9), key
+    assert during['steer_rate_tv_rad_s2'] > 0.0
+    # the bag's state is ground truth: the robot's jerk is measured
+    assert metrics['state']['ground_truth'] is True
+    assert during['jerk_robot_rms_m_s3'] is not None and during['jerk_robot_rms_m_s3'] >= 0.0
+    assert '## command smoothness' in (out / 'metrics.md').read_text()

@@ -114,3 +114,19 @@ def test_a_robot_that_cannot_move_is_lost_not_a_success():
     row = result.row()
     assert row['stalled'] and not row['completed'] and row['progress'] < 0.05
     assert result.lost
+
+
+def test_results_rows_carry_the_slip_window_smoothness(tmp_path):
+    from adp_tracker.analysis.smoothness import HEADLINE_SMOOTHNESS, smoothness_metrics
+
+    result = evaluate(build_scenario(SHORT))
+    row = result.row()
+    run = result.run
+    direct = smoothness_metrics(run.cmd_t_s, run.cmd, 5.0, 30.0)
+    assert row['error_window'] == 'during_slip'
+    for key in HEADLINE_SMOOTHNESS[:-1]:
+        assert row[key] == pytest.approx(direct[key]), key
+    assert row['dv_step_p95_m_s'] > 0.0 and row['steer_rate_sign_changes_per_s'] > 0.0
+    assert 0.0 < row['jerk_robot_rms_m_s3'] < math.inf     # batch states are ground truth
+    md = write_table([result], tmp_path).read_text()
+    assert 'dv_step_p50_m_s' in md and 'steer_rate_tv_rad_s2' in md

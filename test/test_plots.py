@@ -150,10 +150,18 @@ def test_demo_summary_leads_with_the_slip_window_and_names_units(run, errors):
     assert lines[1].startswith('| error [u] | RMSE [u] | max abs [u] | IE [u·s]')
     assert lines[3].startswith('| cross-track [m] |')
     assert any(line.startswith('| heading − path [rad] |') for line in lines)
-    windows = [line.split('|')[1].strip() for line in lines if line.startswith('| ')
-               and '[cm]' not in line and line.split('|')[1].strip() in
-               ('during slip', 'tracking', 'before slip', 'whole')]
-    assert windows == ['during slip', 'tracking', 'before slip', 'whole']
+    def window_rows(part: str) -> list[str]:
+        return [line.split('|')[1].strip() for line in part.splitlines()
+                if line.startswith('| ') and line.split('|')[1].strip() in
+                ('during slip', 'tracking', 'before slip', 'whole')]
+
+    errors_part, smooth_part = text.split('vineyard: command smoothness (docs/analysis.md)')
+    assert window_rows(errors_part) == ['during slip', 'tracking', 'before slip', 'whole']
+    # the smoothness table: the same windows, in the same order, every unit named
+    assert window_rows(smooth_part) == ['during slip', 'tracking', 'before slip', 'whole']
+    assert '[m/s]' in smooth_part and '[rad/s²]' in smooth_part and '[1/s]' in smooth_part
+    dv = metrics['windows']['during_slip']['smoothness']['dv_step_p50_m_s']
+    assert f'| during slip | [5, 15] | {dv:.3g} |' in smooth_part
     slip_rmse_cm = 100 * metrics['windows']['during_slip']['errors']['cross_track']['rmse']
     assert f'| during slip | [5, 15] | {slip_rmse_cm:.4g} |' in text
     assert 'figures:' not in text                     # --no-plots: no figures to point at

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from adp_tracker.analysis.metrics import METRIC_NAMES, compute_metrics, run_errors
+from adp_tracker.analysis.smoothness import smoothness_markdown
 from adp_tracker.core.rundata import RunData
 
 if TYPE_CHECKING:
@@ -35,7 +36,8 @@ if TYPE_CHECKING:
 
 __all__ = ['add_bag_arguments', 'analyze_run', 'build_parser', 'json_safe', 'main',
            'markdown_table',
-           'metrics_markdown', 'path_errors', 'read_bag_runs', 'version_table', 'write_csv']
+           'metrics_markdown', 'path_errors', 'printed_tables', 'read_bag_runs', 'version_table',
+           'write_csv']
 
 TABLE_ROWS = ('e_x', 'e_y', 'e_theta', 'e_delta', 'cross_track', 'along_track', 'heading')
 ROW_TITLES = {'e_x': 'e_x', 'e_y': 'e_y', 'e_theta': 'e_θ', 'e_delta': 'e_δ',
@@ -117,6 +119,32 @@ def metrics_markdown(metrics: Mapping[str, Any]) -> str:
                          f"rms v = {_fmt(eff['rms_v'])} m/s, "
                          f"rms δ̇ = {_fmt(eff['rms_steer_rate'])} rad/s, "
                          f"max |δ̇| = {_fmt(eff['max_abs_steer_rate'])} rad/s\n")
+    smooth = smoothness_markdown(metrics['windows'])
+    if smooth:
+        parts.append('## command smoothness (definitions: docs/analysis.md)\n\n' + smooth + '\n')
+    return '\n'.join(parts)
+
+
+def printed_tables(metrics: Mapping[str, Any],
+                   windows: Mapping[str, tuple[float, float]] | None = None) -> str:
+    """What ``analyze`` prints: the error tables and the command smoothness.
+
+    The whole-run table, one per window of ``windows`` (the ``--window`` ones), and the
+    smoothness of the automatic windows and those.
+    """
+    if not metrics['errors']:
+        parts = ['no tracking errors (no reference path or no state samples)']
+    else:
+        parts = [markdown_table(metrics['errors'])]
+    for name in windows or {}:
+        block = metrics['windows'].get(name)
+        if block and block['errors']:
+            parts.append(f"{name.replace('_', ' ')}: [{_fmt(block['t0_s'])}, "
+                         f"{_fmt(block['t1_s'])}] s\n" + markdown_table(block['errors']))
+    smooth = smoothness_markdown(metrics['windows'],
+                                 ['whole', 'before_slip', 'during_slip', *(windows or {})])
+    if smooth:
+        parts.append('command smoothness\n' + smooth)
     return '\n'.join(parts)
 
 
@@ -189,9 +217,10 @@ def analyze_run(run: RunData, out_dir: str | Path,
     Writes ``metrics.json`` (NaN as null), ``metrics.csv``, ``metrics.md`` and, with
     ``plots``, PNGs into ``out_dir/figures``; ``compare`` = other (label, run) pairs to
     overlay (Fig. 8; ``run`` itself is included first, as ``label``). Prints the whole-run
-    table unless ``quiet``. The dict also holds ``warnings``, ``state`` (source, whether it
-    is ground truth), ``notes``, ``path_versions`` (with each window's), ``figures`` (file
-    names), ``timing_s`` (errors, figures) and the items of ``info`` (e.g. ``run``).
+    table, those of ``windows`` and the command smoothness unless ``quiet``. The dict also
+    holds ``warnings``, ``state`` (source, whether it is ground truth), ``notes``,
+    ``path_versions`` (with each window's), ``figures`` (file names), ``timing_s`` (errors,
+    figures) and the items of ``info`` (e.g. ``run``).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -227,8 +256,7 @@ def analyze_run(run: RunData, out_dir: str | Path,
             print(f'warning: {warning}')
         if run.missing:
             print('missing topics: ' + ', '.join(run.missing))
-        print(markdown_table(metrics['errors']) if metrics['errors']
-              else 'no tracking errors (no reference path or no state samples)')
+        print(printed_tables(metrics, windows))
         print(f'wrote {out}/metrics.json, metrics.csv, metrics.md'
               + (f' and {len(figures)} figures' if figures else ''))
     return metrics

@@ -30,6 +30,7 @@ from adp_tracker.analysis.metrics import (
     is_lost,
     run_errors,
 )
+from adp_tracker.analysis.smoothness import headline_smoothness
 from adp_tracker.controllers import make_controller
 from adp_tracker.core.governor import safety_settings
 from adp_tracker.core.loop import ControlLoop, safety_values
@@ -181,7 +182,11 @@ class RunResult:
     run: RunData | None = None
 
     def row(self) -> dict[str, Any]:
-        """Flat row: the swept values, then the headline numbers."""
+        """Flat row: the swept values, then the headline numbers.
+
+        The cross-track and smoothness columns are of one window (``error_window``: during
+        slip when the run has slip, else the whole run); the others of the whole run.
+        """
         whole = self.metrics['errors']
         head = headline_errors(self.metrics)  # during slip when the run has slip, else whole
         done = self.metrics.get('completion', {})
@@ -204,6 +209,7 @@ class RunResult:
             'e_y_rmse_m': whole['e_y']['rmse'],
             'int_v2': effort.get('int_v2', math.nan),
             'int_steer_rate2': effort.get('int_steer_rate2', math.nan),
+            **headline_smoothness(self.metrics),
             'wall_s': round(self.wall_s, 3),
         }
 

@@ -21,6 +21,7 @@ import sys
 import time
 from typing import Any
 
+from adp_tracker.analysis.smoothness import smoothness_markdown
 from adp_tracker.runs.batch import robot_parameters
 from adp_tracker.runs.scenario import (
     Scenario,
@@ -218,7 +219,7 @@ def demo_summary(scenario: Scenario, metrics: dict[str, Any], end_s: float, bag:
 
     A divergence note, the error table of the slip window (of the whole run without slip;
     each row's unit u gives the columns' units), cross-track and heading per window, the
-    wall times and where the files are.
+    command smoothness per window, the wall times and where the files are.
     """
     demo = metrics.get('demo', {})
     windows = metrics['windows']
@@ -253,6 +254,10 @@ def demo_summary(scenario: Scenario, metrics: dict[str, Any], end_s: float, bag:
                          f'{_number(w["t1_s"])}] | {_number(100 * ct["rmse"])} | '
                          f'{_number(100 * ct["max_abs"])} | '
                          f'{_number(errors.get("heading", {}).get("rmse"))} |')
+    smooth = smoothness_markdown(windows, order)
+    if smooth:
+        lines.append(f'{scenario.name}: command smoothness (docs/analysis.md)')
+        lines.append(smooth)
     lines.append(f'{scenario.name}: {end_s:g} s of sim time in {demo.get("wall_s_run", 0.0):.1f}'
                  f' s wall (ROS run + recording), {demo.get("wall_s_total", 0.0):.1f} s with '
                  'analysis and figures')

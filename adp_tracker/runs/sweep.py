@@ -44,7 +44,9 @@ SEED_KEY = 'sim.noise_seed'
 SINGLE_THREAD_ENV = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
 #: result-row columns summarised per group (the rest are labels or bookkeeping)
 STAT_COLUMNS = ('lost', 'cross_track_rmse_m', 'cross_track_max_m',
-                'cross_track_iae_m_s', 'along_track_rmse_m', 'int_v2', 'int_steer_rate2')
+                'cross_track_iae_m_s', 'along_track_rmse_m', 'int_v2', 'int_steer_rate2',
+                'dv_step_p50_m_s', 'dv_step_p95_m_s', 'steer_rate_sign_changes_per_s',
+                'steer_rate_tv_rad_s2')
 
 
 @dataclass(frozen=True)
