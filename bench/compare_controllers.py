@@ -6,6 +6,9 @@ against the best controller and the MPC's step cost. Cross-track figures are mea
 the ground truth during slip; the step cost is timed by replaying each run's states through
 a fresh controller of the same configuration (the states the closed loop visited, ground
 truth instead of the noisy odometry, each step followed by the command the run applied).
+Each case also has a table of the commands' smoothness during slip (docs/analysis.md,
+"Command smoothness"): |Δv| per step, speed-command rate, steering-rate sign changes and
+total variation per second, the commanded and the robot's jerk.
 
     .venv/bin/python bench/compare_controllers.py [--seeds 0,1,2] [--quick] [--write-docs]
     (`make bench` runs it and puts the output into docs/benchmarks.md; --write-docs also
@@ -57,6 +60,16 @@ VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
 AMPLITUDES_M_S = (0.1, 0.3, 0.4, 0.45)
 KEYS = ['controller', 'ct_rmse_slip_cm', 'ct_max_slip_cm', 'at_rmse_slip_cm', 'int_v2_slip',
         'int_steer_rate2_slip', 'lost', 'step_p50_us', 'step_p99_us']
+#: (column, metrics.json smoothness key) of each case's smoothness table (during slip)
+SMOOTH = (('dv_p50_m_s', 'dv_step_p50_m_s'), ('dv_p95_m_s', 'dv_step_p95_m_s'),
+          ('v_rate_rms_m_s2', 'speed_rate_rms_m_s2'), ('v_rate_p95_m_s2', 'speed_rate_p95_m_s2'),
+          ('steer_flips_per_s', 'steer_rate_sign_changes_per_s'),
+          ('steer_tv_rad_s2', 'steer_rate_tv_rad_s2'), ('jerk_cmd_rms_m_s3', 'jerk_cmd_rms_m_s3'),
+          ('jerk_robot_rms_m_s3', 'jerk_robot_rms_m_s3'))
+SMOOTH_KEYS = ['controller', *(column for column, _ in SMOOTH), 'lost']
+#: columns hidden for a lost run (it stopped at the loss: its slip window is cut short)
+LOST_HIDDEN = ('ct_rmse_slip_cm', 'ct_max_slip_cm', 'at_rmse_slip_cm',
+               *(column for column, _ in SMOOTH))
 
 
 @dataclass(frozen=True)
@@ -106,12 +119,14 @@ def summary(metrics: dict[str, Any]) -> dict[str, float]:
     win = metrics['windows']
     slip = win.get('during_slip', win['whole'])
     effort = slip.get('effort', {})
+    smooth = slip.get('smoothness', {})
     return {
         'ct_rmse_slip_cm': 100 * slip['errors']['cross_track']['rmse'],
         'ct_max_slip_cm': 100 * slip['errors']['cross_track']['max_abs'],
         'at_rmse_slip_cm': 100 * slip['errors']['along_track']['rmse'],
         'int_v2_slip': effort.get('int_v2', math.nan),
         'int_steer_rate2_slip': effort.get('int_steer_rate2', math.nan),
+        **{column: smooth.get(key, math.nan) for column, key in SMOOTH},
     }
 
 
@@ -150,7 +165,7 @@ def run_case(base: Scenario, case: Case, seeds: list[int]) -> list[dict[str, Any
             if key != 'lost':
                 row[key] = float(np.mean([r[key] for r in per_seed]))
         if row['lost']:   # the errors of a run stopped when lost mean nothing
-            for key in ('ct_rmse_slip_cm', 'ct_max_slip_cm', 'at_rmse_slip_cm'):
+            for key in LOST_HIDDEN:
                 row[key] = 'lost'
         rows.append(row)
         print(f'  {case.name} {label}: {row["ct_rmse_slip_cm"]} cm, p99 '
@@ -162,7 +177,9 @@ def table(rows: list[dict[str, Any]], keys: list[str]) -> str:
     """Markdown table of ``rows`` with columns ``keys``."""
     def fmt(v: object) -> str:
         if isinstance(v, float):
-            return 'nan' if math.isnan(v) else f'{v:.3g}' if abs(v) >= 100 else f'{v:.2f}'
+            if math.isnan(v):
+                return 'nan'
+            return f'{v:.3g}' if abs(v) >= 100 or 0 < abs(v) < 0.1 else f'{v:.2f}'
         return str(v)
     lines = ['| ' + ' | '.join(keys) + ' |', '|' + '---|' * len(keys)]
     lines += ['| ' + ' | '.join(fmt(r.get(k, '')) for k in keys) + ' |' for r in rows]
@@ -234,7 +251,9 @@ def main() -> int:
         case_seeds = seeds if case.name == 'vineyard' else [0]
         results[case.name] = run_case(base, case, case_seeds)
         text += [f'### {case.name}: {case.title}; noise seeds {case_seeds}\n',
-                 table(results[case.name], KEYS), '']
+                 table(results[case.name], KEYS), '',
+                 f'{case.name}: command smoothness during slip\n',
+                 table(results[case.name], SMOOTH_KEYS), '']
     if len(results) > 1:
         sweep = [{'slip_m_s': a, **{r['controller']: r['ct_rmse_slip_cm']
                                     for r in results[name]}}
