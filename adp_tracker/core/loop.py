@@ -17,6 +17,15 @@
    integrates what was sent, not what it asked for) — here, and nowhere else;
 5. the step counts (:class:`LoopHealth`) the node's ``/diagnostics`` report.
 
+Paths (:mod:`adp_tracker.path.arrival`): one given ``from_arrival`` (the controller node: a path
+message without usable stamps) is timed from its arrival (the latest odometry's time, the
+robot's projection, the last command's speed; at the next step before any odometry); once the robot is more than ``catch_up_lag_m`` behind a path's
+schedule, its speed commands are capped at ``catch_up_ratio`` × the path's speed until the
+next path (with limits; ``clipped``), so a robot behind a schedule never races it. A path
+refused before it reaches the loop (:meth:`ControlLoop.refuse_path`, e.g. its frame cannot be
+transformed) leaves the loop with no path: a zero command with the refusal's status until the
+next path.
+
 :func:`safety_values` turns dotted controller settings, what the robot declares and
 ``unbounded_commands`` into the values :func:`~adp_tracker.core.governor.safety_settings` reads, so
 every runner builds the governor from a scenario exactly as the controller node does from its
@@ -26,6 +35,7 @@ parameters.
 from __future__ import annotations
 
 from collections.abc import Mapping
+import dataclasses
 from dataclasses import dataclass
 import math
 from typing import Any
@@ -46,6 +56,7 @@ from adp_tracker.core.statuses import (
     STATUSES,
 )
 from adp_tracker.core.vehicle import ActuatorLimits
+from adp_tracker.path.arrival import ArrivalTiming, catch_up_cap_m_s, time_from_arrival
 
 __all__ = ['TIME_JUMP_BACK_S', 'ControlLoop', 'LoopHealth', 'LoopStep', 'output_problem',
            'safety_values']
@@ -150,7 +161,8 @@ class ControlLoop:
 
     def __init__(self, controller: TrackingController, limits: ActuatorLimits | None,
                  check: gov.JumpCheck | None = None, *, period_s: float, wheelbase_m: float,
-                 time_jump_back_s: float = TIME_JUMP_BACK_S) -> None:
+                 time_jump_back_s: float = TIME_JUMP_BACK_S,
+                 timing: ArrivalTiming | None = None) -> None:
         if not (math.isfinite(period_s) and period_s > 0.0):
             raise ValueError(f'period_s: must be finite and > 0, got {period_s!r}')
         self.controller = controller
@@ -159,6 +171,19 @@ class ControlLoop:
         self.period_s = float(period_s)
         self.wheelbase_m = float(wheelbase_m)
         self.path: Any = None
+        #: the path as given (``path`` is it timed from its arrival when it had no stamps)
+        self.given_path: Any = None
+        #: ``path`` is ``given_path`` timed from its arrival
+        self.from_arrival = False
+        self.timing = timing if timing is not None else ArrivalTiming()
+        #: (status, reason) of the last path refused before the loop ('' status: none)
+        self.refusal = ('', '')
+        #: paths taken so far (the first and every replan)
+        self.n_paths = 0
+        self._arrival_pending = False
+        self._cap_m_s = math.inf
+        #: the robot fell behind the current path's schedule: speed capped (``_cap_m_s``)
+        self.catching_up = False
         self.health = LoopHealth()
         self.last_step_s: float | None = None
         self._weight_resets = 0
@@ -172,14 +197,40 @@ class ControlLoop:
         self.health.resets_reported = 0
         return self._track(self.path)
 
-    def set_path(self, path: Any) -> str:
-        """Track ``path``; '' when the controller took it, else why not (the old one kept)."""
+    def set_path(self, path: Any, *, from_arrival: bool = False) -> str:
+        """Track ``path``; '' when the controller took it, else why not (the old one kept).
+
+        ``from_arrival``: its schedule is timed from now (the latest odometry), or from the
+        next step when no odometry came yet (a path without usable stamps).
+        """
+        given = path
+        timed = from_arrival and path is not None
+        if timed and self.gate.last is not None:
+            t, x, y, theta = self.gate.last
+            path = self._arrival(path, t, x, y, theta)
         problem = self._track(path)
         if problem:
             self._track(self.path)
-        else:
-            self.path = path
-        return problem
+            return problem
+        self.path, self.given_path, self.refusal = path, given, ('', '')
+        self.from_arrival = timed
+        self._arrival_pending = timed and self.gate.last is None
+        self._cap_m_s = catch_up_cap_m_s(given, self.timing) if given is not None else math.inf
+        self.catching_up = False
+        self.n_paths += 1
+        return ''
+
+    def refuse_path(self, status: str, why: str) -> None:
+        """A path refused before it got here: no path (a zero command with ``status``)."""
+        self.path = self.given_path = None
+        self.from_arrival = False
+        self.refusal = (status, why)
+        self._arrival_pending = False
+
+    def _arrival(self, given: Any, t_s: float, x_m: float, y_m: float, theta_rad: float) -> Any:
+        """``given`` timed from ``t_s`` at the robot's projection and the last speed command."""
+        s0 = given.project(x_m, y_m, theta_rad).s_m
+        return time_from_arrival(given, t_s, s0, self.governor.last_speed_m_s, self.timing)
 
     def _track(self, path: Any) -> str:
         if path is None:
@@ -198,6 +249,9 @@ class ControlLoop:
         except Exception:  # noqa: BLE001 (a plugin's bug must not stop the loop)
             self.health.faults += 1
         self._track(self.path)
+        # a path timed from its arrival: timed again from the restarted clock
+        self._arrival_pending = self.path is not None and self.from_arrival
+        self.catching_up = False
 
     # -- one step ---------------------------------------------------------------------------
     def offer(self, t_s: float, x_m: float, y_m: float, theta_rad: float) -> str:
@@ -229,7 +283,14 @@ class ControlLoop:
         of a recorded run): it is what the controller is told.
         """
         if self.path is None:
+            if self.refusal[0]:
+                return self.hold(*self.refusal)
             return self.hold(STATUS_NO_PATH, 'no reference path yet: commanding zero')
+        if self._arrival_pending:
+            self._arrival_pending = False
+            timed = self._arrival(self.given_path, t_s, float(q[0]), float(q[1]), float(q[2]))
+            if not self._track(timed):
+                self.path = timed
         clock = t_s if clock_s is None else clock_s
         last = self.last_step_s
         if last is not None and clock <= last:
@@ -246,7 +307,16 @@ class ControlLoop:
             return self._fault(f'unusable controller output: {problem}')
         self.last_step_s = clock
         hold_s = dt if clock_s is None and 0.0 < dt <= 1.0 else self.period_s
-        cmd = self.governor.govern(out.speed_m_s, out.steer_rate_rad_s, float(q[3]), hold_s)
+        speed = out.speed_m_s
+        if not self.catching_up and self.governor.limits is not None:
+            lag = -float(out.errors[5])    # along-track error: negative = behind
+            self.catching_up = lag > self.timing.catch_up_lag_m
+        capped = self.catching_up and speed > self._cap_m_s
+        if capped:   # behind the schedule: catch up at most at the ratio
+            speed = self._cap_m_s
+        cmd = self.governor.govern(speed, out.steer_rate_rad_s, float(q[3]), hold_s)
+        if capped:
+            cmd = dataclasses.replace(cmd, clipped=('catch_up', *cmd.clipped))
         status, message = out.status, ''
         if cmd.limited:
             if status in (STATUS_TRACKING, STATUS_SATURATED):

@@ -4,8 +4,9 @@ A status is a plain string (the ``controller_status`` topic carries it as it is)
 controllers' own (``tracking`` … ``blocked``), the MPC's solver fallback, and what the control
 loop adds around any controller — ``clipped`` (the governor limited the command),
 ``odometry_jump`` (implausible odometry rejected), ``stale_odometry`` / ``no_path`` (nothing to
-act on) and ``controller_fault`` (the controller raised or returned an unusable output). The
-loop answers every fault with a zero command. ROS-free, numpy-free.
+act on), ``path_frame_unavailable`` (a path whose frame could not be transformed: refused) and
+``controller_fault`` (the controller raised or returned an unusable output). The loop answers
+every fault with a zero command. ROS-free, numpy-free.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import Final
 
 __all__ = ['FAULT_STATUSES', 'HOLD_STATUSES', 'STATUSES', 'STATUS_APPROACHING',
            'STATUS_BLOCKED', 'STATUS_CLIPPED', 'STATUS_CONTROLLER_FAULT', 'STATUS_FINISHED',
-           'STATUS_NO_PATH', 'STATUS_ODOMETRY_JUMP', 'STATUS_SATURATED',
+           'STATUS_NO_PATH', 'STATUS_ODOMETRY_JUMP', 'STATUS_PATH_FRAME', 'STATUS_SATURATED',
            'STATUS_SOLVER_FALLBACK', 'STATUS_STALE_ODOMETRY', 'STATUS_TRACKING']
 
 STATUS_TRACKING: Final = 'tracking'
@@ -31,6 +32,9 @@ STATUS_BLOCKED: Final = 'blocked'
 STATUS_SOLVER_FALLBACK: Final = 'solver_fallback'
 #: no reference path yet: zero command
 STATUS_NO_PATH: Final = 'no_path'
+#: the last reference path came in a frame that could not be transformed into the odometry's
+#: (no tf2_ros, or no transform): refused, the loop has no path: zero command
+STATUS_PATH_FRAME: Final = 'path_frame_unavailable'
 #: no fresh odometry (or the controller refused its input): zero command
 STATUS_STALE_ODOMETRY: Final = 'stale_odometry'
 #: the command governor limited the command beyond the controller's own limits
@@ -44,9 +48,10 @@ STATUS_CONTROLLER_FAULT: Final = 'controller_fault'
 STATUSES: Final = (STATUS_TRACKING, STATUS_SATURATED, STATUS_APPROACHING, STATUS_FINISHED,
                    STATUS_BLOCKED, STATUS_SOLVER_FALLBACK, STATUS_NO_PATH,
                    STATUS_STALE_ODOMETRY, STATUS_CLIPPED, STATUS_ODOMETRY_JUMP,
-                   STATUS_CONTROLLER_FAULT)
+                   STATUS_CONTROLLER_FAULT, STATUS_PATH_FRAME)
 #: the statuses that report a fault (the robot cannot follow the path)
-FAULT_STATUSES: Final = (STATUS_BLOCKED, STATUS_ODOMETRY_JUMP, STATUS_CONTROLLER_FAULT)
+FAULT_STATUSES: Final = (STATUS_BLOCKED, STATUS_ODOMETRY_JUMP, STATUS_CONTROLLER_FAULT,
+                         STATUS_PATH_FRAME)
 #: the statuses the loop answers with a zero command whatever the controller would say
 HOLD_STATUSES: Final = (STATUS_NO_PATH, STATUS_STALE_ODOMETRY, STATUS_ODOMETRY_JUMP,
-                        STATUS_CONTROLLER_FAULT)
+                        STATUS_CONTROLLER_FAULT, STATUS_PATH_FRAME)

@@ -21,22 +21,23 @@ the same): every command is finite and within ``model.limits.*`` and
 limited) unless ``unbounded_commands`` (the literal ``paper_adp``); odometry jumps give
 ``odometry_jump``, a controller that raises or returns an unusable output
 ``controller_fault``, both with a zero command; odometry stale on the node clock or in wall
-time gives ``stale_odometry`` and a zero command (the node's watch); other frames than
-``frame_id`` are warned once and counted. The reference
-is decoded and built in a worker thread (the old one tracked meanwhile; the swap is atomic).
+time gives ``stale_odometry`` and a zero command (the node's watch); odometry in another
+frame than ``frame_id`` is warned once and counted. The reference path
+(:mod:`.controller_paths`: VOLATILE and latched publishers, each path once; another frame
+through TF or refused) is decoded and built in a worker thread (the old one tracked meanwhile;
+the swap is atomic); one without usable stamps is timed from its arrival (the loop's).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-import gc
 import math
 import sys
 import threading
 import time
 from typing import Any
 
-from nav_msgs.msg import Odometry, Path
+from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -72,11 +73,12 @@ from adp_tracker.nodes.controller_params import (
     command_message_class,
     plugin_params,
 )
+from adp_tracker.nodes.controller_paths import PathIntake
 from adp_tracker.nodes.controller_services import CriticServices
-from adp_tracker.path import ReferencePath, path_from_arrays
+from adp_tracker.path import ArrivalTiming, ReferencePath
 from adp_tracker.ros.commands import COMMAND_TOPICS, build_command
 from adp_tracker.ros.diagnostics import DiagnosticsPublisher, Status
-from adp_tracker.ros.messages import labelled_array, path_arrays_from_cdr
+from adp_tracker.ros.messages import labelled_array
 from adp_tracker.ros.msgconv import quaternion_to_yaw, stamp_to_s
 from adp_tracker.ros.param_overrides import warn_unknown_parameters
 from adp_tracker.ros.params import declare_params, on_set_validator
@@ -96,7 +98,7 @@ def _finite(values: object) -> bool:
     return bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
 
 
-class ControllerNode(CriticServices, Node):
+class ControllerNode(CriticServices, PathIntake, Node):
     """Runs a :class:`TrackingController` (critic ADP by default) against the reference.
 
     ``loop`` (:class:`~adp_tracker.core.loop.ControlLoop`) is the odometry gate, the controller,
@@ -120,7 +122,8 @@ class ControllerNode(CriticServices, Node):
         self.loop = ControlLoop(make_controller(self.config), limits, check,
                                 period_s=1.0 / self._values['control_rate_hz'],
                                 wheelbase_m=self.config.model.wheelbase_m,
-                                time_jump_back_s=TIME_JUMP_BACK_S)
+                                time_jump_back_s=TIME_JUMP_BACK_S,
+                                timing=self._timing(self._values))
         self._lock = threading.RLock()  # the controller and its path: steps vs path swaps
         self._log = ThrottledLog(self.get_logger())
         self._odom_wall: float | None = None  # wall time of the last finite odometry
@@ -157,7 +160,7 @@ class ControllerNode(CriticServices, Node):
         sub(Odometry, itf.TOPIC_ODOM, self._on_odom, RELIABLE_QOS)
         sub(JointState, itf.TOPIC_JOINT_STATES, self._on_joint, RELIABLE_QOS)
         # serialized: decoded and built in the worker, never on the control loop's thread
-        sub(Path, itf.TOPIC_REFERENCE_PATH, self._on_path, LATCHED_QOS, raw=True)
+        self._setup_paths()
         self.create_service(Trigger, '~/reset_critic', self._on_reset)
         self.create_service(SetBool, '~/set_adaptation', self._on_set_adaptation)
         self._timer = self.create_timer(1.0 / self._values['control_rate_hz'], self._on_timer) \
@@ -204,6 +207,11 @@ class ControllerNode(CriticServices, Node):
         super().destroy_node()
 
     # -- parameters -------------------------------------------------------------------------
+    @staticmethod
+    def _timing(values: Mapping[str, Any]) -> ArrivalTiming:
+        return ArrivalTiming(values['arrival_accel_m_s2'], values['arrival_lateral_accel_m_s2'],
+                             values['catch_up_ratio'], values['catch_up_lag_m'])
+
     def _make_config(self, values: Mapping[str, object]) -> ControllerConfig:
         names = [*PARAMETER_SPECS, *(p.name for p in self._plugin_params)]
         return ControllerConfig.from_mapping({name: values[name] for name in names})
@@ -217,6 +225,7 @@ class ControllerNode(CriticServices, Node):
             raise ValueError('controller: a plugin declares parameters of its own: switching '
                              'to or from one needs a restart of the node')
         self._make_config(values)
+        self._timing(values)
         gov.safety_settings(values)
 
     def _after_set(self, changes: list[Parameter]) -> None:
@@ -228,6 +237,7 @@ class ControllerNode(CriticServices, Node):
             limits, self.loop.gate.check = gov.safety_settings(self._values)
             self.loop.governor.set_limits(limits)
             self.loop.wheelbase_m = config.model.wheelbase_m
+            self.loop.timing = self._timing(self._values)
             self.frames.expected = self._values['frame_id']
             if config != self.config:
                 self.config = config
@@ -244,24 +254,6 @@ class ControllerNode(CriticServices, Node):
             self.get_logger().warning(
                 f'{topic} in frame {frame_id!r}, expected {self.frames.expected!r}: used as if '
                 'it were (warned once per frame; counted)')
-
-    def _on_path(self, data: bytes) -> None:
-        self.received[itf.TOPIC_REFERENCE_PATH] += 1
-        self.path_worker.submit(data)
-
-    def _build_path(self, data: bytes) -> None:
-        """Worker: decode, build, swap in atomically (an exception: logged, the old path kept)."""
-        frame_id, arrays = path_arrays_from_cdr(data)
-        path = path_from_arrays(arrays, wheelbase_m=self.config.model.wheelbase_m,
-                                speed_m_s=self._values['reference_speed_m_s'])
-        gc.freeze()  # its ~10^5 long-lived objects out of the cyclic GC: no later stall
-        with self._lock:
-            self._check_frame(itf.TOPIC_REFERENCE_PATH, frame_id)
-            if problem := self.loop.set_path(path):  # refused: the old one kept
-                self._log('error', 'set_path', problem)
-                return
-        self.get_logger().info(f'reference: {path.length_m:.2f} m, t = {path.t_start_s:.2f} .. '
-                               f'{path.t_end_s:.2f} s ({arrays["x_m"].size} poses)')
 
     def _on_joint(self, msg: JointState) -> None:
         self.received[itf.TOPIC_JOINT_STATES] += 1
@@ -416,7 +408,8 @@ class ControllerNode(CriticServices, Node):
                     'odometry_jumps_rejected': self.gate.n_rejected,
                     'odometry_rejected_why': self.gate.rejected,
                     'wrong_frame_messages': sum(self.frames.counts.values()),
-                    'has_path': self.path is not None})]
+                    'has_path': self.path is not None,
+                    **{f'paths_{key}': n for key, n in self.path_counts.items()}})]
 
 
 def main(args: list[str] | None = None) -> None:

@@ -21,6 +21,7 @@ from adp_tracker.core.statuses import (
     STATUS_CONTROLLER_FAULT,
     STATUS_NO_PATH,
     STATUS_ODOMETRY_JUMP,
+    STATUS_PATH_FRAME,
     STATUS_STALE_ODOMETRY,
 )
 from adp_tracker.ros.diagnostics import ERROR, OK, WARN, Status, ValueLike
@@ -29,7 +30,7 @@ __all__ = ['ERROR_STATUSES', 'WARN_STATUSES', 'ControllerHealth']
 
 #: controller statuses reported as ERROR / WARN on /diagnostics
 ERROR_STATUSES: Final = frozenset((STATUS_BLOCKED, STATUS_ODOMETRY_JUMP,
-                                   STATUS_CONTROLLER_FAULT))
+                                   STATUS_CONTROLLER_FAULT, STATUS_PATH_FRAME))
 WARN_STATUSES: Final = frozenset((STATUS_STALE_ODOMETRY, STATUS_NO_PATH))
 
 

@@ -45,8 +45,16 @@ NODE_PARAMS = (
           choices=COMMAND_TYPES, read_only=True),
     Param('odom_timeout_s', 0.5, 'odometry older than this on the node clock is stale: '
           'zero command', 0.001, 60.0, unit='s'),
-    Param('reference_speed_m_s', 0.5, 'speed profile for an unstamped reference path', 0.01,
-          10.0, unit='m/s'),
+    Param('reference_speed_m_s', 0.5, 'speed of a reference path without usable stamps (all '
+          'zero or all equal), timed from its arrival', 0.01, 10.0, unit='m/s'),
+    Param('arrival_accel_m_s2', 0.25, 'acceleration of the speed profile of a path timed from '
+          'its arrival (start, curves, the stop at its end)', 0.01, 10.0, unit='m/s^2'),
+    Param('arrival_lateral_accel_m_s2', 0.5, 'a path timed from its arrival is at most '
+          'sqrt(this / |curvature|) fast in curves', 0.01, 10.0, unit='m/s^2'),
+    Param('catch_up_ratio', 1.2, 'behind a schedule by more than catch_up_lag_m, the speed '
+          'command is capped at this times the path speed (until the next path)', 1.0, 10.0),
+    Param('catch_up_lag_m', 2.0, 'how far behind a path schedule the robot has to be for the '
+          'catch-up cap (catch_up_ratio) to apply', 0.0, 1000.0, unit='m'),
     Param('diagnostics_period_s', 1.0, 'wall time between /diagnostics arrays (0 = none)',
           0.0, 60.0, unit='s', read_only=True),
 ) + tuple(Param(p.name, p.default, p.description, p.min_value, p.max_value,

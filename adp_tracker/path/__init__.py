@@ -21,6 +21,12 @@ rounded), :mod:`.geometry`, :mod:`.profiles`.
 
 from __future__ import annotations
 
+from adp_tracker.path.arrival import (
+    ArrivalTiming,
+    catch_up_cap_m_s,
+    path_speed_m_s,
+    time_from_arrival,
+)
 from adp_tracker.path.errors import PathError
 from adp_tracker.path.feasibility import check_feasible, infeasible_warning
 from adp_tracker.path.feasible import feasible_path, first_infeasible_s, infeasible_runs
@@ -38,6 +44,7 @@ from adp_tracker.path.vineyard import VineyardConfig, vineyard_path
 from adp_tracker.path.waypoints import load_waypoints
 
 __all__ = [
+    'ArrivalTiming',
     'DUPLICATE_TOL_M',
     'MAX_COORDINATE_M',
     'WINDOW_AHEAD_M',
@@ -47,6 +54,7 @@ __all__ = [
     'ReferencePath',
     'ReferenceSample',
     'VineyardConfig',
+    'catch_up_cap_m_s',
     'check_feasible',
     'feasible_path',
     'first_infeasible_s',
@@ -55,6 +63,8 @@ __all__ = [
     'load_waypoints',
     'path_from_arrays',
     'path_is_stamped',
+    'path_speed_m_s',
+    'time_from_arrival',
     'tracking_errors',
     'vineyard_path',
     # compatibility only: import it from adp_tracker.core.angles (control.py still imports it here)

@@ -29,8 +29,13 @@ FloatArray = NDArray[np.float64]
 
 
 def path_is_stamped(t_s: ArrayLike) -> bool:
-    """True when the poses carry stamps (any non-zero), i.e. the path defines q_d(t)."""
-    return bool(np.any(np.asarray(t_s) != 0.0))
+    """True when the stamps define q_d(t): they are not all equal.
+
+    All zero (no stamps) or all equal (Nav2 stamps every pose with the plan time) say where
+    to drive, not when: such a path is timed from its arrival (:mod:`adp_tracker.path.arrival`).
+    """
+    t = np.asarray(t_s, dtype=float).ravel()
+    return bool(t.size > 1 and np.any(t != t[0]))
 
 
 @dataclass(frozen=True)
