@@ -19,12 +19,12 @@
 
 Paths (:mod:`adp_tracker.path.arrival`): one given ``from_arrival`` (the controller node: a path
 message without usable stamps) is timed from its arrival (the latest odometry's time, the
-robot's projection, the last command's speed; at the next step before any odometry); once the robot is more than ``catch_up_lag_m`` behind a path's
-schedule, its speed commands are capped at ``catch_up_ratio`` × the path's speed until the
-next path (with limits; ``clipped``), so a robot behind a schedule never races it. A path
-refused before it reaches the loop (:meth:`ControlLoop.refuse_path`, e.g. its frame cannot be
-transformed) leaves the loop with no path: a zero command with the refusal's status until the
-next path.
+robot's projection, the last command's speed; at the next step before any odometry). Once
+the robot is more than ``catch_up_lag_m`` behind a path's schedule, its speed commands are
+capped at ``catch_up_ratio`` × the path's speed until the next path (with limits;
+``clipped``), so a robot behind a schedule never races it. A path refused before it reaches
+the loop (:meth:`ControlLoop.refuse_path`, e.g. its frame cannot be transformed) leaves the
+loop with no path: a zero command with the refusal's status until the next path.
 
 :func:`safety_values` turns dotted controller settings, what the robot declares and
 ``unbounded_commands`` into the values :func:`~adp_tracker.core.governor.safety_settings` reads, so

@@ -1,0 +1,264 @@
+"""Paths as planners send them: QoS, de-duplication, frames, timing from arrival, replans.
+
+Nodes in-process (a lockstep simulator, the controller, a probe publishing the paths) and the
+pure loop. The planner case: at t = 30 s on the vineyard a nav_msgs/Path in odom without
+usable stamps (all zero, or all at the plan time as Nav2 stamps them), starting at the robot:
+a 15 m line, a 90° turn of 3 m radius, a 5 m line, to be driven at 0.5 m/s.
+"""
+
+import math
+
+from conftest import Probe, make_loop, spin_until
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry, Path
+import numpy as np
+import pytest
+
+from adp_tracker.controllers import ControllerConfig, make_controller
+from adp_tracker.core.governor import DEFAULT_COMMAND_LIMITS, JumpCheck
+from adp_tracker.core.loop import ControlLoop
+from adp_tracker.core.statuses import HOLD_STATUSES, STATUS_PATH_FRAME, STATUSES
+from adp_tracker.nodes.controller_paths import PATH_QOS_LATCHED, PATH_QOS_VOLATILE
+from adp_tracker.path import (
+    ArrivalTiming,
+    VineyardConfig,
+    path_from_arrays,
+    path_is_stamped,
+    time_from_arrival,
+    vineyard_path,
+)
+from adp_tracker.path.frames import transform_arrays
+from adp_tracker.ros.msgconv import s_to_sec_nanosec, stamp_to_s, yaw_to_quaternion
+from adp_tracker.ros.qos import RELIABLE_QOS
+
+PLAN_AT_S = 30.0
+SPEED_M_S = 0.5
+
+
+def planner_arrays(x0, y0, th0, spacing_m=0.05):
+    """15 m line, 90° left turn of radius 3 m, 5 m line from (x0, y0) heading th0."""
+    pts = []
+    for s in np.arange(0.0, 15.0, spacing_m):
+        pts.append((x0 + s * math.cos(th0), y0 + s * math.sin(th0), th0))
+    xa, ya = x0 + 15.0 * math.cos(th0), y0 + 15.0 * math.sin(th0)
+    cx, cy = xa - 3.0 * math.sin(th0), ya + 3.0 * math.cos(th0)
+    for a in np.arange(0.0, math.pi / 2, spacing_m / 3.0):
+        th = th0 + a
+        pts.append((cx + 3.0 * math.sin(th), cy - 3.0 * math.cos(th), th))
+    th1 = th0 + math.pi / 2
+    xb, yb = cx + 3.0 * math.sin(th1), cy - 3.0 * math.cos(th1)
+    for s in np.arange(0.0, 5.0 + 1e-9, spacing_m):
+        pts.append((xb + s * math.cos(th1), yb + s * math.sin(th1), th1))
+    arr = np.array(pts)
+    return {'x_m': arr[:, 0], 'y_m': arr[:, 1], 'yaw_rad': arr[:, 2],
+            't_s': np.zeros(len(arr))}
+
+
+def message(arrays, frame='odom', stamp_s=0.0, pose_stamps='zero'):
+    """A nav_msgs/Path; ``pose_stamps`` 'zero', 'plan' (all = stamp_s) or 'given'."""
+    msg = Path()
+    msg.header.frame_id = frame
+    msg.header.stamp.sec, msg.header.stamp.nanosec = s_to_sec_nanosec(stamp_s)
+    for i in range(len(arrays['x_m'])):
+        pose = PoseStamped()
+        pose.header.frame_id = frame
+        t = {'zero': 0.0, 'plan': stamp_s}.get(pose_stamps, float(arrays['t_s'][i]))
+        pose.header.stamp.sec, pose.header.stamp.nanosec = s_to_sec_nanosec(t)
+        pose.pose.position.x = float(arrays['x_m'][i])
+        pose.pose.position.y = float(arrays['y_m'][i])
+        _, _, pose.pose.orientation.z, pose.pose.orientation.w = yaw_to_quaternion(
+            float(arrays['yaw_rad'][i]))
+        msg.poses.append(pose)
+    return msg
+
+
+# -- pure -------------------------------------------------------------------------------------
+def test_stamps_all_equal_count_as_unstamped_and_build():
+    arrays = planner_arrays(0.0, 0.0, 0.0)
+    assert not path_is_stamped(arrays['t_s'])
+    arrays['t_s'] = np.full(len(arrays['x_m']), 32.6)   # Nav2: every pose at the plan time
+    assert not path_is_stamped(arrays['t_s'])
+    path = path_from_arrays(arrays)    # was: "same stamp ... (infinite speed)"
+    assert not path.stamped and path.length_m == pytest.approx(15.0 + 1.5 * math.pi + 5.0,
+                                                               abs=0.01)
+    assert path_is_stamped(np.array([0.0, 0.0, 1.0]))
+
+
+def test_time_from_arrival_profile():
+    path = path_from_arrays(planner_arrays(0.0, 0.0, 0.0))
+    timing = ArrivalTiming(accel_m_s2=0.25, lateral_accel_m_s2=0.5)
+    timed = time_from_arrival(path, 30.0, 1.0, 0.2, timing)
+    assert timed.t_start_s == 30.0 and timed.sample(30.0).s_m == pytest.approx(1.0)
+    assert timed.sample(30.0).speed_m_s == pytest.approx(0.2)
+    speeds = np.array([timed.sample(t).speed_m_s for t in np.arange(30.0, timed.t_end_s, 0.02)])
+    assert speeds.max() == pytest.approx(SPEED_M_S, abs=1e-9)
+    assert np.all(np.abs(np.diff(speeds)) <= 0.25 * 0.02 + 1e-9)   # acceleration limit
+    assert timed.sample(timed.t_end_s - 0.02).speed_m_s < 0.01      # stops at the end
+    # 3 m radius at 0.5 m/s is 0.083 m/s² lateral: a tighter limit slows the turn
+    slow = time_from_arrival(path, 0.0, 0.0, 0.0, ArrivalTiming(lateral_accel_m_s2=0.03))
+    s_turn = 15.0 + 0.75 * math.pi
+    assert slow.sample(slow.sample_s(s_turn).t_s).speed_m_s == pytest.approx(0.3, abs=1e-3)
+
+
+def test_frames_transform_and_new_status_is_a_hold():
+    moved = transform_arrays({'x_m': np.array([1.0]), 'y_m': np.array([0.0]),
+                              'yaw_rad': np.array([0.0])}, 2.0, 0.0, math.pi / 2)
+    assert moved['x_m'][0] == pytest.approx(2.0) and moved['y_m'][0] == pytest.approx(1.0)
+    assert moved['yaw_rad'][0] == pytest.approx(math.pi / 2)
+    assert STATUS_PATH_FRAME in STATUSES and STATUS_PATH_FRAME in HOLD_STATUSES
+
+
+def _loop():
+    return ControlLoop(make_controller(ControllerConfig()), DEFAULT_COMMAND_LIMITS, JumpCheck(),
+                       period_s=0.02, wheelbase_m=0.8)
+
+
+def test_loop_times_a_path_from_arrival_and_refuses_with_the_status():
+    loop = _loop()
+    path = path_from_arrays(planner_arrays(0.0, 0.0, 0.0))
+    loop.offer(40.0, 0.0, 0.0, 0.0)
+    assert loop.set_path(path, from_arrival=True) == ''
+    assert loop.path.t_start_s == 40.0 and loop.path is not path    # from now, not t = 0
+    step = loop.step(40.02, np.array([0.0, 0.0, 0.0, 0.0]))
+    assert step.speed_m_s < 0.1                                     # no race to catch up
+    loop.refuse_path(STATUS_PATH_FRAME, 'frame map: no transform')
+    step = loop.step(40.04, np.array([0.0, 0.0, 0.0, 0.0]))
+    assert step.held and step.status == STATUS_PATH_FRAME and step.speed_m_s == 0.0
+    assert loop.path is None
+
+
+def test_batch_restarted_mid_run_never_races_the_schedule():
+    """A controller that starts 15 m behind the stamped vineyard's schedule (restarted)."""
+    path = vineyard_path(VineyardConfig(n_rows=2))
+    loop = _loop()
+    assert loop.set_path(path) == ''
+    q = np.array([0.0, 2.0, math.pi / 2, 0.0])
+    speeds = []
+    for k in range(1500):
+        t = 34.0 + 0.02 * k
+        step = loop.step_measured(t, q)
+        v, rate = step.speed_m_s, step.steer_rate_rad_s
+        q = q + 0.02 * np.array([v * math.cos(q[2]), v * math.sin(q[2]),
+                                 v * math.tan(q[3]) / 0.8, rate])
+        speeds.append(v)
+    assert loop.catching_up
+    assert max(speeds) <= 1.2 * SPEED_M_S + 1e-9
+    assert max(speeds) > 1.1 * SPEED_M_S       # it does catch up, at the bounded ratio
+
+
+# -- nodes ------------------------------------------------------------------------------------
+def _truth_recorder(probe):
+    truth = []
+    probe.node.create_subscription(Odometry, 'ground_truth/odom', truth.append, RELIABLE_QOS)
+    return truth
+
+
+def test_volatile_and_latched_publishers_each_path_once(ros_context, executor):
+    probe = Probe(ros_context, executor)
+    volatile = probe.node.create_publisher(Path, 'reference_path', PATH_QOS_VOLATILE)
+    latched = probe.node.create_publisher(Path, 'reference_path', PATH_QOS_LATCHED)
+    first = message(planner_arrays(0.0, 0.0, math.pi / 2))
+    latched.publish(first)                      # latched before the controller exists
+    sim, controller = make_loop(ros_context, executor)
+    assert spin_until(executor, lambda: controller.path is not None, 10.0)
+    assert spin_until(executor, lambda: volatile.get_subscription_count() >= 1, 10.0)
+    assert controller.path_counts['taken'] == 1
+    latched.publish(first)                     # the same message again: not a second path
+    second = message(planner_arrays(0.0, 1.0, math.pi / 2), stamp_s=1.0)
+    volatile.publish(second)                   # Nav2's /plan QoS
+    assert spin_until(executor, lambda: controller.path_counts['taken'] == 2, 10.0)
+    assert spin_until(executor, lambda: controller.path_counts['duplicates'] >= 1, 5.0)
+    assert controller.path_counts['replans'] == 1
+    assert controller.path.geometry.eval(0.0)[1] == pytest.approx(1.0)
+
+
+def test_path_in_another_frame_is_refused_without_tf2(ros_context, executor):
+    probe = Probe(ros_context, executor)
+    sim, controller = make_loop(ros_context, executor)
+    if controller._tf_buffer is not None:
+        pytest.skip('tf2_ros is installed: the path would be transformed')
+    probe.path_pub.publish(message(planner_arrays(0.0, 0.0, math.pi / 2), frame='map'))
+    assert spin_until(executor, lambda: controller.path_counts['refused'] == 1, 10.0)
+    assert spin_until(executor, lambda: STATUS_PATH_FRAME in probe.status and
+                      len(probe.cmd) > 20, 20.0)
+    assert controller.path is None
+    assert all(c.linear.x == 0.0 for c in probe.cmd)
+    assert sim.sim.state[1] == pytest.approx(0.0)
+    assert 'tf2_ros is not installed' in controller.loop.refusal[1]
+
+
+class _FakeTransform:
+    def __init__(self, x, y):
+        from geometry_msgs.msg import TransformStamped
+        self.msg = TransformStamped()
+        self.msg.transform.translation.x, self.msg.transform.translation.y = x, y
+        self.msg.transform.rotation.w = 1.0
+
+
+class _FakeBuffer:
+    """tf2_ros.Buffer's lookup_transform(target, source, time) for map -> odom."""
+
+    offset = (2.0, 0.0)
+
+    def lookup_transform(self, target, source, _time):
+        assert (target, source) == ('odom', 'map')
+        return _FakeTransform(*self.offset).msg
+
+
+def test_path_in_another_frame_goes_through_tf(ros_context, executor):
+    """Against tf2_ros's public API (a stand-in Buffer: tf2_ros is not installed here)."""
+    probe = Probe(ros_context, executor)
+    sim, controller = make_loop(ros_context, executor)
+    controller._tf2, controller._tf_buffer = object(), _FakeBuffer()
+    arrays = planner_arrays(-2.0, 0.0, math.pi / 2)   # in map: the robot's start in odom
+    probe.path_pub.publish(message(arrays, frame='map'))
+    assert spin_until(executor, lambda: controller.path is not None, 10.0)
+    x, y, _, _ = controller.path.point_s(0.0)
+    assert (x, y) == (pytest.approx(0.0), pytest.approx(0.0))
+    _FakeBuffer.offset = (2.5, 0.0)       # map -> odom moved: the path follows
+    try:
+        controller._check_transform()
+        assert spin_until(executor, lambda: controller.path.point_s(0.0)[0] ==
+                          pytest.approx(0.5), 10.0)
+    finally:
+        _FakeBuffer.offset = (2.0, 0.0)
+
+
+def _distance_to(arrays, x, y):
+    return float(np.min(np.hypot(arrays['x_m'] - x, arrays['y_m'] - y)))
+
+
+@pytest.mark.parametrize('pose_stamps,qos', [('zero', 'latched'), ('plan', 'volatile')])
+def test_planner_path_at_30_s_is_driven_at_its_speed(ros_context, executor, pose_stamps, qos):
+    probe = Probe(ros_context, executor, n_rows=5)
+    truth = _truth_recorder(probe)
+    pub = probe.path_pub if qos == 'latched' else probe.node.create_publisher(
+        Path, 'reference_path', PATH_QOS_VOLATILE)
+    sim, controller = make_loop(ros_context, executor)
+    assert spin_until(executor, lambda: controller.path is not None, 10.0)
+    assert spin_until(executor, lambda: sim.sim.t_s >= PLAN_AT_S, timeout_s=120.0)
+    x0, y0, th0, _ = sim.sim.state
+    arrays = planner_arrays(x0, y0, th0)
+    n_status = len(probe.status)
+    pub.publish(message(arrays, stamp_s=sim.sim.t_s, pose_stamps=pose_stamps))
+    t_plan = sim.sim.t_s
+    assert spin_until(executor, lambda: controller.path_counts['replans'] == 1, 20.0)
+    assert spin_until(executor, lambda: 'finished' in probe.status[n_status:] or
+                      sim.sim.t_s > t_plan + 90.0, timeout_s=300.0)
+    t_done = sim.sim.t_s
+    assert spin_until(executor, lambda: sim.sim.t_s > t_done + 3.0, timeout_s=60.0)
+    t = np.array([stamp_to_s(m.header.stamp) for m in truth])
+    xy = np.array([(m.pose.pose.position.x, m.pose.pose.position.y) for m in truth])
+    v = np.array([m.twist.twist.linear.x for m in truth])
+    after = t >= t_plan + 6.0
+    dist = np.array([_distance_to(arrays, x, y) for x, y in xy[after]])
+    path = controller.loop.given_path
+    s_line = [path.project(x, y).s_m for x, y in xy[after]]
+    on_straight = np.array([(3.0 < s < 14.0) or (21.0 < s < 23.0) for s in s_line])
+    print(f'planner case ({pose_stamps}, {qos}): speed on the straights '
+          f'{v[after][on_straight].min():.3f}..{v[after][on_straight].max():.3f} m/s, '
+          f'distance RMS {math.sqrt(np.mean(dist ** 2)) * 100:.2f} cm, '
+          f'max {dist.max() * 100:.2f} cm, statuses {probe.status[n_status:]}')
+    assert np.all(np.abs(v[after][on_straight] - SPEED_M_S) <= 0.05)
+    assert math.sqrt(np.mean(dist ** 2)) <= 0.03 and dist.max() <= 0.12
+    assert probe.status[n_status:].count('finished') == 1 and probe.status[-1] == 'finished'
