@@ -27,6 +27,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <!-- optional at runtime (imported where available; not on PyPI), part of any ROS install -->
   <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>tf2_ros</exec_depend>
   <exec_depend>ackermann_msgs</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

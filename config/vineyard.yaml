@@ -3,7 +3,7 @@
 # `make demo` runs it; the nodes' parameter defaults are these values.
 scenario:
   name: vineyard
-  duration_s: 140.0
+  duration_s: 170.0           # the schedule ends at 162.8 s: long enough to finish the path
   control_rate_hz: 50.0
   path:
     n_rows: 5

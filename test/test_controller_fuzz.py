@@ -200,8 +200,9 @@ def test_fuzzed_inputs_never_give_a_bad_command(ros_context, executor, trigger, 
         event = rng.random()
         if event < 0.03:
             probe.path_pub.publish(random_path(rng, odom_t))
-            n = controller.received['reference_path']
-            assert spin_until(executor, lambda n=n: controller.received['reference_path'] > n)
+            # every message counts in path_counts (identical ones once in received)
+            n = controller.path_counts['received']
+            assert spin_until(executor, lambda n=n: controller.path_counts['received'] > n)
             run.count('path')
             continue
         if event < 0.08:

@@ -208,12 +208,15 @@ def test_wrong_frames_are_warned_once_and_counted(ros_context, executor, capfd):
     msg = path_msg(arrays)
     msg.header.frame_id = 'map'
     probe.path_pub.publish(msg)
-    assert spin_until(executor, lambda: controller.path is not None, 10.0)
+    # no tf2_ros here: refused (never used as if it were in odom), logged once, counted
+    assert spin_until(executor, lambda: controller.path_counts['refused'] == 1, 10.0)
     for k in range(5):
         feeder.send(0.02 * (k + 1), 0.0, 0.01 * k, math.pi / 2, frame='base_link')
+    assert controller.path is None
     assert controller.frames.counts == {'reference_path': 1, 'odom': 5}
+    assert spin_until(executor, lambda: 'path_frame_unavailable' in probe.status, 5.0)
     err = capfd.readouterr().err
-    assert err.count("reference_path in frame 'map'") == 1
+    assert err.count("reference path in frame 'map'") == 1
     assert err.count("odom in frame 'base_link'") == 1
 
 

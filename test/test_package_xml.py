@@ -20,7 +20,7 @@ ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'pyth
 #: no rosdep key: installed with pip (requirements.txt), documented in package.xml
 PIP_ONLY = {'rosbags', 'mcap', 'mcap_ros2', 'dask', 'osqp'}
 #: ROS packages not on PyPI: imported where available (adp_tracker.ros.optional)
-OPTIONAL = {'tf2_msgs', 'ackermann_msgs', 'launch', 'launch_ros'}
+OPTIONAL = {'tf2_msgs', 'tf2_ros', 'ackermann_msgs', 'launch', 'launch_ros'}
 #: on PyPI, but installed with rclpy (no line of their own in requirements.txt)
 WITH_RCLPY = {'builtin_interfaces', 'rcl_interfaces', 'ament_index_python'}
 #: 'pkg.msg' (a module name) or 'pkg/msg/Type' (a type name the code imports by name)

@@ -184,7 +184,8 @@ def test_path_in_another_frame_is_refused_without_tf2(ros_context, executor):
     assert controller.path is None
     assert all(c.linear.x == 0.0 for c in probe.cmd)
     assert sim.sim.state[1] == pytest.approx(0.0)
-    assert 'tf2_ros is not installed' in controller.loop.refusal[1]
+    assert 'tf2_ros is not installed' in controller.path_refusal
+    assert "frame 'map'" in controller.loop.refusal[1]
 
 
 class _FakeTransform:
@@ -262,3 +263,28 @@ def test_planner_path_at_30_s_is_driven_at_its_speed(ros_context, executor, pose
     assert np.all(np.abs(v[after][on_straight] - SPEED_M_S) <= 0.05)
     assert math.sqrt(np.mean(dist ** 2)) <= 0.03 and dist.max() <= 0.12
     assert probe.status[n_status:].count('finished') == 1 and probe.status[-1] == 'finished'
+
+
+def test_vineyard_scenario_completes_and_finished_is_stable(monkeypatch):
+    """config/vineyard.yaml runs past its schedule's end (162.8 s): completed, finished once."""
+    from adp_tracker.analysis.metrics import completion_metrics
+    from adp_tracker.runs.batch import run_scenario
+    from adp_tracker.runs.scenario import load_scenario
+
+    statuses = []
+    step = ControlLoop.step_measured
+
+    def recorded(self, t_s, q, **kwargs):
+        out = step(self, t_s, q, **kwargs)
+        if out is not None:
+            statuses.append((float(t_s), out.status))
+        return out
+
+    monkeypatch.setattr(ControlLoop, 'step_measured', recorded)
+    scenario = load_scenario(['config/vineyard.yaml'])
+    run = run_scenario(scenario)
+    done = completion_metrics(run)
+    assert done['completed'] and done['progress'] == pytest.approx(1.0, abs=1e-3)
+    changes = [(t, s) for k, (t, s) in enumerate(statuses) if k == 0 or statuses[k - 1][1] != s]
+    assert changes[-1][1] == 'finished' and [s for _, s in changes].count('finished') == 1
+    assert statuses[-1][0] - changes[-1][0] >= 2.0      # and stays so (no flapping)

@@ -157,6 +157,9 @@ def test_demo_summary_leads_with_the_slip_window_and_names_units(run, errors):
     slip_rmse_cm = 100 * metrics['windows']['during_slip']['errors']['cross_track']['rmse']
     assert f'| during slip | [5, 15] | {slip_rmse_cm:.4g} |' in text
     assert 'figures:' not in text                     # --no-plots: no figures to point at
+    done = metrics['completion']
+    assert ('vineyard: path completed at t = ' in text) is bool(done['completed'])
+    assert ('vineyard: path NOT completed (progress' in text) is not bool(done['completed'])
     metrics['figures'] = ['figures/fig4a_trajectory.png']
     assert demo_summary(scenario, metrics, run.end_s, Path('runs/x/bag')).endswith(
         'figures: runs/x/figures')

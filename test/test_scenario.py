@@ -18,7 +18,8 @@ def write(tmp_path, text, name='s.yaml'):
 
 def test_shipped_scenarios_load_with_the_issue_values():
     vineyard = load_scenario([CONFIG / 'vineyard.yaml'])
-    assert vineyard.duration_s == 140.0 and vineyard.n_steps == 7000
+    # long enough to finish (the schedule ends at 162.8 s); the slip window stays [20, 140] s
+    assert vineyard.duration_s == 170.0 and vineyard.n_steps == 8500
     sim = vineyard.sim_config()
     assert sim.limits.steer_max_rad == 0.6 and sim.limits.steer_rate_max_rad_s == 1.0
     assert (sim.limits.speed_min_m_s, sim.limits.speed_max_m_s) == (0.0, 1.0)

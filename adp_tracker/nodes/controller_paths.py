@@ -81,6 +81,8 @@ class PathIntake:
         self.path_counts = dict.fromkeys(
             ('received', 'duplicates', 'taken', 'replans', 'refused'), 0)
         self._seen: deque[bytes] = deque(maxlen=_SEEN)
+        #: why the last path was refused ('' when the last one was taken)
+        self.path_refusal = ''
         self._frame_path: tuple[bytes, str, tuple[float, float, float]] | None = None
         tf2_ros = optional_import('tf2_ros')
         self._tf2 = tf2_ros
@@ -157,7 +159,9 @@ class PathIntake:
                 with self._lock:
                     self._frame_path = None
                     self.path_counts['refused'] += 1
-                    self.loop.refuse_path(STATUS_PATH_FRAME, f'{exc}: commanding zero')
+                    self.path_refusal = str(exc)
+                    self.loop.refuse_path(STATUS_PATH_FRAME, f'reference path refused (frame '
+                                          f'{frame_id!r}): commanding zero')
                 self._log('error', 'path_frame', str(exc))
                 return
             arrays = transform_arrays(arrays, *pose)
@@ -177,7 +181,7 @@ class PathIntake:
             if problem := self.loop.set_path(path, from_arrival=not path.stamped):
                 self._log('error', 'set_path', problem)
                 return
-            self._frame_path = moved
+            self._frame_path, self.path_refusal = moved, ''
             self.path_counts['taken'] += 1
             self.path_counts['replans'] += replan
             tracked = self.loop.path

@@ -1,9 +1,10 @@
 """Import-where-available for the ROS packages that are not on PyPI.
 
-``tf2_msgs``, ``ackermann_msgs`` and ``launch_ros`` come with every ROS 2 install but not with
-the PyPI wheels this package's venv is built from: code that uses them imports them through
-:func:`optional_import` and degrades (or refuses the one feature, via :func:`require`) when
-they are missing, so the package builds, runs and passes its tests without them.
+``tf2_msgs``, ``tf2_ros``, ``ackermann_msgs`` and ``launch_ros`` come with every ROS 2 install
+but not with the PyPI wheels this package's venv is built from: code that uses them imports
+them through :func:`optional_import` and degrades (or refuses the one feature, via
+:func:`require`) when they are missing, so the package builds, runs and passes its tests
+without them.
 """
 
 from __future__ import annotations

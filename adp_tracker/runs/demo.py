@@ -213,6 +213,14 @@ def _number(value: float | None) -> str:
     return f'{value:.4g}' if abs(value) < 1e5 else f'{value:.3e}'
 
 
+def completion_line(name: str, completion: dict[str, Any]) -> str:
+    """Whether the run completed the path (and when), or how far it got."""
+    if completion.get('completed'):
+        return f'{name}: path completed at t = {_number(completion.get("t_complete_s"))} s'
+    return (f'{name}: path NOT completed (progress {_number(completion.get("progress"))}'
+            f'{", stalled" if completion.get("stalled") else ""})')
+
+
 def demo_summary(scenario: Scenario, metrics: dict[str, Any], end_s: float, bag: Path) -> str:
     """What the demo prints after a run: the slip window's errors first, every unit named.
 
@@ -253,6 +261,7 @@ def demo_summary(scenario: Scenario, metrics: dict[str, Any], end_s: float, bag:
                          f'{_number(w["t1_s"])}] | {_number(100 * ct["rmse"])} | '
                          f'{_number(100 * ct["max_abs"])} | '
                          f'{_number(errors.get("heading", {}).get("rmse"))} |')
+    lines.append(completion_line(scenario.name, metrics.get('completion', {})))
     lines.append(f'{scenario.name}: {end_s:g} s of sim time in {demo.get("wall_s_run", 0.0):.1f}'
                  f' s wall (ROS run + recording), {demo.get("wall_s_total", 0.0):.1f} s with '
                  'analysis and figures')

@@ -6,7 +6,7 @@ are the `vineyard.yaml` values)::
 
     scenario:
       name: vineyard
-      duration_s: 140.0
+      duration_s: 170.0
       control_rate_hz: 50.0        # control and odometry rate
       unbounded_commands: false    # true: no command limits (the paper's method; never a robot)
       path:        {<VineyardConfig fields>, spacing_m: 0.05,
@@ -67,7 +67,7 @@ __all__ = ['PATH_EXTRA_DEFAULTS', 'TOP_DEFAULTS', 'VEHICLE_KEYS', 'Scenario', 'S
 #: ``unbounded_commands``: the command governor publishes without the robot's limits (only
 #: non-finite commands become zero) — the paper's limitless method; every runner (batch, demo,
 #: replay) reads it from the scenario, never on a robot
-TOP_DEFAULTS: dict[str, Any] = {'name': 'vineyard', 'duration_s': 140.0,
+TOP_DEFAULTS: dict[str, Any] = {'name': 'vineyard', 'duration_s': 170.0,
                                 'control_rate_hz': 50.0, 'unbounded_commands': False}
 #: besides the vineyard fields: the pose spacing of the published path, and a path of one's
 #: own instead of the generator — a waypoints file (CSV/YAML, optional stamps) or the last
@@ -170,7 +170,7 @@ class Scenario:
     """A validated scenario: run length, rates and each module's configuration."""
 
     name: str = 'vineyard'
-    duration_s: float = 140.0
+    duration_s: float = 170.0
     control_rate_hz: float = 50.0
     #: the governor publishes without limits (see :data:`TOP_DEFAULTS`)
     unbounded_commands: bool = False
