@@ -189,7 +189,7 @@ def test_strict_accepts_a_whole_bag_whatever_its_warnings_say(bag: Path, tmp_pat
 
 
 def test_analysis_runs_without_rclpy(bag: Path, tmp_path: Path) -> None:
-    run_without_rclpy('from adp_tracker import analysis\n'
+    run_without_rclpy('from adp_tracker.analysis import report as analysis\n'
                       f"assert analysis.main([{str(bag)!r}, '--out', {str(tmp_path / 'o')!r}, "
                       "'--no-plots']) == 0\n")
     assert (tmp_path / 'o' / 'metrics.json').is_file()

@@ -139,7 +139,8 @@ def test_make_controller_by_name_and_from_nested_settings():
     st = make_controller(cfg)
     assert isinstance(st, StanleyController)
     assert st.config.stanley.cross_track_gain_1_s == 3.0
-    assert st.config.model.limits == ActuatorLimits(0.5, 2.0, 0.0, 1.5)
+    # the acceleration limit not given: the model's default (model.limits.accel_max_m_s2)
+    assert st.config.model.limits == ActuatorLimits(0.5, 2.0, 0.0, 1.5, accel_max_m_s2=50.0)
     with pytest.raises(ValueError, match='controller'):
         make_baseline('casadi_mpc')
     with pytest.raises(ValueError, match='unknown controller parameter.*stanley.lookahead_m'):

@@ -133,7 +133,7 @@ def test_replay_of_a_field_bag_without_steering(tmp_path: Path) -> None:
 
 
 def test_replay_runs_without_rclpy(recorded: Path, tmp_path: Path) -> None:
-    bm.run_without_rclpy('from adp_tracker import replay\n'
+    bm.run_without_rclpy('from adp_tracker.runs import replay\n'
                          f"assert replay.main([{str(recorded)!r}, '--out', "
                          f"{str(tmp_path / 'o')!r}]) == 0\n")
     assert (tmp_path / 'o' / 'replay.json').is_file()

@@ -95,7 +95,7 @@ def test_pool_workers_run_single_threaded_blas():
 
     script = (
         'import json, os\n'
-        'from adp_tracker import sweep\n'
+        'from adp_tracker.runs import sweep\n'
         'with sweep.process_pool(1) as pool:\n'
         '    seen = {n: pool.submit(os.getenv, n).result() for n in sweep.SINGLE_THREAD_ENV}\n'
         'print(json.dumps([seen, os.getenv("OPENBLAS_NUM_THREADS")]))\n')
