@@ -288,3 +288,50 @@ def test_vineyard_scenario_completes_and_finished_is_stable(monkeypatch):
     changes = [(t, s) for k, (t, s) in enumerate(statuses) if k == 0 or statuses[k - 1][1] != s]
     assert changes[-1][1] == 'finished' and [s for _, s in changes].count('finished') == 1
     assert statuses[-1][0] - changes[-1][0] >= 2.0      # and stays so (no flapping)
+
+
+def test_a_stamped_path_that_arrives_late_is_caught_up_at_the_ratio(ros_context, executor):
+    """A stamped path 7.5 m ahead of the robot: caught up at 1.2 × 0.5 m/s, not at 1 m/s.
+
+    The vineyard stamped from t = 0 published at t = 15 s, as a controller restarted then
+    sees it.
+    """
+    probe = Probe(ros_context, executor)
+    sim, controller = make_loop(ros_context, executor)
+    assert spin_until(executor, lambda: sim.sim.t_s >= 15.0, timeout_s=120.0)
+    late = vineyard_path(VineyardConfig(n_rows=2, t_start_s=0.0))
+    n_cmd = len(probe.cmd)
+    probe.path_pub.publish(message(late.to_arrays(0.05), pose_stamps='given'))
+    assert spin_until(executor, lambda: controller.path is not None, 10.0)
+    assert spin_until(executor, lambda: sim.sim.t_s >= 35.0, timeout_s=120.0)
+    speeds = [c.linear.x for c in probe.cmd[n_cmd:]]
+    assert controller.loop.catching_up
+    assert max(speeds) <= 1.2 * SPEED_M_S + 1e-9
+    assert max(speeds) > 1.1 * SPEED_M_S
+
+
+def test_batch_replan_is_joined_without_a_jump():
+    """The planner case in the pure loop: the speed command ramps at 0.25 m/s² into it."""
+    loop = _loop()
+    assert loop.set_path(vineyard_path(VineyardConfig(n_rows=5))) == ''
+    q, dt, log = np.array([-0.8, -1.2, 4 * math.pi / 9, 0.0]), 0.02, []
+    for k in range(int(90.0 / dt)):
+        t = k * dt
+        if k == int(PLAN_AT_S / dt):
+            loop.offer(t, *q[:3])
+            plan = path_from_arrays(planner_arrays(*q[:3]))
+            assert loop.set_path(plan, from_arrival=True) == '' and loop.n_paths == 2
+        step = loop.step_measured(t, q)
+        v, rate = step.speed_m_s, step.steer_rate_rad_s
+        log.append((t, v, step.status))
+        for _ in range(4):
+            q = q + dt / 4 * np.array([v * math.cos(q[2]), v * math.sin(q[2]),
+                                       v * math.tan(q[3]) / 0.8, rate])
+    t = np.array([e[0] for e in log])
+    v = np.array([e[1] for e in log])
+    joining = (t >= PLAN_AT_S - 1.0) & (t < PLAN_AT_S + 6.0)
+    assert np.max(np.abs(np.diff(v[joining]))) <= 0.25 * dt + 1e-9
+    statuses = [e[2] for e in log if e[0] >= PLAN_AT_S]
+    changes = [s for k, s in enumerate(statuses) if k == 0 or statuses[k - 1] != s]
+    assert changes.count('finished') == 1 and statuses[-1] == 'finished'
+    assert abs(plan.project(*q[:2]).s_m - plan.length_m) < 0.15

@@ -22,7 +22,9 @@ message without usable stamps) is timed from its arrival (the latest odometry's 
 robot's projection, the last command's speed; at the next step before any odometry). Once
 the robot is more than ``catch_up_lag_m`` behind a path's schedule, its speed commands are
 capped at ``catch_up_ratio`` × the path's speed until the next path (with limits;
-``clipped``), so a robot behind a schedule never races it. A path refused before it reaches
+``clipped``), so a robot behind a schedule never races it. A new path mid-run (a replan) is
+joined without a jump: for ``JOIN_S`` after it, the speed command changes by at most
+``accel_m_s2`` per second (``clipped`` when that holds it). A path refused before it reaches
 the loop (:meth:`ControlLoop.refuse_path`, e.g. its frame cannot be transformed) leaves the
 loop with no path: a zero command with the refusal's status until the next path.
 
@@ -46,6 +48,7 @@ from adp_tracker.controllers.api import ControlOutput, FloatArray, TrackingContr
 from adp_tracker.core import governor as gov
 from adp_tracker.core.interfaces import TRACKING_ERROR_LABELS
 from adp_tracker.core.statuses import (
+    STATUS_APPROACHING,
     STATUS_CLIPPED,
     STATUS_CONTROLLER_FAULT,
     STATUS_NO_PATH,
@@ -58,15 +61,18 @@ from adp_tracker.core.statuses import (
 from adp_tracker.core.vehicle import ActuatorLimits
 from adp_tracker.path.arrival import ArrivalTiming, catch_up_cap_m_s, time_from_arrival
 
-__all__ = ['TIME_JUMP_BACK_S', 'ControlLoop', 'LoopHealth', 'LoopStep', 'output_problem',
+__all__ = ['JOIN_S', 'TIME_JUMP_BACK_S', 'ControlLoop', 'LoopHealth', 'LoopStep', 'output_problem',
            'safety_values']
 
 #: odometry older than the last one by more than this [s] means time restarted
 TIME_JUMP_BACK_S = 1.0
+#: after a replan, the speed command is ramped at the arrival acceleration for this long [s]
+JOIN_S = 2.0
 #: what a controller may raise when it refuses its input (a bad measurement, not a bug)
 _REFUSALS = (ValueError, ArithmeticError, np.linalg.LinAlgError)
 _N_ERRORS = len(TRACKING_ERROR_LABELS)
 _STATUS_SET = frozenset(STATUSES)
+_DRIVING = frozenset((STATUS_TRACKING, STATUS_SATURATED, STATUS_APPROACHING))
 
 
 @dataclass(frozen=True)
@@ -184,6 +190,7 @@ class ControlLoop:
         self._cap_m_s = math.inf
         #: the robot fell behind the current path's schedule: speed capped (``_cap_m_s``)
         self.catching_up = False
+        self._join: float | None = None   # a replan: ramp until this clock time (nan: unset)
         self.health = LoopHealth()
         self.last_step_s: float | None = None
         self._weight_resets = 0
@@ -212,6 +219,7 @@ class ControlLoop:
         if problem:
             self._track(self.path)
             return problem
+        self._join = math.nan if self.path is not None else None   # a replan mid-run
         self.path, self.given_path, self.refusal = path, given, ('', '')
         self.from_arrival = timed
         self._arrival_pending = timed and self.gate.last is None
@@ -252,6 +260,7 @@ class ControlLoop:
         # a path timed from its arrival: timed again from the restarted clock
         self._arrival_pending = self.path is not None and self.from_arrival
         self.catching_up = False
+        self._join = None
 
     # -- one step ---------------------------------------------------------------------------
     def offer(self, t_s: float, x_m: float, y_m: float, theta_rad: float) -> str:
@@ -314,9 +323,16 @@ class ControlLoop:
         capped = self.catching_up and speed > self._cap_m_s
         if capped:   # behind the schedule: catch up at most at the ratio
             speed = self._cap_m_s
+        joining = self._joining(clock) and out.status in _DRIVING
+        if joining:   # a replan: no jump in the speed command (a stop is never delayed)
+            step_m_s = self.timing.accel_m_s2 * hold_s
+            last = self.governor.last_speed_m_s
+            joined = min(max(speed, last - step_m_s), last + step_m_s)
+            joining, speed = joined != speed, joined
         cmd = self.governor.govern(speed, out.steer_rate_rad_s, float(q[3]), hold_s)
-        if capped:
-            cmd = dataclasses.replace(cmd, clipped=('catch_up', *cmd.clipped))
+        if capped or joining:
+            names = ('catch_up',) * capped + ('join',) * joining
+            cmd = dataclasses.replace(cmd, clipped=(*names, *cmd.clipped))
         status, message = out.status, ''
         if cmd.limited:
             if status in (STATUS_TRACKING, STATUS_SATURATED):
@@ -329,6 +345,17 @@ class ControlLoop:
         self.health.stepped(status, clock)
         return LoopStep(cmd.speed_m_s, cmd.steer_rate_rad_s, status, out, cmd.clipped, message,
                         self._weight_reset_message())
+
+    def _joining(self, clock_s: float) -> bool:
+        """Within ``JOIN_S`` of the first step on a replanned path."""
+        if self._join is None:
+            return False
+        if math.isnan(self._join):
+            self._join = clock_s + JOIN_S
+        if clock_s >= self._join:
+            self._join = None
+            return False
+        return True
 
     def hold(self, status: str, why: str) -> LoopStep:
         """A zero command for ``status``; the controller is told (its observer: no slip)."""
