@@ -13,7 +13,12 @@ controller:
     #                              | ackermann (ackermann_cmd); the same as the sim's
     diagnostics_period_s: 1.0  # wall time between /diagnostics arrays (0 = none)
     odom_timeout_s: 0.5
-    reference_speed_m_s: 0.5   # for an unstamped reference path
+    reference_speed_m_s: 0.5   # a path without usable stamps (all 0 / all equal): timed from
+    #                            its arrival at this speed (docs/reference.md)
+    arrival_accel_m_s2: 0.25   # its ramps (start, curves, the stop at its end)
+    arrival_lateral_accel_m_s2: 0.5   # its speed in curves: <= sqrt(this / |curvature|)
+    catch_up_ratio: 1.2        # more than catch_up_lag_m behind a schedule: speed capped at
+    catch_up_lag_m: 2.0        #   this ratio x the path speed
     model:                     # the controller's model of the robot
       wheelbase_m: 0.8
       limits:
