@@ -19,6 +19,9 @@ controller:
     arrival_lateral_accel_m_s2: 0.5   # its speed in curves: <= sqrt(this / |curvature|)
     catch_up_ratio: 1.2        # more than catch_up_lag_m behind a schedule: speed capped at
     catch_up_lag_m: 2.0        #   this ratio x the path speed
+    tracking_mode: auto        # time (q_d(t)) | path (following: the reference waits) | auto
+    #                            (path for paths without usable stamps, time for stamped ones)
+    follow_lead_m: 0.25        # path following: the reference at most this far ahead
     model:                     # the controller's model of the robot
       wheelbase_m: 0.8
       limits:

@@ -335,3 +335,39 @@ def test_batch_replan_is_joined_without_a_jump():
     changes = [s for k, s in enumerate(statuses) if k == 0 or statuses[k - 1] != s]
     assert changes.count('finished') == 1 and statuses[-1] == 'finished'
     assert abs(plan.project(*q[:2]).s_m - plan.length_m) < 0.15
+
+
+@pytest.mark.parametrize('name', ['robust_adp', 'paper_adp', 'frozen_adp', 'pure_pursuit',
+                                  'stanley', 'mpc', 'lqr_i', 'rpp'])
+@pytest.mark.parametrize('mode', ['time', 'path'])
+def test_every_controller_in_both_modes_on_a_late_schedule(name, mode):
+    """The 2-row vineyard with the robot at its start 10 s (5 m) late."""
+    from adp_tracker.controllers.config import CONTROLLERS
+    assert name in CONTROLLERS and len(CONTROLLERS) == 8
+    loop = ControlLoop(make_controller(ControllerConfig(controller=name)),
+                       DEFAULT_COMMAND_LIMITS, JumpCheck(), period_s=0.02, wheelbase_m=0.8,
+                       mode=mode)
+    path = vineyard_path(VineyardConfig(n_rows=2))
+    assert loop.set_path(path) == ''
+    q, dt, speeds, along, statuses = np.array([0.0, 0.0, math.pi / 2, 0.0]), 0.02, [], [], []
+    for k in range(int(60.0 / dt)):
+        step = loop.step_measured(10.0 + k * dt, q)
+        v, rate = step.speed_m_s, step.steer_rate_rad_s
+        speeds.append(v)
+        statuses.append(step.status)
+        if step.output is not None:
+            along.append(float(step.output.errors[5]))
+        for _ in range(4):
+            q = q + dt / 4 * np.array([v * math.cos(q[2]), v * math.sin(q[2]),
+                                       v * math.tan(q[3]) / 0.8, rate])
+    assert max(speeds) <= 1.2 * SPEED_M_S + 1e-9          # never a race
+    s_end = path.project(q[0], q[1]).s_m
+    if mode == 'path':
+        assert min(along) >= -0.25 - 0.02                  # the reference waits for the robot
+        assert loop.delay_s > 5.0
+    else:
+        assert min(along) < -4.0 and loop.delay_s == 0.0   # the clock runs ahead
+    if name == 'paper_adp':     # the literal law, no feed-forward: it moves, then stops
+        assert s_end > 5.0 and statuses[-1] == 'blocked'
+    else:
+        assert statuses[-1] == 'finished' and s_end > path.length_m - 0.15

@@ -27,6 +27,8 @@ joined without a jump: for ``JOIN_S`` after it, the speed command changes by at 
 ``accel_m_s2`` per second (``clipped`` when that holds it). A path refused before it reaches
 the loop (:meth:`ControlLoop.refuse_path`, e.g. its frame cannot be transformed) leaves the
 loop with no path: a zero command with the refusal's status until the next path.
+``mode`` 'path' (path following) delays the schedule whenever the robot is behind it, so the
+reference waits at the robot's projection instead of running away on the clock.
 
 :func:`safety_values` turns dotted controller settings, what the robot declares and
 ``unbounded_commands`` into the values :func:`~adp_tracker.core.governor.safety_settings` reads, so
@@ -59,7 +61,14 @@ from adp_tracker.core.statuses import (
     STATUSES,
 )
 from adp_tracker.core.vehicle import ActuatorLimits
-from adp_tracker.path.arrival import ArrivalTiming, catch_up_cap_m_s, time_from_arrival
+from adp_tracker.path.arrival import (
+    TRACKING_MODES,
+    ArrivalTiming,
+    DelayedProfile,
+    catch_up_cap_m_s,
+    following,
+    time_from_arrival,
+)
 
 __all__ = ['JOIN_S', 'TIME_JUMP_BACK_S', 'ControlLoop', 'LoopHealth', 'LoopStep', 'output_problem',
            'safety_values']
@@ -168,7 +177,7 @@ class ControlLoop:
     def __init__(self, controller: TrackingController, limits: ActuatorLimits | None,
                  check: gov.JumpCheck | None = None, *, period_s: float, wheelbase_m: float,
                  time_jump_back_s: float = TIME_JUMP_BACK_S,
-                 timing: ArrivalTiming | None = None) -> None:
+                 timing: ArrivalTiming | None = None, mode: str = 'time') -> None:
         if not (math.isfinite(period_s) and period_s > 0.0):
             raise ValueError(f'period_s: must be finite and > 0, got {period_s!r}')
         self.controller = controller
@@ -182,6 +191,12 @@ class ControlLoop:
         #: ``path`` is ``given_path`` timed from its arrival
         self.from_arrival = False
         self.timing = timing if timing is not None else ArrivalTiming()
+        if mode not in TRACKING_MODES:
+            raise ValueError(f'mode: must be one of {TRACKING_MODES}, got {mode!r}')
+        self.mode = mode
+        self._follow = mode == 'path'
+        self._delayed: DelayedProfile | None = None   # path following: the schedule's delay
+        self._s_hint: float | None = None
         #: (status, reason) of the last path refused before the loop ('' status: none)
         self.refusal = ('', '')
         #: paths taken so far (the first and every replan)
@@ -204,21 +219,26 @@ class ControlLoop:
         self.health.resets_reported = 0
         return self._track(self.path)
 
-    def set_path(self, path: Any, *, from_arrival: bool = False) -> str:
+    def set_path(self, path: Any, *, from_arrival: bool = False,
+                 follow: bool | None = None) -> str:
         """Track ``path``; '' when the controller took it, else why not (the old one kept).
 
         ``from_arrival``: its schedule is timed from now (the latest odometry), or from the
-        next step when no odometry came yet (a path without usable stamps).
+        next step when no odometry came yet (a path without usable stamps). ``follow``: path
+        following for this path (None: ``mode`` says).
         """
         given = path
         timed = from_arrival and path is not None
         if timed and self.gate.last is not None:
             t, x, y, theta = self.gate.last
             path = self._arrival(path, t, x, y, theta)
+        self._follow = self.mode == 'path' if follow is None else bool(follow)
+        path, delayed = self._following(path)
         problem = self._track(path)
         if problem:
             self._track(self.path)
             return problem
+        self._delayed, self._s_hint = delayed, None
         self._join = math.nan if self.path is not None else None   # a replan mid-run
         self.path, self.given_path, self.refusal = path, given, ('', '')
         self.from_arrival = timed
@@ -227,6 +247,16 @@ class ControlLoop:
         self.catching_up = False
         self.n_paths += 1
         return ''
+
+    @property
+    def delay_s(self) -> float:
+        """How long path following has held the schedule back so far [s] (0 in time mode)."""
+        return self._delayed.delay_s if self._delayed is not None else 0.0
+
+    def _following(self, path: Any) -> tuple[Any, DelayedProfile | None]:
+        if not self._follow or path is None:
+            return path, None
+        return following(path)
 
     def refuse_path(self, status: str, why: str) -> None:
         """A path refused before it got here: no path (a zero command with ``status``)."""
@@ -261,6 +291,8 @@ class ControlLoop:
         self._arrival_pending = self.path is not None and self.from_arrival
         self.catching_up = False
         self._join = None
+        if self._delayed is not None:   # time went back: the schedule as given again
+            self._delayed.delay_s, self._s_hint = 0.0, None
 
     # -- one step ---------------------------------------------------------------------------
     def offer(self, t_s: float, x_m: float, y_m: float, theta_rad: float) -> str:
@@ -298,8 +330,15 @@ class ControlLoop:
         if self._arrival_pending:
             self._arrival_pending = False
             timed = self._arrival(self.given_path, t_s, float(q[0]), float(q[1]), float(q[2]))
+            timed, delayed = self._following(timed)
             if not self._track(timed):
-                self.path = timed
+                self.path, self._delayed, self._s_hint = timed, delayed, None
+        if self._delayed is not None:    # path following: the reference waits for the robot
+            proj = self.path.project(float(q[0]), float(q[1]), float(q[2]), self._s_hint)
+            self._s_hint = proj.s_m
+            target = proj.s_m + self.timing.follow_lead_m
+            if target < self.path.length_m:    # near the end: the schedule may end
+                self._delayed.hold_at(t_s, target)
         clock = t_s if clock_s is None else clock_s
         last = self.last_step_s
         if last is not None and clock <= last:
@@ -320,7 +359,9 @@ class ControlLoop:
         if not self.catching_up and self.governor.limits is not None:
             lag = -float(out.errors[5])    # along-track error: negative = behind
             self.catching_up = lag > self.timing.catch_up_lag_m
-        capped = self.catching_up and speed > self._cap_m_s
+        # path following: the reference waits, so never a reason to go faster than the cap
+        capped = (self.catching_up or self._delayed is not None) and speed > self._cap_m_s
+        capped = capped and self.governor.limits is not None
         if capped:   # behind the schedule: catch up at most at the ratio
             speed = self._cap_m_s
         joining = self._joining(clock) and out.status in _DRIVING

@@ -210,7 +210,8 @@ class ControllerNode(CriticServices, PathIntake, Node):
     @staticmethod
     def _timing(values: Mapping[str, Any]) -> ArrivalTiming:
         return ArrivalTiming(values['arrival_accel_m_s2'], values['arrival_lateral_accel_m_s2'],
-                             values['catch_up_ratio'], values['catch_up_lag_m'])
+                             values['catch_up_ratio'], values['catch_up_lag_m'],
+                             values['follow_lead_m'])
 
     def _make_config(self, values: Mapping[str, object]) -> ControllerConfig:
         names = [*PARAMETER_SPECS, *(p.name for p in self._plugin_params)]

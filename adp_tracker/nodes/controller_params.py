@@ -11,6 +11,7 @@ from typing import Final
 
 from adp_tracker.controllers import PARAMETER_SPECS, plugin_parameter_specs
 from adp_tracker.core import governor as gov
+from adp_tracker.path.arrival import TRACKING_MODES
 from adp_tracker.ros.commands import COMMAND_TYPES, command_class
 from adp_tracker.ros.optional import OptionalModuleError
 from adp_tracker.ros.params import Param
@@ -19,6 +20,8 @@ __all__ = ['ALL_PARAMS', 'AT_START_ONLY', 'CONTROLLER_PARAMS', 'NODE_PARAMS', 'T
            'command_message_class', 'plugin_params']
 
 TRIGGERS: Final = ('timer', 'odometry')
+#: the loop's modes and 'auto' (path following for paths without usable stamps)
+TRACKING_MODE_CHOICES: Final = ('auto', *TRACKING_MODES)
 #: the controller configuration, one parameter per dotted setting (``critic.eta``, ...)
 #: (``controller`` also takes a plugin ``package.module:ClassName``; ControllerConfig refuses
 #: an unusable one with the reason)
@@ -53,6 +56,12 @@ NODE_PARAMS = (
           'sqrt(this / |curvature|) fast in curves', 0.01, 10.0, unit='m/s^2'),
     Param('catch_up_ratio', 1.2, 'behind a schedule by more than catch_up_lag_m, the speed '
           'command is capped at this times the path speed (until the next path)', 1.0, 10.0),
+    Param('tracking_mode', 'auto', 'time: the reference runs on the clock (q_d(t)); path: '
+          'path following, the reference waits for the robot (at most follow_lead_m ahead); '
+          'auto: path for paths without usable stamps, time for stamped ones (next path)',
+          choices=TRACKING_MODE_CHOICES),
+    Param('follow_lead_m', 0.25, 'path following: how far the reference may run ahead of the '
+          "robot's projection before it waits", 0.0, 10.0, unit='m'),
     Param('catch_up_lag_m', 2.0, 'how far behind a path schedule the robot has to be for the '
           'catch-up cap (catch_up_ratio) to apply', 0.0, 1000.0, unit='m'),
     Param('diagnostics_period_s', 1.0, 'wall time between /diagnostics arrays (0 = none)',

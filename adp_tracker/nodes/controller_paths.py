@@ -178,7 +178,9 @@ class PathIntake:
         with self._lock:
             replan = self.loop.path is not None
             # refused: the old one kept
-            if problem := self.loop.set_path(path, from_arrival=not path.stamped):
+            mode = self._values['tracking_mode']
+            follow = mode == 'path' or (mode == 'auto' and not path.stamped)
+            if problem := self.loop.set_path(path, from_arrival=not path.stamped, follow=follow):
                 self._log('error', 'set_path', problem)
                 return
             self._frame_path, self.path_refusal = moved, ''
@@ -186,6 +188,7 @@ class PathIntake:
             self.path_counts['replans'] += replan
             tracked = self.loop.path
         timing = 'from its stamps' if path.stamped else 'from its arrival'
+        timing += ', path following' if follow else ''
         node.get_logger().info(
             f'{"replan" if replan else "reference"}: {path.length_m:.2f} m, timed {timing}, '
             f't = {tracked.t_start_s:.2f} .. {tracked.t_end_s:.2f} s ({n_poses} poses)')

@@ -19,10 +19,14 @@ import math
 import numpy as np
 
 from adp_tracker.path.errors import PathError
-from adp_tracker.path.profiles import SpeedProfile
+from adp_tracker.path.profiles import SpeedProfile, TimeProfile
 from adp_tracker.path.reference import ReferencePath
 
-__all__ = ['ArrivalTiming', 'catch_up_cap_m_s', 'path_speed_m_s', 'time_from_arrival']
+__all__ = ['TRACKING_MODES', 'ArrivalTiming', 'DelayedProfile', 'catch_up_cap_m_s', 'following',
+           'path_speed_m_s', 'time_from_arrival']
+
+#: time: the reference runs on the clock (q_d(t)); path: it waits for the robot (following)
+TRACKING_MODES = ('time', 'path')
 
 #: grid step of the speed profile along the path [m] (knots also at every curvature join)
 _GRID_M = 0.1
@@ -37,19 +41,26 @@ class ArrivalTiming:
     ``lateral_accel_m_s2`` [m/s²] limits the speed in curves to √(a_lat/|κ|);
     ``catch_up_ratio`` (≥ 1) caps the speed commands at that multiple of the path's speed
     from the first step the robot is more than ``catch_up_lag_m`` [m] behind the schedule
-    to the end of that path (the nominal runs lag at most 0.8 m: never capped).
+    to the end of that path (the nominal runs lag at most 0.8 m: never capped);
+    ``follow_lead_m`` [m]: in path following, how far the reference may run ahead of the
+    robot's projection before it waits (controllers without a speed feedforward, the literal
+    paper_adp, move only towards a reference ahead of them).
     """
 
     accel_m_s2: float = 0.25
     lateral_accel_m_s2: float = 0.5
     catch_up_ratio: float = 1.2
     catch_up_lag_m: float = 2.0
+    follow_lead_m: float = 0.25
 
     def __post_init__(self) -> None:
         for name in ('accel_m_s2', 'lateral_accel_m_s2'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f'{name}: must be finite and > 0, got {value!r}')
+        if not (math.isfinite(self.follow_lead_m) and self.follow_lead_m >= 0.0):
+            raise ValueError(f'follow_lead_m: must be finite and >= 0, got '
+                             f'{self.follow_lead_m!r}')
         if not (math.isfinite(self.catch_up_lag_m) and self.catch_up_lag_m >= 0.0):
             raise ValueError(f'catch_up_lag_m: must be finite and >= 0, got '
                              f'{self.catch_up_lag_m!r}')
@@ -116,3 +127,52 @@ def time_from_arrival(path: ReferencePath, t0_s: float, s0_m: float, v0_m_s: flo
     return ReferencePath(path.geometry, profile, path.wheelbase_m, stamped=False,
                          warnings=path.warnings, window_back_m=path.window_back_m,
                          window_ahead_m=path.window_ahead_m)
+
+
+class DelayedProfile:
+    """A time profile run ``delay_s`` [s] later: what path following re-anchors.
+
+    ``delay_s`` only grows (:meth:`hold_at`): the reference never goes back along the path.
+    """
+
+    def __init__(self, profile: TimeProfile) -> None:
+        self._prof = profile
+        self.delay_s = 0.0
+
+    @property
+    def t_start(self) -> float:
+        """When the delayed schedule starts [s]."""
+        return self._prof.t_start + self.delay_s
+
+    @property
+    def t_end(self) -> float:
+        """When the delayed schedule ends [s]."""
+        return self._prof.t_end + self.delay_s
+
+    @property
+    def v(self) -> list[float]:
+        """The knot speeds of the wrapped profile [m/s] (its path speed)."""
+        return list(getattr(self._prof, 'v', [0.0]))
+
+    def at(self, t: float) -> tuple[float, float]:
+        """(s, v) at time t inside [t_start, t_end)."""
+        return self._prof.at(t - self.delay_s)
+
+    def time_of(self, s: float) -> tuple[float, float]:
+        """(t, v) at the first arrival at arc length s."""
+        t, v = self._prof.time_of(s)
+        return t + self.delay_s, v
+
+    def hold_at(self, t_s: float, s_m: float) -> None:
+        """Delay the schedule so that it is at arc length ``s_m`` at ``t_s`` (when behind)."""
+        t_arrive = self._prof.time_of(s_m)[0] + self.delay_s
+        if t_s > t_arrive:
+            self.delay_s += t_s - t_arrive
+
+
+def following(path: ReferencePath) -> tuple[ReferencePath, DelayedProfile]:
+    """``path`` on a :class:`DelayedProfile` (same geometry), and that profile."""
+    profile = DelayedProfile(path.profile)
+    return ReferencePath(path.geometry, profile, path.wheelbase_m, stamped=path.stamped,
+                         warnings=path.warnings, window_back_m=path.window_back_m,
+                         window_ahead_m=path.window_ahead_m), profile

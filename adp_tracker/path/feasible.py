@@ -90,7 +90,16 @@ class _MappedProfile:
     def __init__(self, profile: TimeProfile, s_old: FloatArray, s_new: FloatArray) -> None:
         self._prof = profile
         self._old, self._new = s_old, s_new
-        self.t_start, self.t_end = profile.t_start, profile.t_end
+
+    @property
+    def t_start(self) -> float:
+        """The wrapped profile's start [s] (it may be delayed: path following)."""
+        return self._prof.t_start
+
+    @property
+    def t_end(self) -> float:
+        """The wrapped profile's end [s]."""
+        return self._prof.t_end
 
     def _slope(self, s_old: float) -> float:
         k = int(np.clip(np.searchsorted(self._old, s_old, side='right') - 1, 0,

@@ -19,8 +19,15 @@ __all__ = ['SpeedProfile', 'StampProfile', 'TimeProfile']
 class TimeProfile(Protocol):
     """What :class:`~adp_tracker.path.ReferencePath` needs of a time profile."""
 
-    t_start: float
-    t_end: float
+    @property
+    def t_start(self) -> float:
+        """When the schedule starts [s]."""
+        ...
+
+    @property
+    def t_end(self) -> float:
+        """When the schedule ends [s]."""
+        ...
 
     def at(self, t: float) -> tuple[float, float]:
         """(s, v) at time t inside [t_start, t_end)."""

@@ -76,8 +76,6 @@ class ReferencePath:
         self._prof = profile
         self.wheelbase_m = float(wheelbase_m)
         self.length_m = float(geometry.length)
-        self.t_start_s = float(profile.t_start)
-        self.t_end_s = float(profile.t_end)
         self.stamped = stamped
         self.warnings = tuple(warnings)
         self.window_back_m = float(window_back_m)
@@ -87,6 +85,16 @@ class ReferencePath:
         return (f'ReferencePath(length_m={self.length_m:.3f}, t=[{self.t_start_s:.3f}, '
                 f'{self.t_end_s:.3f}] s, stamped={self.stamped}, '
                 f'{type(self._geo).__name__})')
+
+    @property
+    def t_start_s(self) -> float:
+        """When the schedule starts [s] (the profile's: it may be delayed, path following)."""
+        return float(self._prof.t_start)
+
+    @property
+    def t_end_s(self) -> float:
+        """When the schedule ends [s]."""
+        return float(self._prof.t_end)
 
     @property
     def geometry(self) -> Geometry:
