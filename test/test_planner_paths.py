@@ -371,3 +371,11 @@ def test_every_controller_in_both_modes_on_a_late_schedule(name, mode):
         assert s_end > 5.0 and statuses[-1] == 'blocked'
     else:
         assert statuses[-1] == 'finished' and s_end > path.length_m - 0.15
+
+
+def test_path_following_refuses_a_position_out_of_range_without_raising():
+    loop = ControlLoop(make_controller(ControllerConfig()), DEFAULT_COMMAND_LIMITS, None,
+                       period_s=0.02, wheelbase_m=0.8, mode='path')
+    assert loop.set_path(vineyard_path(VineyardConfig(n_rows=1))) == ''
+    step = loop.step(0.0, np.array([1e12, 0.0, 0.0, 0.0]))   # was: PathError out of step
+    assert step.held and step.status == 'stale_odometry'

@@ -327,18 +327,10 @@ class ControlLoop:
             if self.refusal[0]:
                 return self.hold(*self.refusal)
             return self.hold(STATUS_NO_PATH, 'no reference path yet: commanding zero')
-        if self._arrival_pending:
-            self._arrival_pending = False
-            timed = self._arrival(self.given_path, t_s, float(q[0]), float(q[1]), float(q[2]))
-            timed, delayed = self._following(timed)
-            if not self._track(timed):
-                self.path, self._delayed, self._s_hint = timed, delayed, None
-        if self._delayed is not None:    # path following: the reference waits for the robot
-            proj = self.path.project(float(q[0]), float(q[1]), float(q[2]), self._s_hint)
-            self._s_hint = proj.s_m
-            target = proj.s_m + self.timing.follow_lead_m
-            if target < self.path.length_m:    # near the end: the schedule may end
-                self._delayed.hold_at(t_s, target)
+        try:
+            self._schedule(t_s, float(q[0]), float(q[1]), float(q[2]))
+        except _REFUSALS as exc:   # a position no projection means anything at
+            return self.hold(STATUS_STALE_ODOMETRY, f'control step refused its input: {exc}')
         clock = t_s if clock_s is None else clock_s
         last = self.last_step_s
         if last is not None and clock <= last:
@@ -386,6 +378,21 @@ class ControlLoop:
         self.health.stepped(status, clock)
         return LoopStep(cmd.speed_m_s, cmd.steer_rate_rad_s, status, out, cmd.clipped, message,
                         self._weight_reset_message())
+
+    def _schedule(self, t_s: float, x_m: float, y_m: float, theta_rad: float) -> None:
+        """A path waiting for its arrival time is timed; path following delays the schedule."""
+        if self._arrival_pending:
+            timed = self._arrival(self.given_path, t_s, x_m, y_m, theta_rad)
+            self._arrival_pending = False
+            timed, delayed = self._following(timed)
+            if not self._track(timed):
+                self.path, self._delayed, self._s_hint = timed, delayed, None
+        if self._delayed is not None:    # path following: the reference waits for the robot
+            proj = self.path.project(x_m, y_m, theta_rad, self._s_hint)
+            self._s_hint = proj.s_m
+            target = proj.s_m + self.timing.follow_lead_m
+            if target < self.path.length_m:    # near the end: the schedule may end
+                self._delayed.hold_at(t_s, target)
 
     def _joining(self, clock_s: float) -> bool:
         """Within ``JOIN_S`` of the first step on a replanned path."""
