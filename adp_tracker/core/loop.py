@@ -17,6 +17,19 @@
    integrates what was sent, not what it asked for) — here, and nowhere else;
 5. the step counts (:class:`LoopHealth`) the node's ``/diagnostics`` report.
 
+Paths (:mod:`adp_tracker.path.arrival`): one given ``from_arrival`` (the controller node: a path
+message without usable stamps) is timed from its arrival (the latest odometry's time, the
+robot's projection, the last command's speed; at the next step before any odometry). Once
+the robot is more than ``catch_up_lag_m`` behind a path's schedule, its speed commands are
+capped at ``catch_up_ratio`` × the path's speed until the next path (with limits;
+``clipped``), so a robot behind a schedule never races it. A new path mid-run (a replan) is
+joined without a jump: for ``JOIN_S`` after it, the speed command changes by at most
+``accel_m_s2`` per second (``clipped`` when that holds it). A path refused before it reaches
+the loop (:meth:`ControlLoop.refuse_path`, e.g. its frame cannot be transformed) leaves the
+loop with no path: a zero command with the refusal's status until the next path.
+``mode`` 'path' (path following) delays the schedule whenever the robot is behind it, so the
+reference waits at the robot's projection instead of running away on the clock.
+
 :func:`safety_values` turns dotted controller settings, what the robot declares and
 ``unbounded_commands`` into the values :func:`~adp_tracker.core.governor.safety_settings` reads, so
 every runner builds the governor from a scenario exactly as the controller node does from its
@@ -26,6 +39,7 @@ parameters.
 from __future__ import annotations
 
 from collections.abc import Mapping
+import dataclasses
 from dataclasses import dataclass
 import math
 from typing import Any
@@ -36,6 +50,7 @@ from adp_tracker.controllers.api import ControlOutput, FloatArray, TrackingContr
 from adp_tracker.core import governor as gov
 from adp_tracker.core.interfaces import TRACKING_ERROR_LABELS
 from adp_tracker.core.statuses import (
+    STATUS_APPROACHING,
     STATUS_CLIPPED,
     STATUS_CONTROLLER_FAULT,
     STATUS_NO_PATH,
@@ -46,16 +61,27 @@ from adp_tracker.core.statuses import (
     STATUSES,
 )
 from adp_tracker.core.vehicle import ActuatorLimits
+from adp_tracker.path.arrival import (
+    TRACKING_MODES,
+    ArrivalTiming,
+    DelayedProfile,
+    catch_up_cap_m_s,
+    following,
+    time_from_arrival,
+)
 
-__all__ = ['TIME_JUMP_BACK_S', 'ControlLoop', 'LoopHealth', 'LoopStep', 'output_problem',
+__all__ = ['JOIN_S', 'TIME_JUMP_BACK_S', 'ControlLoop', 'LoopHealth', 'LoopStep', 'output_problem',
            'safety_values']
 
 #: odometry older than the last one by more than this [s] means time restarted
 TIME_JUMP_BACK_S = 1.0
+#: after a replan, the speed command is ramped at the arrival acceleration for this long [s]
+JOIN_S = 2.0
 #: what a controller may raise when it refuses its input (a bad measurement, not a bug)
 _REFUSALS = (ValueError, ArithmeticError, np.linalg.LinAlgError)
 _N_ERRORS = len(TRACKING_ERROR_LABELS)
 _STATUS_SET = frozenset(STATUSES)
+_DRIVING = frozenset((STATUS_TRACKING, STATUS_SATURATED, STATUS_APPROACHING))
 
 
 @dataclass(frozen=True)
@@ -150,7 +176,8 @@ class ControlLoop:
 
     def __init__(self, controller: TrackingController, limits: ActuatorLimits | None,
                  check: gov.JumpCheck | None = None, *, period_s: float, wheelbase_m: float,
-                 time_jump_back_s: float = TIME_JUMP_BACK_S) -> None:
+                 time_jump_back_s: float = TIME_JUMP_BACK_S,
+                 timing: ArrivalTiming | None = None, mode: str = 'time') -> None:
         if not (math.isfinite(period_s) and period_s > 0.0):
             raise ValueError(f'period_s: must be finite and > 0, got {period_s!r}')
         self.controller = controller
@@ -159,6 +186,26 @@ class ControlLoop:
         self.period_s = float(period_s)
         self.wheelbase_m = float(wheelbase_m)
         self.path: Any = None
+        #: the path as given (``path`` is it timed from its arrival when it had no stamps)
+        self.given_path: Any = None
+        #: ``path`` is ``given_path`` timed from its arrival
+        self.from_arrival = False
+        self.timing = timing if timing is not None else ArrivalTiming()
+        if mode not in TRACKING_MODES:
+            raise ValueError(f'mode: must be one of {TRACKING_MODES}, got {mode!r}')
+        self.mode = mode
+        self._follow = mode == 'path'
+        self._delayed: DelayedProfile | None = None   # path following: the schedule's delay
+        self._s_hint: float | None = None
+        #: (status, reason) of the last path refused before the loop ('' status: none)
+        self.refusal = ('', '')
+        #: paths taken so far (the first and every replan)
+        self.n_paths = 0
+        self._arrival_pending = False
+        self._cap_m_s = math.inf
+        #: the robot fell behind the current path's schedule: speed capped (``_cap_m_s``)
+        self.catching_up = False
+        self._join: float | None = None   # a replan: ramp until this clock time (nan: unset)
         self.health = LoopHealth()
         self.last_step_s: float | None = None
         self._weight_resets = 0
@@ -172,14 +219,56 @@ class ControlLoop:
         self.health.resets_reported = 0
         return self._track(self.path)
 
-    def set_path(self, path: Any) -> str:
-        """Track ``path``; '' when the controller took it, else why not (the old one kept)."""
+    def set_path(self, path: Any, *, from_arrival: bool = False,
+                 follow: bool | None = None) -> str:
+        """Track ``path``; '' when the controller took it, else why not (the old one kept).
+
+        ``from_arrival``: its schedule is timed from now (the latest odometry), or from the
+        next step when no odometry came yet (a path without usable stamps). ``follow``: path
+        following for this path (None: ``mode`` says).
+        """
+        given = path
+        timed = from_arrival and path is not None
+        if timed and self.gate.last is not None:
+            t, x, y, theta = self.gate.last
+            path = self._arrival(path, t, x, y, theta)
+        self._follow = self.mode == 'path' if follow is None else bool(follow)
+        path, delayed = self._following(path)
         problem = self._track(path)
         if problem:
             self._track(self.path)
-        else:
-            self.path = path
-        return problem
+            return problem
+        self._delayed, self._s_hint = delayed, None
+        self._join = math.nan if self.path is not None else None   # a replan mid-run
+        self.path, self.given_path, self.refusal = path, given, ('', '')
+        self.from_arrival = timed
+        self._arrival_pending = timed and self.gate.last is None
+        self._cap_m_s = catch_up_cap_m_s(given, self.timing) if given is not None else math.inf
+        self.catching_up = False
+        self.n_paths += 1
+        return ''
+
+    @property
+    def delay_s(self) -> float:
+        """How long path following has held the schedule back so far [s] (0 in time mode)."""
+        return self._delayed.delay_s if self._delayed is not None else 0.0
+
+    def _following(self, path: Any) -> tuple[Any, DelayedProfile | None]:
+        if not self._follow or path is None:
+            return path, None
+        return following(path)
+
+    def refuse_path(self, status: str, why: str) -> None:
+        """A path refused before it got here: no path (a zero command with ``status``)."""
+        self.path = self.given_path = None
+        self.from_arrival = False
+        self.refusal = (status, why)
+        self._arrival_pending = False
+
+    def _arrival(self, given: Any, t_s: float, x_m: float, y_m: float, theta_rad: float) -> Any:
+        """``given`` timed from ``t_s`` at the robot's projection and the last speed command."""
+        s0 = given.project(x_m, y_m, theta_rad).s_m
+        return time_from_arrival(given, t_s, s0, self.governor.last_speed_m_s, self.timing)
 
     def _track(self, path: Any) -> str:
         if path is None:
@@ -198,6 +287,12 @@ class ControlLoop:
         except Exception:  # noqa: BLE001 (a plugin's bug must not stop the loop)
             self.health.faults += 1
         self._track(self.path)
+        # a path timed from its arrival: timed again from the restarted clock
+        self._arrival_pending = self.path is not None and self.from_arrival
+        self.catching_up = False
+        self._join = None
+        if self._delayed is not None:   # time went back: the schedule as given again
+            self._delayed.delay_s, self._s_hint = 0.0, None
 
     # -- one step ---------------------------------------------------------------------------
     def offer(self, t_s: float, x_m: float, y_m: float, theta_rad: float) -> str:
@@ -229,7 +324,13 @@ class ControlLoop:
         of a recorded run): it is what the controller is told.
         """
         if self.path is None:
+            if self.refusal[0]:
+                return self.hold(*self.refusal)
             return self.hold(STATUS_NO_PATH, 'no reference path yet: commanding zero')
+        try:
+            self._schedule(t_s, float(q[0]), float(q[1]), float(q[2]))
+        except _REFUSALS as exc:   # a position no projection means anything at
+            return self.hold(STATUS_STALE_ODOMETRY, f'control step refused its input: {exc}')
         clock = t_s if clock_s is None else clock_s
         last = self.last_step_s
         if last is not None and clock <= last:
@@ -246,7 +347,25 @@ class ControlLoop:
             return self._fault(f'unusable controller output: {problem}')
         self.last_step_s = clock
         hold_s = dt if clock_s is None and 0.0 < dt <= 1.0 else self.period_s
-        cmd = self.governor.govern(out.speed_m_s, out.steer_rate_rad_s, float(q[3]), hold_s)
+        speed = out.speed_m_s
+        if not self.catching_up and self.governor.limits is not None:
+            lag = -float(out.errors[5])    # along-track error: negative = behind
+            self.catching_up = lag > self.timing.catch_up_lag_m
+        # path following: the reference waits, so never a reason to go faster than the cap
+        capped = (self.catching_up or self._delayed is not None) and speed > self._cap_m_s
+        capped = capped and self.governor.limits is not None
+        if capped:   # behind the schedule: catch up at most at the ratio
+            speed = self._cap_m_s
+        joining = self._joining(clock) and out.status in _DRIVING
+        if joining:   # a replan: no jump in the speed command (a stop is never delayed)
+            step_m_s = self.timing.accel_m_s2 * hold_s
+            last = self.governor.last_speed_m_s
+            joined = min(max(speed, last - step_m_s), last + step_m_s)
+            joining, speed = joined != speed, joined
+        cmd = self.governor.govern(speed, out.steer_rate_rad_s, float(q[3]), hold_s)
+        if capped or joining:
+            names = ('catch_up',) * capped + ('join',) * joining
+            cmd = dataclasses.replace(cmd, clipped=(*names, *cmd.clipped))
         status, message = out.status, ''
         if cmd.limited:
             if status in (STATUS_TRACKING, STATUS_SATURATED):
@@ -259,6 +378,32 @@ class ControlLoop:
         self.health.stepped(status, clock)
         return LoopStep(cmd.speed_m_s, cmd.steer_rate_rad_s, status, out, cmd.clipped, message,
                         self._weight_reset_message())
+
+    def _schedule(self, t_s: float, x_m: float, y_m: float, theta_rad: float) -> None:
+        """A path waiting for its arrival time is timed; path following delays the schedule."""
+        if self._arrival_pending:
+            timed = self._arrival(self.given_path, t_s, x_m, y_m, theta_rad)
+            self._arrival_pending = False
+            timed, delayed = self._following(timed)
+            if not self._track(timed):
+                self.path, self._delayed, self._s_hint = timed, delayed, None
+        if self._delayed is not None:    # path following: the reference waits for the robot
+            proj = self.path.project(x_m, y_m, theta_rad, self._s_hint)
+            self._s_hint = proj.s_m
+            target = proj.s_m + self.timing.follow_lead_m
+            if target < self.path.length_m:    # near the end: the schedule may end
+                self._delayed.hold_at(t_s, target)
+
+    def _joining(self, clock_s: float) -> bool:
+        """Within ``JOIN_S`` of the first step on a replanned path."""
+        if self._join is None:
+            return False
+        if math.isnan(self._join):
+            self._join = clock_s + JOIN_S
+        if clock_s >= self._join:
+            self._join = None
+            return False
+        return True
 
     def hold(self, status: str, why: str) -> LoopStep:
         """A zero command for ``status``; the controller is told (its observer: no slip)."""
