@@ -190,3 +190,12 @@ def test_batch_main_refuses_the_limitless_scenario_with_exit_2(capsys, tmp_path)
                  '--set', 'duration_s=0.05', '--out', str(tmp_path)])
     assert code == 2
     assert 'unbounded_commands: true' in capsys.readouterr().err
+
+
+def test_tracking_mode_is_a_scenario_key_every_runner_reads():
+    follow = load_scenario([CONFIG / 'vineyard.yaml'], {'tracking_mode': 'path'})
+    assert control_loop(follow).mode == 'path'
+    # the published reference is stamped: auto keeps it on the clock, as the node does
+    assert control_loop(load_scenario([CONFIG / 'vineyard.yaml'])).mode == 'time'
+    with pytest.raises(ScenarioError, match='tracking_mode'):
+        load_scenario([CONFIG / 'vineyard.yaml'], {'tracking_mode': 'clock'})

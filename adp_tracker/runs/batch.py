@@ -99,8 +99,10 @@ def control_loop(scenario: Scenario) -> ControlLoop:
         limits, check = safety_settings(values)
     except ValueError as exc:
         raise ScenarioError(f'the controller refuses the scenario: {exc}') from None
+    # the published reference is stamped: 'auto' keeps it on the clock, as the node does
+    mode = 'path' if scenario.tracking_mode == 'path' else 'time'
     return ControlLoop(make_controller(config), limits, check, period_s=scenario.period_s,
-                       wheelbase_m=config.model.wheelbase_m)
+                       wheelbase_m=config.model.wheelbase_m, mode=mode)
 
 
 def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = None,

@@ -90,7 +90,8 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
                 command_type=sim.command_type,
                 control_rate_hz=scenario.control_rate_hz,
                 reference_speed_m_s=scenario.path['speed_m_s'],
-                unbounded_commands=scenario.unbounded_commands, **robot_parameters(scenario),
+                unbounded_commands=scenario.unbounded_commands,
+                tracking_mode=scenario.tracking_mode, **robot_parameters(scenario),
                 **sim_time))
             nodes.append(controller)
             reference = ReferenceNode(context=context, parameter_overrides=_overrides(

@@ -9,6 +9,7 @@ are the `vineyard.yaml` values)::
       duration_s: 170.0
       control_rate_hz: 50.0        # control and odometry rate
       unbounded_commands: false    # true: no command limits (the paper's method; never a robot)
+      tracking_mode: auto          # time | path (following) | auto (time for a stamped path)
       path:        {<VineyardConfig fields>, spacing_m: 0.05,
                     waypoints_file: FILE | bag: BAG [bag_topic: TOPIC]}  # or a path of one's own
       vehicle:     {wheelbase_m, steer_max_rad, steer_rate_max_rad_s, speed_min_m_s,
@@ -17,17 +18,15 @@ are the `vineyard.yaml` values)::
       controller:  {<ControllerConfig settings, nested or dotted = controller node params>}
       analysis:    {windows: {name: [t0_s, t1_s]}}
 
-Unknown keys, wrong types and bad values raise :class:`ScenarioError` naming the field
-(e.g. ``sim.slip_amplitude``). Every value is converted and checked as a node parameter is
-(:mod:`adp_tracker.core.settings`: an int for a float, ``.inf``; the simulator's ranges are
-``sim_node.model.SIM_PARAMETER_RANGES``, which the ``vehicle`` section is held to as well), then
-the sections' configurations check the rules between values.
+Unknown keys, wrong types and bad values raise :class:`ScenarioError` naming the field. Every
+value is checked as a node parameter is (:mod:`adp_tracker.core.settings`; the simulator's
+ranges, ``sim_node.config.SIM_PARAMETER_RANGES``, hold ``vehicle`` too), then the sections'
+configurations check the rules between values.
 
 The ``vehicle`` section is the one description of the robot: the simulator runs it and the
 controller's internal model (``controller.model.*``) defaults to it. A deliberate model
 mismatch is written as ``controller.model.wheelbase_m: 0.9`` (or ``model.limits.*``) and is
-reported by :attr:`Scenario.model_mismatch` (demo and batch print it). The robot is
-``vehicle.*`` only: ``sim.wheelbase_m`` (or the sim's limits) is an unknown key.
+reported by :attr:`Scenario.model_mismatch` (demo and batch print it).
 """
 
 from __future__ import annotations
@@ -64,11 +63,11 @@ __all__ = ['PATH_EXTRA_DEFAULTS', 'TOP_DEFAULTS', 'VEHICLE_KEYS', 'Scenario', 'S
            'build_scenario', 'default_scenario_file', 'dotted_to_nested', 'load_scenario',
            'merge', 'parse_set', 'read_yaml', 'section_defaults', 'vehicle_defaults']
 
-#: ``unbounded_commands``: the command governor publishes without the robot's limits (only
-#: non-finite commands become zero) — the paper's limitless method; every runner (batch, demo,
-#: replay) reads it from the scenario, never on a robot
+#: every runner reads these; ``unbounded_commands``: no command limits (the paper's method,
+#: never on a robot); ``tracking_mode``: the controller's (auto: time for a stamped path)
 TOP_DEFAULTS: dict[str, Any] = {'name': 'vineyard', 'duration_s': 170.0,
-                                'control_rate_hz': 50.0, 'unbounded_commands': False}
+                                'control_rate_hz': 50.0, 'unbounded_commands': False,
+                                'tracking_mode': 'auto'}
 #: besides the vineyard fields: the pose spacing of the published path, and a path of one's
 #: own instead of the generator — a waypoints file (CSV/YAML, optional stamps) or the last
 #: nav_msgs/Path of a rosbag2 bag (paths relative to the scenario file that names them)
@@ -93,15 +92,13 @@ _SPECS: dict[str, FieldSpec] = {
                                  min_exclusive=True),
     'path.spacing_m': FieldSpec('pose spacing of the published path', 'm', 0.0, None,
                                 min_exclusive=True, finite=True),
+    'tracking_mode': FieldSpec('the reference on the clock or waiting for the robot',
+                               choices=('auto', 'time', 'path')),
 }
 
 
 class ScenarioError(ValueError):
     """A scenario file or override that cannot be used; the message names the field."""
-
-
-def _defaults_of(cls: type) -> dict[str, Any]:
-    return {f.name: f.default for f in fields(cls)}
 
 
 def vehicle_defaults() -> dict[str, Any]:
@@ -113,7 +110,7 @@ def section_defaults() -> dict[str, dict[str, Any]]:
     """Every section's keys with their defaults (``sim`` without the vehicle's keys)."""
     sim_vehicle = {sim_key for sim_key, _ in VEHICLE_KEYS.values()}
     return {
-        'path': {**_defaults_of(VineyardConfig), **PATH_EXTRA_DEFAULTS},
+        'path': {**{f.name: f.default for f in fields(VineyardConfig)}, **PATH_EXTRA_DEFAULTS},
         'vehicle': vehicle_defaults(),
         'sim': {k: v for k, v in SIM_PARAMETER_DEFAULTS.items() if k not in sim_vehicle},
         'controller': dict(SETTING_DEFAULTS),
@@ -174,6 +171,7 @@ class Scenario:
     control_rate_hz: float = 50.0
     #: the governor publishes without limits (see :data:`TOP_DEFAULTS`)
     unbounded_commands: bool = False
+    tracking_mode: str = 'auto'
     path: Mapping[str, Any] = field(default_factory=dict)
     vehicle: Mapping[str, float] = field(default_factory=dict)
     #: every sim node parameter, the vehicle's (wheelbase, limits) included
@@ -240,7 +238,7 @@ class Scenario:
         return {
             'name': self.name, 'duration_s': self.duration_s,
             'control_rate_hz': self.control_rate_hz,
-            'unbounded_commands': self.unbounded_commands,
+            'unbounded_commands': self.unbounded_commands, 'tracking_mode': self.tracking_mode,
             'path': dict(self.path), 'vehicle': dict(self.vehicle),
             'sim': {k: v for k, v in self.sim.items() if k not in section_defaults()['vehicle']},
             'controller': {k: list(v) if isinstance(v, tuple) else v
@@ -326,7 +324,8 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
                                  for key, (sim_key, _) in VEHICLE_KEYS.items()}}
     scenario = Scenario(name=top['name'], duration_s=top['duration_s'],
                         control_rate_hz=top['control_rate_hz'],
-                        unbounded_commands=top['unbounded_commands'], path=sections['path'],
+                        unbounded_commands=top['unbounded_commands'],
+                        tracking_mode=top['tracking_mode'], path=sections['path'],
                         vehicle=vehicle, sim=sim, controller=sections['controller'],
                         windows=windows, source=source,
                         controller_model={k: sections['controller'][k] for k in explicit_model})
