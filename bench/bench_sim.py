@@ -93,7 +93,7 @@ def bench_batch(repeats: int, profile: bool) -> None:
     from adp_tracker.runs.batch import run_scenario
     from adp_tracker.runs.scenario import load_scenario
     from sim_node.model import Simulator
-    scenario = load_scenario([SCENARIO])
+    scenario = load_scenario([SCENARIO], {'duration_s': 140.0})  # the target's 140 s run
     run_scenario(scenario)  # warm caches (as bench_sweep does)
     walls, cpus = [], []
     for _ in range(repeats):

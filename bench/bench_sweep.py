@@ -18,11 +18,14 @@ from adp_tracker.runs.batch import run_scenario
 from adp_tracker.runs.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the runs these targets were set for: 140 s of vineyard.yaml (the file now runs 170 s so the
+#: path completes; the targets and earlier numbers are for 140 s)
+RUN_140_S = {'duration_s': 140.0}
 
 
 def one_run_compute_s(repeat: int = 3, **overrides: object) -> list[float]:
     """Wall time of ``run_scenario`` on vineyard.yaml (140 s) inside this process."""
-    scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml'], overrides)
+    scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml'], {**RUN_140_S, **overrides})
     run_scenario(scenario)  # warm caches and imports
     times = []
     for _ in range(repeat):
@@ -33,7 +36,7 @@ def one_run_compute_s(repeat: int = 3, **overrides: object) -> list[float]:
 
 
 def sweep_wall_s(n_runs: int, jobs: int) -> tuple[float, list[str]]:
-    scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml'])
+    scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml'], RUN_140_S)
     specs = sweeps.sweep_specs(scenario, {sweeps.SEED_KEY: list(range(n_runs))})
     t0 = time.perf_counter()
     results = sweeps.run_specs(specs, jobs=jobs)
