@@ -1,4 +1,4 @@
-"""End-to-end wall time of the main job: `demo` on vineyard.yaml (170 s of sim time since the path completes; 140 s before).
+"""End-to-end wall time of the main job: `demo` on vineyard.yaml (170 s of sim time).
 
 Runs the installed console script (what `make demo` and `ros2 run adp_tracker demo` run)
 --repeat times and prints the wall time of each run, split into the ROS run with recording
