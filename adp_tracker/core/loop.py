@@ -327,14 +327,14 @@ class ControlLoop:
             if self.refusal[0]:
                 return self.hold(*self.refusal)
             return self.hold(STATUS_NO_PATH, 'no reference path yet: commanding zero')
+        clock = t_s if clock_s is None else clock_s
+        last = self.last_step_s
+        if last is not None and clock <= last:   # answered already: no schedule work either
+            return None
         try:
             self._schedule(t_s, float(q[0]), float(q[1]), float(q[2]))
         except _REFUSALS as exc:   # a position no projection means anything at
             return self.hold(STATUS_STALE_ODOMETRY, f'control step refused its input: {exc}')
-        clock = t_s if clock_s is None else clock_s
-        last = self.last_step_s
-        if last is not None and clock <= last:
-            return None
         dt = self.period_s if last is None else clock - last
         try:
             out = self.controller.step(t_s, q, dt)
