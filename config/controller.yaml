@@ -13,6 +13,8 @@ controller:
     #                              | ackermann (ackermann_cmd); the same as the sim's
     diagnostics_period_s: 1.0  # wall time between /diagnostics arrays (0 = none)
     odom_timeout_s: 0.5
+    first_odom_timeout_s: 5.0  # waiting longer than this for the first odometry: a warning
+    frame_prefix: ''           # a fleet's robot1/: odometry in robot1/odom (docs/fleets.md)
     reference_speed_m_s: 0.5   # a path without usable stamps (all 0 / all equal): timed from
     #                            its arrival at this speed (docs/reference.md)
     arrival_accel_m_s2: 0.25   # its ramps (start, curves, the stop at its end)

@@ -23,3 +23,4 @@ reference:
     bag_topic: ''               # its Path topic (empty: the only one there is)
     publish_reference_pose: false
     reference_pose_rate_hz: 10.0
+    frame_prefix: ''            # a fleet's robot1/: the path in robot1/odom (docs/fleets.md)

@@ -40,6 +40,10 @@ sim:
     drift_heading_rad_per_sqrt_m: 0.0005     # drift: σ per √(m travelled)
     noise_seed: 0
     publish_clock: true
+    clock_mode: publish        # publish (own /clock) | follow (another simulator's: fleets,
+    #                            docs/fleets.md)
+    clock_followers: 0         # publish: simulators following this /clock (lockstep waits)
+    frame_prefix: ''           # a fleet's robot1/: robot1/odom → robot1/base_link
     publish_tf: true           # odom → base_link, odom → base_link_truth (needs tf2_msgs)
     diagnostics_period_s: 1.0
     start_min_subscribers: 0   # hold at t = 0 until odom has this many subscribers

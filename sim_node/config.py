@@ -146,8 +146,8 @@ SIM_PARAMETER_RANGES: Mapping[str, FieldSpec] = MappingProxyType({
     'initial_steer_rad': _within(-0.5 * math.pi, 0.5 * math.pi),
     'steer_max_rad': _within(0.0, INF, finite=False, above=True),        # .inf = none
     'steer_rate_max_rad_s': _within(0.0, INF, finite=False, above=True),
-    'speed_min_m_s': _within(-INF, INF, finite=False),
-    'speed_max_m_s': _within(-INF, INF, finite=False),
+    'speed_min_m_s': _within(-INF, 0.0, finite=False),   # a robot that can stop: v = 0
+    'speed_max_m_s': _within(0.0, INF, finite=False),    # lies in its speed range
     'accel_max_m_s2': _within(0.0, INF, finite=False, above=True),
     'slip_model': FieldSpec('', choices=SLIP_MODELS),
     'slip_amplitude': _within(-10.0, 10.0),

@@ -20,6 +20,7 @@ from adp_tracker.core import interfaces as itf
 from adp_tracker.ros.commands import COMMAND_TYPES
 from adp_tracker.ros.param_overrides import override_names, unknown_overrides
 from adp_tracker.ros.params import Param
+from sim_node.clock_follow import CLOCK_MODES
 from sim_node.model import SIM_PARAMETER_DEFAULTS, SIM_PARAMETER_RANGES
 
 __all__ = ['PARAMS', 'TRUTH_FRAME', 'override_names', 'unknown_overrides']
@@ -97,7 +98,14 @@ PARAMS = (
     _sim('noise_seed', 'seed of the odometry noise'),
     _sim('divergence_limit_m', 'a state farther than this from the origin counts as diverged: '
          'the run holds there', unit='m'),
-    Param('publish_clock', True, 'publish /clock (the simulator owns sim time)'),
+    Param('publish_clock', True, 'publish /clock (the simulator owns sim time; clock_mode '
+          'publish only)'),
+    Param('clock_mode', 'publish', 'publish: this simulator owns /clock; follow: it publishes '
+          "none and steps its robot to another simulator's /clock (one sim time for a fleet; "
+          'sim_node/clock_follow.py)', choices=CLOCK_MODES, read_only=True),
+    Param('clock_followers', 0, 'clock_mode publish: how many simulators follow this /clock '
+          '(held at t = 0 until they are up; in lockstep each step waits for their answer)',
+          0, 100, unit='simulators', read_only=True),
     Param('publish_tf', True, 'broadcast odom → base_link (and the ground truth) on /tf; '
           'needs tf2_msgs (without it: a warning and no /tf)', read_only=True),
     Param('diagnostics_period_s', 1.0, 'wall time between /diagnostics arrays (0 = none)',
@@ -107,6 +115,9 @@ PARAMS = (
           'and the command topic a publisher (0 = do not wait)', 0, 100),
     Param('odom_frame', itf.ODOM_FRAME, 'odometry frame id', read_only=True),
     Param('base_frame', itf.BASE_FRAME, 'robot base frame id', read_only=True),
+    Param('frame_prefix', '', "prepended to odom_frame, base_frame and truth_frame (a fleet's "
+          "robot1/: robot1/odom → robot1/base_link on the shared /tf; '' = none)",
+          read_only=True),
     Param('truth_frame', TRUTH_FRAME, "ground truth's frame id, a child of odom on /tf "
           "('' = no truth transform; ground_truth/odom then names base_frame)",
           read_only=True),

@@ -15,6 +15,12 @@ within ``lockstep_timeout_s`` of wall time it publishes the state at t_k again (
 A stamped command (twist_stamped, ackermann) in lockstep counts only if its stamp is t_k: one
 answering an older state is ignored (``stale_commands``).
 
+A fleet (sim_node.clock_follow): ``clock_mode`` follow steps this robot to another simulator's
+`/clock` (one sim time for every robot; lockstep across robots with the owner's
+``clock_followers``). ``frame_prefix`` puts every frame name behind a prefix (robot1/odom →
+robot1/base_link on the shared /tf); the topics are relative, so a namespace moves them. The
+messages and diagnostics: sim_node.sim_output.
+
 The ground truth's frame: the simulator's world frame coincides with `odom` at the start (the
 odometry error starts at zero), so odom → base_link_truth shows in RViz/Foxglove where the
 robot really is next to where its odometry thinks it is (base_link).
@@ -26,7 +32,6 @@ import math
 import time
 from typing import Any
 
-from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
 import numpy as np
 from numpy.typing import NDArray
@@ -49,22 +54,17 @@ from adp_tracker.ros.commands import (
     command_class,
     parse_command,
 )
-from adp_tracker.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, Status
+from adp_tracker.ros.diagnostics import DiagnosticsPublisher
 from adp_tracker.ros.messages import labelled_array
-from adp_tracker.ros.msgconv import s_to_sec_nanosec
 from adp_tracker.ros.optional import OptionalModuleError, optional_import
 from adp_tracker.ros.param_overrides import warn_unknown_parameters
 from adp_tracker.ros.params import declare_params, on_set_validator
 from adp_tracker.ros.qos import RELIABLE_QOS
 from adp_tracker.ros.spin import spin_node
-from sim_node.messages import (
-    SLIP_STATE_LABELS,
-    joint_state_message,
-    odometry_message,
-    transform_message,
-)
+from sim_node.clock_follow import ClockFleet
 from sim_node.model import DivergedError, Simulator, sim_config_from_params
 from sim_node.params import PARAMS
+from sim_node.sim_output import SimOutput
 
 __all__ = ['SimNode', 'main', 'PARAMS']
 
@@ -78,14 +78,14 @@ TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 _STOP = DriveCommand(0.0)
 
 
-class SimNode(Node):
+class SimNode(ClockFleet, SimOutput, Node):
     """Kinematic Ackermann simulator publishing odometry, /tf, sim time and diagnostics."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('sim', **kwargs)
         if self.get_parameter('use_sim_time').value:
-            raise ValueError('use_sim_time: the simulator owns /clock; run it with '
-                             'use_sim_time:=false')
+            raise ValueError('use_sim_time: the simulator owns /clock (or follows one with '
+                             'clock_mode follow, on its own); run it with use_sim_time:=false')
         #: params-file / override keys the node does not declare (warned about, ignored)
         self.unknown_parameters = warn_unknown_parameters(self, (p.name for p in PARAMS), kwargs)
         self._values = declare_params(self, PARAMS)
@@ -132,7 +132,9 @@ class SimNode(Node):
         self._window: tuple[float, float, int, bool] = (time.monotonic(), 0.0, 0, False)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
 
-        self.clock_pub = self.create_publisher(ClockMsg, itf.TOPIC_CLOCK, RELIABLE_QOS)
+        #: /clock (None when following another simulator's: exactly one publisher then)
+        self.clock_pub = (self.create_publisher(ClockMsg, itf.TOPIC_CLOCK, RELIABLE_QOS)
+                          if self._values['clock_mode'] == 'publish' else None)
         self.joint_pub = self.create_publisher(JointState, itf.TOPIC_JOINT_STATES, RELIABLE_QOS)
         self.truth_pub = self.create_publisher(Odometry, itf.TOPIC_GROUND_TRUTH, RELIABLE_QOS)
         self.odom_pub = self.create_publisher(Odometry, itf.TOPIC_ODOM, RELIABLE_QOS)
@@ -140,6 +142,8 @@ class SimNode(Node):
                                               itf.TOPIC_SLIP_STATE, RELIABLE_QOS)
         self.tf_pub = self._tf_publisher()
         self.create_subscription(cmd_class, self.cmd_topic, self._on_cmd, RELIABLE_QOS)
+        self._lockstep = self._values['lockstep']
+        self._setup_clock()
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(SetBool, '~/set_slip', self._on_set_slip)
@@ -148,8 +152,10 @@ class SimNode(Node):
             self, self._diagnostics, self._values['diagnostics_period_s'], stamp=self._stamp)
 
         rtf = self._values['real_time_factor']
-        self._lockstep = self._values['lockstep']
-        if rtf > 0.0:
+        self._timer = None
+        if self.follows_clock:
+            pass  # the owner's /clock steps this robot
+        elif rtf > 0.0:
             self._timer = self.create_timer(self._period_s / rtf, self._on_tick,
                                             clock=self._steady)
         elif self._lockstep:
@@ -161,10 +167,19 @@ class SimNode(Node):
         self.get_logger().info(
             f'sim: {self._values["odom_rate_hz"]:.0f} Hz odometry, RK4 at '
             f'{1e3 * self._values["physics_dt_s"]:g} ms, real_time_factor {rtf:g}, '
-            f'lockstep {self._lockstep}, slip {self.sim.config.slip.label}, actuators '
+            f'lockstep {self._lockstep}, clock {self._clock_text()}, slip '
+            f'{self.sim.config.slip.label}, actuators '
             f'{self.sim.config.actuator_summary}, commands '
             f'{self.command_type} on {self.cmd_topic}, odometry noise '
-            f'{self.sim.config.noise_model}, /tf {"on" if self.tf_pub else "off"}')
+            f'{self.sim.config.noise_model}, /tf {"on" if self.tf_pub else "off"} '
+            f'({self.frame("odom_frame")} → {self.frame("base_frame")})')
+
+    def _clock_text(self) -> str:
+        if self.follows_clock:
+            return 'following /clock'
+        followers = self._values['clock_followers']
+        own = 'owns /clock' if self._owns_clock() else 'publishes no /clock'
+        return f'{own}, {followers} follower(s)' if followers else own
 
     def _tf_publisher(self) -> Publisher | None:
         if not self._values['publish_tf']:
@@ -212,8 +227,10 @@ class SimNode(Node):
         self._last_cmd_sim_s = self.sim.t_s
         if self._lockstep and self._waiting_for_command:
             self._waiting_for_command = False
-            if self._values['real_time_factor'] == 0.0:
-                self._step_and_publish()
+            if self.follows_clock:
+                self._follower_command()
+            else:
+                self._maybe_step()
 
     def start(self) -> None:
         """Start a simulator created with autostart false (the demo does once all are up)."""
@@ -227,9 +244,11 @@ class SimNode(Node):
             need = self._values['start_min_subscribers']
             if self._lockstep and self._values['real_time_factor'] == 0.0:
                 need = max(need, 1)  # as fast as possible: a state nobody hears is lost
-            self._matched = need == 0 or (
+            self._matched = (need == 0 or (
                 self.odom_pub.get_subscription_count() >= need
-                and self.count_publishers(self.cmd_topic) >= 1)
+                and self.count_publishers(self.cmd_topic) >= 1)) and self._followers_up()
+            if self._matched:
+                self._check_one_clock()
         return self._matched
 
     def _on_tick(self) -> None:
@@ -246,7 +265,7 @@ class SimNode(Node):
         if not self._published_once:
             self._publish()
             return True
-        if self._lockstep and self._waiting_for_command:
+        if self._lockstep and (self._waiting_for_command or self.followers_pending()):
             self.lockstep_waits += 1
             self._check_lockstep_timeout()
             return True
@@ -259,15 +278,25 @@ class SimNode(Node):
                 f'{self._values["lockstep_timeout_s"]} s; publishing the state again',
                 throttle_duration_sec=5.0)
             self.lockstep_timeouts += 1
+            if self.followers_pending():
+                self.get_logger().warning(
+                    f'lockstep: {self._values["clock_followers"] - len(self.ready_from)} '
+                    f'clock follower(s) have not answered t = {self.sim.t_s:.3f} s',
+                    throttle_duration_sec=5.0)
             self._publish()
 
     def _step_and_publish(self) -> None:
+        if self._advance():
+            self._publish()
+
+    def _advance(self) -> bool:
+        """One odometry period with the command in force; False when finished (holding)."""
         if self.finished:
-            return
+            return False
         duration = self._values['duration_s']
         if duration > 0.0 and self.sim.t_s >= duration - 0.5 * self._period_s:
             self._finish(f'duration_s {duration} reached: holding')
-            return
+            return False
         cmd = self._command
         timeout = self._values['cmd_timeout_s']
         if not self._lockstep and timeout > 0.0 and self.sim.t_s - self._last_cmd_sim_s > timeout:
@@ -282,8 +311,8 @@ class SimNode(Node):
         except DivergedError as exc:
             self.diverged_at_s = self.sim.t_s
             self._finish(f'{exc}: holding the last finite state', error=True)
-            return
-        self._publish()
+            return False
+        return True
 
     def _finish(self, why: str, error: bool = False) -> None:
         """Hold from now on; a free-running timer stops (it would spin a core for nothing)."""
@@ -291,7 +320,8 @@ class SimNode(Node):
             return
         self.finished = True
         (self.get_logger().error if error else self.get_logger().info)(why)
-        if not self._lockstep and self._values['real_time_factor'] == 0.0:
+        if self._timer is not None and not self._lockstep \
+                and self._values['real_time_factor'] == 0.0:
             self._timer.cancel()
         self.diagnostics.publish()
 
@@ -338,91 +368,6 @@ class SimNode(Node):
                             if result.successful else result.reason)
         self.get_logger().info(response.message)
         return response
-
-    # -- publishing -------------------------------------------------------------------------
-    def _stamp(self) -> Time:
-        sec, nanosec = s_to_sec_nanosec(self.sim.t_s)
-        return Time(sec=sec, nanosec=nanosec)
-
-    def _publish(self) -> None:
-        stamp = self._stamp()
-        new_state = not self._published_once or self._measurement_t != self.sim.t_s
-        if self._values['publish_clock']:
-            self.clock_pub.publish(ClockMsg(clock=stamp))
-        q = self.sim.state
-        rates = self.sim.rates()
-        self.joint_pub.publish(joint_state_message(stamp, q[3], rates[3]))
-        if self._measurement is None or self._measurement[0] != self.sim.t_s:
-            # one noise draw per state: a lockstep republish sends the same measurement
-            self._measurement = (self.sim.t_s, self.sim.measure())
-        odom_q = self._measurement[1]
-        if self.tf_pub is not None and new_state:  # tf2 warns about a repeated stamp
-            self.tf_pub.publish(self._transforms(stamp, odom_q, q))
-        self.truth_pub.publish(self._odometry(stamp, q, rates, ground_truth=True))
-        self.odom_pub.publish(self._odometry(stamp, odom_q, rates, ground_truth=False))
-        active, *slip = self.sim.slip_now()
-        index, amplitude = self.sim.slip_segment_now()
-        self.slip_pub.publish(labelled_array(SLIP_STATE_LABELS,
-                                             (float(active), *slip, amplitude, float(index))))
-        if new_state:
-            self.published_steps += 1
-            self._measurement_t = self.sim.t_s
-        self._published_once = True
-        self._state_stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
-        self._last_publish_wall = time.monotonic()
-        self._waiting_for_command = self._lockstep
-
-    def _odometry(self, stamp: Time, q: NDArray[np.float64],
-                  rates: tuple[float, float, float, float], ground_truth: bool) -> Odometry:
-        child = self._values['base_frame']
-        if ground_truth:
-            child = self._values['truth_frame'] or child
-        variances = (0.0, 0.0) if ground_truth else self.sim.odometry_variances()
-        return odometry_message(stamp, self._values['odom_frame'], child, q, rates, variances)
-
-    def _transforms(self, stamp: Time, odom_q: NDArray[np.float64],
-                    truth_q: NDArray[np.float64]) -> object:
-        """The TFMessage: odom → base frame (odometry) and odom → truth frame."""
-        odom = self._values['odom_frame']
-        transforms = [transform_message(stamp, odom, self._values['base_frame'],
-                                        odom_q[0], odom_q[1], odom_q[2])]
-        if self._values['truth_frame']:
-            transforms.append(transform_message(stamp, odom, self._values['truth_frame'],
-                                                truth_q[0], truth_q[1], truth_q[2]))
-        return self._tf_message(transforms=transforms)
-
-    def _diagnostics(self) -> list[Status]:
-        """The simulator's health: pace, slip, lockstep, divergence (one status)."""
-        wall, sim_t, timeouts = time.monotonic(), self.sim.t_s, self.lockstep_timeouts
-        running = self._ready() and not self.finished
-        wall0, sim0, timeouts0, was_running = self._window
-        self._window = (wall, sim_t, timeouts, running)
-        achieved = (sim_t - sim0) / (wall - wall0) if wall > wall0 else 0.0
-        target = self._values['real_time_factor']
-        level, message = OK, ('running' if running else
-                              'finished' if self.finished else 'waiting for start')
-        if self.diverged_at_s is not None:
-            level, message = ERROR, f'diverged at t = {self.diverged_at_s:.3f} s'
-        elif timeouts > timeouts0:
-            level, message = WARN, f'lockstep: {timeouts - timeouts0} command timeout(s)'
-        elif running and was_running and target > 0.0 and achieved < 0.9 * target:
-            level, message = WARN, f'real-time factor {achieved:.2f} below the target {target:g}'
-        slip = self.sim.config.slip
-        segment, amplitude = self.sim.slip_segment_now()
-        values = {
-            'sim_time_s': sim_t, 'real_time_factor_target': target,
-            'real_time_factor_achieved': achieved, 'slip_model': slip.label,
-            'slip_active': segment >= 0, 'slip_amplitude': amplitude,
-            'lockstep': self._lockstep, 'lockstep_waits': self.lockstep_waits,
-            'lockstep_timeouts': timeouts, 'diverged': self.diverged_at_s is not None,
-            'diverged_at_s': self.diverged_at_s, 'command_type': self.command_type,
-            'commands_received': self.commands_received,
-            'commands_ignored_non_finite': self.ignored_commands,
-            'commands_stale': self.stale_commands, 'published_steps': self.published_steps,
-            'noise_model': self.sim.config.noise_model, 'tf': self.tf_pub is not None,
-        }
-        return [Status(name=f'{self.get_name()}: simulator', level=level, message=message,
-                       hardware_id='adp_tracker/sim', values=values)]
 
 
 def main(args: list[str] | None = None) -> None:

@@ -8,6 +8,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
@@ -142,7 +143,8 @@ def test_old_flat_names_are_unknown_parameters(ros_context):
     ('stanley.softening_m_s', 'soft', r"^stanley\.softening_m_s: must be a number, got 'soft'$"),
 ])
 def test_bad_value_at_start_up_is_refused_with_the_reason(ros_context, name, value, match):
-    with pytest.raises(ValueError, match=match):
+    # ValueError from the node's check, or rclpy's ParameterException for a declared range
+    with pytest.raises((ValueError, ParameterException), match=match):
         ControllerNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
 
 

@@ -52,6 +52,11 @@ def test_every_parameter_has_a_type_and_every_number_a_range(ros_context, tmp_pa
         unconstrained = [n for n in names if types[n] in LISTS
                          and not descriptors[n].additional_constraints]
         assert unconstrained == []
+        # a range says something: at least one finite bound (±inf both: no range at all)
+        open_ended = [n for n in names if types[n] in NUMBERS and not any(
+            math.isfinite(b.from_value) or math.isfinite(b.to_value)
+            for b in (*descriptors[n].floating_point_range, *descriptors[n].integer_range))]
+        assert open_ended == []
         for n in names:   # each default lies in its declared range
             desc, value = descriptors[n], node.get_parameter(n).value
             for bounds in (*desc.floating_point_range, *desc.integer_range):
@@ -67,8 +72,11 @@ def test_the_controller_declares_its_settings_and_own_parameters_only(ros_contex
         own = {'use_sim_time', 'start_type_description_service'}
         assert declared - own == {p.name for p in ALL_PARAMS}
         assert set(PARAMETER_SPECS) <= declared
+        # the speed limits show the range the governor holds them to (the robot can stop)
         speed = node.describe_parameter('model.limits.speed_min_m_s').floating_point_range[0]
-        assert (speed.from_value, speed.to_value) == (-math.inf, math.inf)
+        assert (speed.from_value, speed.to_value) == (-math.inf, 0.0)
+        speed = node.describe_parameter('model.limits.speed_max_m_s').floating_point_range[0]
+        assert (speed.from_value, speed.to_value) == (0.0, math.inf)
         assert node.get_parameter('critic.q_diag').type_ == Parameter.Type.DOUBLE_ARRAY
         assert node.get_parameter('critic.q_diag').value == []
     finally:
@@ -118,3 +126,20 @@ def test_a_value_of_another_type_is_refused_in_one_line(ros_context, name, value
         ControllerNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
     assert str(refused.value) == message
 
+
+
+def test_a_whole_double_for_an_integer_is_that_integer_and_a_fraction_gets_a_hint(ros_context):
+    sim = SimNode(context=ros_context, parameter_overrides=[
+        Parameter('start_min_subscribers', value=2.0)])
+    try:
+        assert sim.get_parameter('start_min_subscribers').value == 2
+        assert sim.get_parameter('start_min_subscribers').type_ == Parameter.Type.INTEGER
+        assert sim.set_parameters([Parameter('start_min_subscribers', value=3.0)])[0].successful
+        assert sim.get_parameter('start_min_subscribers').value == 3
+    finally:
+        sim.destroy_node()
+    with pytest.raises(ValueError) as refused:
+        SimNode(context=ros_context, parameter_overrides=[
+            Parameter('start_min_subscribers', value=2.5)])
+    assert str(refused.value) == ('start_min_subscribers: must be a whole number (an integer '
+                                  'parameter), got 2.5: write 2 or 3')

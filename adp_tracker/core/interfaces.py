@@ -8,6 +8,10 @@ Command convention (:mod:`adp_tracker.ros.commands`): by default `geometry_msgs/
 ``twist.angular.z`` = *steering rate* dδ/dt in rad/s (not yaw rate): the paper's input
 U = [v, δ̇] (Eq. 1). ``twist`` sends the same as a plain `Twist` (non-standard); ``ackermann``
 an `ackermann_msgs/AckermannDriveStamped` on `ackermann_cmd`.
+
+Every topic name is relative (a node's namespace moves it: ``robot1/odom``) except the global
+ones every robot shares: `/clock` (one sim time), `/clock_ready`, `/tf` and `/diagnostics`
+(whose status names and frame names carry the namespace / frame prefix).
 """
 
 from __future__ import annotations
@@ -16,7 +20,8 @@ from typing import Final
 
 __all__ = ['ODOM_FRAME', 'BASE_FRAME', 'STEERING_JOINT', 'TOPIC_CMD_VEL', 'TOPIC_ODOM',
            'TOPIC_GROUND_TRUTH', 'TOPIC_JOINT_STATES', 'TOPIC_SLIP_STATE',
-           'TOPIC_CLOCK', 'TOPIC_REFERENCE_PATH', 'TOPIC_REFERENCE_POSE',
+           'TOPIC_CLOCK', 'TOPIC_CLOCK_READY', 'TOPIC_TF', 'TOPIC_REFERENCE_PATH',
+           'TOPIC_REFERENCE_POSE',
            'TOPIC_CRITIC_WEIGHTS', 'TOPIC_TRACKING_ERROR', 'TOPIC_CROSS_TRACK_ERROR',
            'TOPIC_CONTROLLER_STATUS', 'TOPIC_CRITIC_CONVERGENCE',
            'MSG_TYPES', 'SLIP_STATE_LABELS',
@@ -33,6 +38,11 @@ TOPIC_GROUND_TRUTH: Final = 'ground_truth/odom'
 TOPIC_JOINT_STATES: Final = 'joint_states'
 TOPIC_SLIP_STATE: Final = 'slip_state'
 TOPIC_CLOCK: Final = '/clock'
+#: global like /clock: followers of a simulator's clock answer each lockstep state here
+#: (std_msgs/Header: stamp = the clock answered, frame_id = the follower's node name)
+TOPIC_CLOCK_READY: Final = '/clock_ready'
+#: global by convention (one transform tree; a robot's frames carry its ``frame_prefix``)
+TOPIC_TF: Final = '/tf'
 TOPIC_REFERENCE_PATH: Final = 'reference_path'
 TOPIC_REFERENCE_POSE: Final = 'reference_pose'
 TOPIC_CRITIC_WEIGHTS: Final = 'critic_weights'

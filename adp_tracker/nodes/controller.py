@@ -75,9 +75,10 @@ from adp_tracker.nodes.controller_params import (
 )
 from adp_tracker.nodes.controller_paths import PathIntake
 from adp_tracker.nodes.controller_services import CriticServices
+from adp_tracker.nodes.controller_startup import FirstOdometryWatch
 from adp_tracker.path import ArrivalTiming, ReferencePath
 from adp_tracker.ros.commands import COMMAND_TOPICS, build_command
-from adp_tracker.ros.diagnostics import DiagnosticsPublisher, Status
+from adp_tracker.ros.diagnostics import DiagnosticsPublisher, Status, status_name
 from adp_tracker.ros.messages import labelled_array
 from adp_tracker.ros.msgconv import quaternion_to_yaw, stamp_to_s
 from adp_tracker.ros.param_overrides import warn_unknown_parameters
@@ -136,7 +137,8 @@ class ControllerNode(CriticServices, PathIntake, Node):
         self.received = dict.fromkeys((itf.TOPIC_ODOM, itf.TOPIC_JOINT_STATES,
                                        itf.TOPIC_REFERENCE_PATH), 0)  # messages per topic
         self.commands_published = 0
-        self.frames = gov.FrameCheck(self._values['frame_id'])
+        self.frames = gov.FrameCheck(self.odom_frame)
+        self._start = FirstOdometryWatch(self.get_logger(), self._log)
         self.path_worker: LatestWorker[bytes] = LatestWorker(
             self._build_path, lambda exc: self.get_logger().error(
                 f'reference path refused, keeping the last one: {exc}'), 'reference_path')
@@ -178,6 +180,12 @@ class ControllerNode(CriticServices, PathIntake, Node):
             f'{self._values["control_rate_hz"]:g} Hz, {self.command_type} on '
             f'{self.cmd_topic}, limits {self.governor.limits}); waiting for '
             f'{itf.TOPIC_REFERENCE_PATH}')
+
+    @property
+    def odom_frame(self) -> str:
+        """``frame_id`` behind ``frame_prefix`` ('' = no frame check)."""
+        frame = str(self._values['frame_id'])
+        return str(self._values['frame_prefix']) + frame if frame else ''
 
     @property
     def controller(self) -> TrackingController:
@@ -239,7 +247,7 @@ class ControllerNode(CriticServices, PathIntake, Node):
             self.loop.governor.set_limits(limits)
             self.loop.wheelbase_m = config.model.wheelbase_m
             self.loop.timing = self._timing(self._values)
-            self.frames.expected = self._values['frame_id']
+            self.frames.expected = self.odom_frame
             if config != self.config:
                 self.config = config
                 if problem := self.loop.set_controller(make_controller(config)):
@@ -335,7 +343,10 @@ class ControllerNode(CriticServices, PathIntake, Node):
             elif (odom := self.gate.last) is None or self._steer_latest is None or \
                     self._wall_stale() or now - odom[0] > self._values['odom_timeout_s']:
                 self._hold(STATUS_STALE_ODOMETRY if self.path is not None else STATUS_NO_PATH,
-                           'no fresh odometry/steering: commanding zero')
+                           'no fresh odometry/steering: commanding zero',
+                           quiet=self._start.quiet(
+                               odom is None or self.received[itf.TOPIC_JOINT_STATES] == 0,
+                               self._values['first_odom_timeout_s']))
             else:
                 self._control(odom[0], np.array(odom[1:]), now)
 
@@ -351,18 +362,19 @@ class ControllerNode(CriticServices, PathIntake, Node):
         if (step := self.loop.step(t, q, clock_s=now)) is not None:
             self._publish(step, delta)
 
-    def _hold(self, status: str, why: str) -> None:
+    def _hold(self, status: str, why: str, quiet: bool = False) -> None:
         self._publish(self.loop.hold(status, why),
-                      self._steer_latest[1] if self._steer_latest else 0.0)
+                      self._steer_latest[1] if self._steer_latest else 0.0, quiet)
 
-    def _publish(self, step: LoopStep, steer_rad: float) -> None:
+    def _publish(self, step: LoopStep, steer_rad: float, quiet: bool = False) -> None:
         """The command (stamped with the odometry it answers), errors, weights and status."""
         self.cmd_pub.publish(build_command(
             self.command_type, step.speed_m_s, step.steer_rate_rad_s, stamp=self._odom_stamp,
-            frame_id=itf.BASE_FRAME, steer_rad=steer_rad, period_s=self.loop.period_s))
+            frame_id=self._values['frame_prefix'] + itf.BASE_FRAME, steer_rad=steer_rad,
+            period_s=self.loop.period_s))
         self._last_publish_wall = time.monotonic()
         self.commands_published += 1
-        if step.held:
+        if step.held and not quiet:
             self._log('warning', step.status, step.message)
         elif step.message:
             self._log('info', 'clipped', step.message)
@@ -398,12 +410,13 @@ class ControllerNode(CriticServices, PathIntake, Node):
     def _diagnostics(self) -> list[Status]:
         with self._lock:
             return [self.health.status(
-                f'{self.get_name()}: controller', self._last_status or STATUS_NO_PATH,
+                status_name(self, 'controller'), self._last_status or STATUS_NO_PATH,
                 self.controller, {
                     'controller': self.config.controller, 'command_type': self.command_type,
                     'command_topic': self.cmd_topic,
                     'control_trigger': self._values['control_trigger'],
                     'control_rate_hz': self._values['control_rate_hz'],
+                    'odom_frame': self.odom_frame,
                     'commands_published': self.commands_published,
                     'odometry_received': self.received[itf.TOPIC_ODOM],
                     'odometry_jumps_rejected': self.gate.n_rejected,

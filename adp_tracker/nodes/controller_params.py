@@ -7,10 +7,12 @@ type, safety limits of :mod:`adp_tracker.core.governor`, diagnostics period).
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Final
 
 from adp_tracker.controllers import PARAMETER_SPECS, plugin_parameter_specs
 from adp_tracker.core import governor as gov
+from adp_tracker.core.settings import FieldSpec
 from adp_tracker.path.arrival import TRACKING_MODES
 from adp_tracker.ros.commands import COMMAND_TYPES, command_class
 from adp_tracker.ros.optional import OptionalModuleError
@@ -25,7 +27,20 @@ TRACKING_MODE_CHOICES: Final = ('auto', *TRACKING_MODES)
 #: the controller configuration, one parameter per dotted setting (``critic.eta``, ...)
 #: (``controller`` also takes a plugin ``package.module:ClassName``; ControllerConfig refuses
 #: an unusable one with the reason)
-CONTROLLER_PARAMS = tuple(Param.from_spec(spec.name, spec.default, spec.field_spec)
+#: the range a setting's spec leaves open but the governor holds it to (a robot that can stop:
+#: lowest speed <= 0 <= highest speed, core.governor), shown by `ros2 param describe`
+_STOPPABLE: Final = {'model.limits.speed_min_m_s': (None, 0.0),
+                     'model.limits.speed_max_m_s': (0.0, None)}
+
+
+def _setting_param(name: str, default: object, spec: FieldSpec) -> Param:
+    lo, hi = _STOPPABLE.get(name, (spec.min_value, spec.max_value))
+    return Param.from_spec(name, default,  # type: ignore[arg-type]  # a setting's value
+                           replace(spec, min_value=spec.min_value if lo is None else lo,
+                                   max_value=spec.max_value if hi is None else hi))
+
+
+CONTROLLER_PARAMS = tuple(_setting_param(spec.name, spec.default, spec.field_spec)
                           for spec in PARAMETER_SPECS.values())
 
 
@@ -66,6 +81,12 @@ NODE_PARAMS = (
           'catch-up cap (catch_up_ratio) to apply', 0.0, 1000.0, unit='m'),
     Param('diagnostics_period_s', 1.0, 'wall time between /diagnostics arrays (0 = none)',
           0.0, 60.0, unit='s', read_only=True),
+    Param('frame_prefix', '', "prepended to frame_id and to the commands' base_link (a "
+          "fleet's robot1/: the odometry in robot1/odom, as the simulator's frame_prefix; '' "
+          '= none)', read_only=True),
+    Param('first_odom_timeout_s', 5.0, 'wall time from the start that the first odometry and '
+          'steering angle may take before their absence is a warning (until then: an info, '
+          'and a zero command)', 0.0, 600.0, unit='s'),
 ) + tuple(Param(p.name, p.default, p.description, p.min_value, p.max_value,
                 read_only=p.read_only, unit=p.unit, min_exclusive=p.min_exclusive)
           for p in gov.SAFETY_PARAMETERS)

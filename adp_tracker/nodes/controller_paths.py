@@ -75,6 +75,7 @@ class PathIntake:
     frames: gov.FrameCheck
     received: dict[str, int]
     path_worker: LatestWorker[bytes]
+    odom_frame: str   # the node's frame_id behind its frame_prefix
 
     def _setup_paths(self) -> None:
         node: Any = self
@@ -112,7 +113,7 @@ class PathIntake:
     # -- frames -----------------------------------------------------------------------------
     def _transform(self, frame_id: str) -> tuple[float, float, float]:
         """(x, y, yaw) of ``frame_id`` in the odometry frame; PathFrameError why not."""
-        target = self._values['frame_id']
+        target = self.odom_frame
         why = f'reference path in frame {frame_id!r}, odometry in {target!r}'
         if self._tf_buffer is None or self._tf2 is None:
             raise PathFrameError(f'{why}: tf2_ros is not installed, it cannot be transformed '
@@ -149,7 +150,7 @@ class PathIntake:
     def _build_path(self, data: bytes) -> None:
         """Worker: decode, into odom, build, swap in atomically (the old path kept on error)."""
         frame_id, arrays = path_arrays_from_cdr(data)
-        target = self._values['frame_id']
+        target = self.odom_frame
         moved: tuple[bytes, str, tuple[float, float, float]] | None = None
         if frame_id and target and frame_id != target:
             self.frames.first_wrong(itf.TOPIC_REFERENCE_PATH, frame_id)   # counted

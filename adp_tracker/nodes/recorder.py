@@ -30,7 +30,14 @@ from rclpy.signals import SignalHandlerOptions
 from adp_tracker.bag import BagError, BagWriter, make_qos
 from adp_tracker.core import interfaces as itf
 from adp_tracker.ros.commands import COMMAND_MSG_TYPES, COMMAND_TOPICS, COMMAND_TYPES
-from adp_tracker.ros.diagnostics import ERROR, OK, DiagnosticsPublisher, Status, ValueLike
+from adp_tracker.ros.diagnostics import (
+    ERROR,
+    OK,
+    DiagnosticsPublisher,
+    Status,
+    ValueLike,
+    status_name,
+)
 from adp_tracker.ros.param_overrides import warn_unknown_parameters
 from adp_tracker.ros.params import Param, declare_params, on_set_validator
 from adp_tracker.ros.qos import LATCHED_QOS, RELIABLE_QOS
@@ -218,7 +225,7 @@ class RecorderNode(Node):
         for topic, count in self.message_counts.items():
             values[f'{topic} messages'] = count
             values[f'{topic} dropped'] = self.dropped_counts[topic]
-        return [Status(name=f'{self.get_name()}: recorder', level=level, message=message,
+        return [Status(name=status_name(self, 'recorder'), level=level, message=message,
                        hardware_id='adp_tracker/recorder', values=values)]
 
     def _flush_if_due(self) -> None:

@@ -5,7 +5,8 @@ The path is the vineyard serpentine of the parameters, or the waypoints of ``way
 time ``t_start_s + t`` so the message defines q_d(t); the Path's own stamp is the node clock
 when it was built. Parameter changes rebuild and republish; a change that gives a bad path is
 refused and the last good path stays published. Optionally publishes the current reference
-pose on ``reference_pose``.
+pose on ``reference_pose``. ``frame_prefix`` (a fleet's ``robot1/``) puts the path in
+``robot1/odom``, the frame the robot's simulator and controller use.
 """
 
 from __future__ import annotations
@@ -43,6 +44,8 @@ __all__ = ['PARAMS', 'ReferenceNode', 'build_reference', 'main', 'path_message']
 _DEFAULT = VineyardConfig()
 #: the default robot: wheelbase and the steering limit of the feasibility check
 _VEHICLE = VehicleConfig()
+#: |start_x_m|, |start_y_m| at most this (the simulator's divergence limit, sim_node.config)
+POSITION_LIMIT_M = 1.0e6
 
 PARAMS: tuple[Param, ...] = (
     Param('n_rows', _DEFAULT.n_rows, 'number of vineyard rows', 1, 1000),
@@ -52,8 +55,10 @@ PARAMS: tuple[Param, ...] = (
     Param('turn_diameter_m', _DEFAULT.turn_diameter_m,
           'U-turn diameter (<= row spacing; smaller = straight connector)', 0.01, 1000.0,
           unit='m'),
-    Param('start_x_m', _DEFAULT.start_x_m, 'x of the first pose (odom)', unit='m'),
-    Param('start_y_m', _DEFAULT.start_y_m, 'y of the first pose (odom)', unit='m'),
+    Param('start_x_m', _DEFAULT.start_x_m, 'x of the first pose (odom)', -POSITION_LIMIT_M,
+          POSITION_LIMIT_M, unit='m'),
+    Param('start_y_m', _DEFAULT.start_y_m, 'y of the first pose (odom)', -POSITION_LIMIT_M,
+          POSITION_LIMIT_M, unit='m'),
     Param('start_heading_rad', _DEFAULT.start_heading_rad, 'heading of the first row',
           -2.0 * math.pi, 2.0 * math.pi, unit='rad'),
     Param('first_turn', _DEFAULT.first_turn, 'side of the first U-turn (then alternating)',
@@ -78,6 +83,8 @@ PARAMS: tuple[Param, ...] = (
     Param('bag_topic', '', 'the Path topic in the bag (empty: the only Path topic there is)'),
     Param('publish_reference_pose', False, 'also publish the current reference pose'),
     Param('reference_pose_rate_hz', 10.0, 'rate of the reference pose', 0.1, 1000.0, unit='Hz'),
+    Param('frame_prefix', '', "prepended to the path's frame odom (a fleet's robot1/: "
+          "robot1/odom, as the simulator's frame_prefix; '' = none)", read_only=True),
 )
 
 _VINEYARD_FIELDS = tuple(f.name for f in fields(VineyardConfig))
@@ -100,17 +107,18 @@ def _validate(values: dict[str, Any]) -> None:
     build_reference(values)
 
 
-def path_message(path: ReferencePath, spacing_m: float, stamp: Time) -> Path:
-    """nav_msgs/Path of ``path`` with every pose stamped by its arrival time."""
+def path_message(path: ReferencePath, spacing_m: float, stamp: Time,
+                 frame_id: str = interfaces.ODOM_FRAME) -> Path:
+    """nav_msgs/Path of ``path`` in ``frame_id``, every pose stamped by its arrival time."""
     arrays = path.to_arrays(spacing_m)
     msg = Path()
-    msg.header.frame_id = interfaces.ODOM_FRAME
+    msg.header.frame_id = frame_id
     msg.header.stamp = stamp
     poses = []
     for t, x, y, yaw in zip(arrays['t_s'], arrays['x_m'], arrays['y_m'], arrays['yaw_rad'],
                             strict=True):
         pose = PoseStamped()
-        pose.header.frame_id = interfaces.ODOM_FRAME
+        pose.header.frame_id = frame_id
         pose.header.stamp.sec, pose.header.stamp.nanosec = s_to_sec_nanosec(float(t))
         pose.pose.position.x = float(x)
         pose.pose.position.y = float(y)
@@ -141,6 +149,11 @@ class ReferenceNode(Node):
         self._publish_path()
         self._configure_pose_timer()
 
+    @property
+    def frame_id(self) -> str:
+        """The path's frame: odom behind ``frame_prefix``."""
+        return str(self._values['frame_prefix']) + interfaces.ODOM_FRAME
+
     def _current_values(self) -> dict[str, Any]:
         return {p.name: self.get_parameter(p.name).value for p in PARAMS}
 
@@ -165,7 +178,7 @@ class ReferenceNode(Node):
         if first:
             self.get_logger().warning(first)
         self.path_msg = path_message(self.path, self._values['spacing_m'],
-                                     self.get_clock().now().to_msg())
+                                     self.get_clock().now().to_msg(), self.frame_id)
         self._path_pub.publish(self.path_msg)
         self.get_logger().info(
             f'published {len(self.path_msg.poses)} poses: {self.path.length_m:.2f} m, '
@@ -189,7 +202,7 @@ class ReferenceNode(Node):
         now = self.get_clock().now()
         ref = self.path.sample(ns_to_s(now.nanoseconds))
         msg = PoseStamped()
-        msg.header.frame_id = interfaces.ODOM_FRAME
+        msg.header.frame_id = self.frame_id
         msg.header.stamp = now.to_msg()
         msg.pose.position.x = float(ref.q[0])
         msg.pose.position.y = float(ref.q[1])

@@ -23,7 +23,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = ['DIAGNOSTICS_QOS', 'ERROR', 'LEVEL_NAMES', 'OK', 'STALE', 'TOPIC_DIAGNOSTICS', 'WARN',
-           'DiagnosticsPublisher', 'Status', 'diagnostic_array', 'format_value']
+           'DiagnosticsPublisher', 'Status', 'diagnostic_array', 'format_value',
+           'status_name']
 
 #: the levels of diagnostic_msgs/DiagnosticStatus
 OK: Final = 0
@@ -114,3 +115,12 @@ class DiagnosticsPublisher:
             self._node.destroy_timer(self._timer)
             self._timer = None
         self._node.destroy_publisher(self._pub)
+
+
+def status_name(node: Node, what: str) -> str:
+    """``'<node>: <what>'`` with the node's namespace: ``robot1/sim: simulator``.
+
+    /diagnostics is one global topic for every robot, so the namespace tells them apart
+    (a node in the root namespace keeps diagnostic_updater's ``sim: simulator``).
+    """
+    return f'{node.get_fully_qualified_name().lstrip("/")}: {what}'

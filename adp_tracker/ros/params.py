@@ -98,14 +98,17 @@ class Param:
         """Raise ValueError naming the parameter and the reason if ``value`` is not allowed."""
         check_value(self.name, value, self.default, self.spec)
 
-    def widened(self, value: object) -> float | list[float] | None:
+    def widened(self, value: object) -> int | float | list[float] | None:
         """An integer given for a double (or integers for a list of doubles) as doubles.
 
-        None when ``value`` is not such an integer (list); an empty list of any type is an
-        empty list of doubles.
+        And a whole double (``3.0``) given for an integer as that integer. None when ``value``
+        is none of these; an empty list of any type is an empty list of doubles.
         """
         if self.ros_type == Parameter.Type.DOUBLE and _is_int(value):
             return float(value)  # type: ignore[arg-type]  # an int (checked)
+        if self.ros_type == Parameter.Type.INTEGER and isinstance(value, float) \
+                and value.is_integer():
+            return int(value)
         if self.ros_type == Parameter.Type.DOUBLE_ARRAY and isinstance(
                 value, list | tuple | array.array) and all(_is_int(v) for v in value):
             return [float(v) for v in value]
@@ -130,7 +133,9 @@ def declare_params(node: Node, params: Sequence[Param]) -> dict[str, Any]:
 
     Each is declared with its type and :meth:`Param.descriptor`; an integer given for a double
     parameter (``-p critic.eta:=100``, a params file's ``eta: 100``, ``ros2 param set ... 100``
-    at runtime: a pre-set callback) is taken as that double. rclpy refuses out-of-range numbers
+    at runtime: a pre-set callback) is taken as that double, a whole double for an integer
+    (``3.0``) as that integer; a fraction for an integer is refused with a hint (``write 3
+    or 4``; at runtime rclpy's own 'Wrong parameter type'). rclpy refuses out-of-range numbers
     (its ParameterException subclasses); a value of another type and one :meth:`Param.check`
     refuses (choices, NaN, exclusive bounds) raise ValueError naming the parameter and why.
     """
@@ -166,10 +171,14 @@ def _declare(node: Node, param: Param) -> object:
         node.undeclare_parameter(param.name)
         value = param.widened(given)
         if value is None:
+            if param.ros_type == Parameter.Type.INTEGER and isinstance(given, float):
+                raise ValueError(f'{param.name}: must be a whole number (an integer '
+                                 f'parameter), got {given!r}: write {math.floor(given)} or '
+                                 f'{math.ceil(given)}') from None
             coerce(param.name, given, _plain(param.default))  # raises with the reason
             raise ValueError(f'{param.name}: must be a {param.ros_type.name.lower()}, '
                              f'got {given!r}') from None
-        if value or param.ros_type == Parameter.Type.DOUBLE:
+        if value or param.ros_type in (Parameter.Type.DOUBLE, Parameter.Type.INTEGER):
             return node.declare_parameter(param.name, value, param.descriptor(),
                                           ignore_override=True).value
         node.declare_parameter(param.name, Parameter.Type.DOUBLE_ARRAY, param.descriptor(),
@@ -184,7 +193,10 @@ def _declare(node: Node, param: Param) -> object:
 
 
 def _widen(declared: Mapping[str, Param], changes: list[Parameter]) -> list[Parameter]:
-    """Pre-set callback: integers set on double parameters become doubles."""
+    """Pre-set callback: an integer set on a double becomes a double, a whole double an int.
+
+    Anything else of another type is refused by rclpy ('Wrong parameter type').
+    """
     out = []
     for change in changes:
         param = declared.get(change.name)
