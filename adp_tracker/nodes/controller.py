@@ -374,6 +374,8 @@ class ControllerNode(CriticServices, PathIntake, Node):
             period_s=self.loop.period_s))
         self._last_publish_wall = time.monotonic()
         self.commands_published += 1
+        quiet = quiet or (step.status == STATUS_NO_PATH and self._start.starting(
+            self._values['first_odom_timeout_s']))
         if step.held and not quiet:
             self._log('warning', step.status, step.message)
         elif step.message:

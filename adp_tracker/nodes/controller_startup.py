@@ -3,6 +3,8 @@
 Before the first odometry and steering angle arrive the controller commands zero, as it does
 for stale odometry; for ``first_odom_timeout_s`` of wall time from the start that is said once
 as an info (every launch starts its nodes concurrently), after it as a (throttled) warning.
+The same window covers the latched reference path, which reaches the controller when the two
+have discovered each other (status ``no_path`` meanwhile, no warning).
 """
 
 from __future__ import annotations
@@ -24,6 +26,10 @@ class FirstOdometryWatch:
         self._log = log
         self._start_wall = time.monotonic()
         self._said = False
+
+    def starting(self, timeout_s: float) -> bool:
+        """Within ``timeout_s`` of wall time from the start (a missing path is normal yet)."""
+        return time.monotonic() - self._start_wall <= timeout_s
 
     def quiet(self, waiting: bool, timeout_s: float) -> bool:
         """True when a hold for missing input needs no stale-odometry warning of its own.
