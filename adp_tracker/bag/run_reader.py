@@ -71,6 +71,12 @@ class _Decoded:
     warnings: list[BagWarning]
 
 
+def _prefix(frame: str) -> str:
+    """A fleet robot's frame prefix: ``robot1/`` of ``robot1/odom`` ('' for ``odom``)."""
+    frame = frame.strip('/')
+    return frame[:frame.rindex('/') + 1] if '/' in frame else ''
+
+
 def _first_frame(raw: RawBag, topic: str | None) -> str:
     """``header.frame_id`` of the first message of ``topic`` ('' if unknown)."""
     msgs = raw.topics.get(topic or '')
@@ -136,8 +142,8 @@ def _decode_all(raw: RawBag, topics: ResolvedTopics) -> _Decoded:
     if state_frame and path_frame and state_frame.lstrip('/') != path_frame.lstrip('/'):
         out.warnings.append(BagWarning(WarningCode.FRAME_MISMATCH, (
             f'the path is in frame {path_frame}, the state in {state_frame}: the errors assume '
-            f'they coincide (--pose-from-tf {path_frame} {itf.BASE_FRAME} gives the state in '
-            'the path frame)')))
+            f'they coincide (--pose-from-tf {path_frame} {_prefix(path_frame)}{itf.BASE_FRAME} '
+            'gives the state in the path frame)')))
     if topics.pose_from_tf is None and topics.state.topic is not None \
             and not topics.ground_truth:
         out.notes.append(f'no ground truth: the odometry /{topics.state.topic} is the state '

@@ -6,7 +6,9 @@ finds the edges linking two frames (through their common ancestor, inverting edg
 upwards); :func:`compose` evaluates the chain at the samples of its busiest dynamic edge
 (the *driver*): other dynamic edges are interpolated linearly there (held after their last
 sample; samples before their first are dropped, as tf refuses to extrapolate), static ones
-(/tf_static) are constant. Only x, y and yaw are used (the robot moves in the plane).
+(/tf_static) are constant. Only x, y and yaw are used (the robot moves in the plane). A
+fleet's frames carry a prefix (``robot1/odom`` → ``robot1/base_link``, the simulator's
+``frame_prefix``): a frame named without it is found behind the one prefix the bag has.
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ from adp_tracker.bag.cdr import TransformRow
 from adp_tracker.bag.errors import BagError
 from adp_tracker.ros import msgconv
 
-__all__ = ['Edge', 'PoseSamples', 'TfChain', 'collect_edges', 'compose', 'find_chain']
+__all__ = ['Edge', 'PoseSamples', 'TfChain', 'collect_edges', 'compose', 'find_chain',
+           'prefixed_frame']
 
 Edge = tuple[str, str]
 """(parent frame, child frame)."""
@@ -92,17 +95,40 @@ def _ancestors(frame: str, parent_of: Mapping[str, str]) -> list[str]:
     return out
 
 
+def prefixed_frame(frames: Iterable[str], name: str) -> str:
+    """``name`` if among ``frames``, else the one ``<prefix>/name`` (a fleet's robot1/odom).
+
+    ``name`` itself when neither is there (the chain search then names the frames); BagError
+    when several robots' frames are (``--pose-from-tf`` chooses).
+    """
+    frames = sorted(frames)
+    if name in frames:
+        return name
+    hits = [f for f in frames if f.endswith('/' + name)]
+    if len(hits) > 1:
+        raise BagError(f'/tf holds {name} of several robots ({", ".join(hits)}): choose one '
+                       f'with --pose-from-tf PARENT CHILD (e.g. --pose-from-tf '
+                       f'{hits[0][:-len(name)]}odom {hits[0]})')
+    return hits[0] if hits else name
+
+
 def find_chain(edges: Mapping[Edge, PoseSamples], parent: str, child: str) -> TfChain:
     """The chain of ``edges`` from ``parent`` to ``child``; BagError naming the frames if none.
 
-    ``parent`` '' = ``map`` if it links to ``child``, else ``odom``.
+    ``parent`` '' = ``map`` if it links to ``child``, else ``odom``. A frame not in the bag is
+    looked for behind a prefix (``base_link`` → the one ``robot1/base_link``; the parent
+    guesses then behind the child's prefix: ``robot1/map``, ``robot1/odom``).
     """
     parent_of: dict[str, str] = {}
     for (p, c), _ in sorted(edges.items(), key=lambda e: e[1].t_s.size):
         parent_of[c] = p  # a frame with two parents: the busier edge wins
     frames = sorted({f for edge in edges for f in edge})
-    if not parent:
-        for guess in ('map', 'odom'):
+    child = prefixed_frame(parent_of, child)   # among the frames that have a parent
+    prefix = child[:child.rindex('/') + 1] if '/' in child else ''
+    if parent:
+        parent = prefixed_frame(frames, parent)
+    else:
+        for guess in (f'{prefix}map', f'{prefix}odom', 'map', 'odom'):
             if guess in frames and guess in _ancestors(child, parent_of):
                 parent = guess
                 break
