@@ -227,3 +227,23 @@ def test_nested_params_file_gives_the_dotted_parameters(ros_context, tmp_path):
         assert controller.config == ControllerConfig()
     finally:
         controller.destroy_node()
+
+
+def test_a_normal_start_waits_for_odometry_without_a_warning(ros_context, executor, capfd):
+    # started before its simulator, as every launch may: zero commands, an info, no warning
+    controller = ControllerNode(context=ros_context)
+    executor.add_node(controller)
+    assert spin_until(executor, lambda: controller.commands_published >= 20, timeout_s=10.0)
+    out = capfd.readouterr().err
+    assert 'waiting for the first odom and joint_states' in out
+    assert '[WARN]' not in out, out
+    # really missing after first_odom_timeout_s: a warning saying so
+    assert controller.set_parameters([Parameter('first_odom_timeout_s', value=0.1)])[0] \
+        .successful
+    seen = []
+
+    def warned() -> bool:
+        seen.append(capfd.readouterr().err)
+        return 'no odom or joint_states' in ''.join(seen)
+    assert spin_until(executor, warned, timeout_s=10.0)
+    assert '[WARN]' in ''.join(seen) and 'after the start' in ''.join(seen)

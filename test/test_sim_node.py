@@ -374,3 +374,84 @@ def test_every_parameter_is_described():
             assert param.choices or param.read_only or param.name == 'slip_profile', param.name
             if param.choices:
                 assert desc.additional_constraints.startswith('one of: '), param.name
+
+
+class NamespacedDriver:
+    """Answers each odometry of the robot in ``namespace`` with (v, δ̇), stamped with it."""
+
+    def __init__(self, ros_context, executor, namespace, command=(0.5, 0.0)):
+        import rclpy
+        from geometry_msgs.msg import TwistStamped
+        self.node = rclpy.create_node('driver', namespace=namespace, context=ros_context)
+        executor.add_node(self.node)
+        self.odom: list[Odometry] = []
+        self.command = command
+        self.pub = self.node.create_publisher(TwistStamped, 'cmd_vel', RELIABLE_QOS)
+        self.node.create_subscription(Odometry, 'odom', self._on_odom, RELIABLE_QOS)
+
+    def _on_odom(self, msg):
+        from geometry_msgs.msg import TwistStamped
+        self.odom.append(msg)
+        cmd = TwistStamped()
+        cmd.header.stamp = msg.header.stamp
+        cmd.twist.linear.x, cmd.twist.angular.z = self.command
+        self.pub.publish(cmd)
+
+
+def fleet_sim(ros_context, executor, robot, **params):
+    overrides = PERFECT + [Parameter(k, value=v) for k, v in {
+        'slip_model': 'none', 'initial_x_m': 0.0, 'initial_y_m': 0.0,
+        'initial_heading_rad': 0.0, 'initial_steer_rad': 0.0, 'lockstep': True,
+        'frame_prefix': f'{robot}/', 'start_min_subscribers': 1, **params}.items()]
+    node = SimNode(context=ros_context, namespace=robot, parameter_overrides=overrides)
+    executor.add_node(node)
+    return node
+
+
+def test_two_robots_in_lockstep_share_one_clock(ros_context, executor):
+    owner = fleet_sim(ros_context, executor, 'robot1', real_time_factor=0.0,
+                      clock_followers=1, lockstep_timeout_s=5.0)
+    one = NamespacedDriver(ros_context, executor, 'robot1')
+    # the owner holds at t = 0 until its follower is up
+    assert not spin_until(executor, lambda: one.odom, timeout_s=1.0)
+    follower = fleet_sim(ros_context, executor, 'robot2', clock_mode='follow')
+    two = NamespacedDriver(ros_context, executor, 'robot2', command=(0.25, 0.0))
+    assert spin_until(executor, lambda: len(one.odom) > 50 and len(two.odom) > 50,
+                      timeout_s=30.0)
+    # one /clock publisher; every state of both robots on the one grid, none skipped
+    assert one.node.count_publishers('/clock') == 1 and follower.clock_pub is None
+    stamps = [[stamp_to_s(m.header.stamp) for m in d.odom[:51]] for d in (one, two)]
+    assert stamps[0] == pytest.approx([0.02 * k for k in range(51)], abs=1e-9)
+    assert stamps[1] == pytest.approx(stamps[0], abs=1e-9)
+    # each robot answered on every step: 1 s at 0.5 and 0.25 m/s, exactly
+    assert one.odom[50].pose.pose.position.x == pytest.approx(0.5, abs=1e-9)
+    assert two.odom[50].pose.pose.position.x == pytest.approx(0.25, abs=1e-9)
+    assert follower.clock_catch_ups == 0 and owner.lockstep_timeouts == 0
+    assert {m.header.frame_id for m in two.odom} == {'robot2/odom'}
+    assert two.odom[0].child_frame_id == 'robot2/base_link'
+    status = follower._diagnostics()[0]
+    assert status.name == 'robot2/sim: simulator' and status.values['clock_mode'] == 'follow'
+
+
+def test_a_follower_steps_to_the_clock_it_hears(ros_context, executor):
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+    follower = fleet_sim(ros_context, executor, 'robot2', clock_mode='follow', lockstep=False,
+                         start_min_subscribers=0, cmd_timeout_s=0.0)
+    probe = rclpy.create_node('clock_source', context=ros_context)
+    executor.add_node(probe)
+    clock = probe.create_publisher(Clock, '/clock', RELIABLE_QOS)
+    odom: list[Odometry] = []
+    probe.create_subscription(Odometry, 'robot2/odom', odom.append, RELIABLE_QOS)
+    assert spin_until(executor, lambda: probe.count_subscribers('/clock') >= 1
+                      and probe.count_publishers('robot2/odom') >= 1, timeout_s=10.0)
+    # joins at the clock's time (3.0 s), then one state per odometry period up to each clock
+    for t_ns in (3_000_000_000, 3_020_000_000, 3_100_000_000):
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(t_ns, 1_000_000_000)
+        clock.publish(msg)
+        assert spin_until(executor, lambda t=t_ns: odom and abs(
+            stamp_to_s(odom[-1].header.stamp) - t * 1e-9) < 1e-6, timeout_s=10.0)
+    assert [round(stamp_to_s(m.header.stamp), 6) for m in odom] == pytest.approx(
+        [3.0, 3.02, 3.04, 3.06, 3.08, 3.1])
+    assert follower.clock_pub is None and follower.clock_jumps == 0
