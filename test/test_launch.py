@@ -120,3 +120,102 @@ def test_params_file_keys_are_declared_parameters(node, path):
     keys = set(parameter_dict_from_yaml_file(str(path), target_nodes=[node]))
     unknown = keys - declared_names(node) - EVERY_NODE
     assert not unknown, f'{path.name}: {node} declares no parameter {sorted(unknown)}'
+
+
+# -- fleets: namespace, frame prefix, the arguments (docs/fleets.md) ---------------------------
+ARGUMENTS = ('namespace', 'frame_prefix', 'controller', 'command_type', 'scenario', 'clock',
+             'clock_followers', 'lockstep', 'record', 'bag', 'use_sim_time',
+             *(f'{name}_params' for name in NODE_MODULES))
+
+
+def launched(arguments, monkeypatch):
+    """Name -> the keyword arguments the launch gives launch_ros' Node for ``arguments``."""
+    module = load_launch_module()
+    calls = {}
+    monkeypatch.setattr(module, 'Node', lambda **kwargs: calls.setdefault(kwargs['name'],
+                                                                          kwargs))
+    from launch import LaunchContext
+    from launch.actions import DeclareLaunchArgument
+    context = LaunchContext()
+    context.launch_configurations.update(arguments)
+    for entity in module.generate_launch_description().entities:
+        if isinstance(entity, DeclareLaunchArgument):
+            entity.visit(context)
+    module.launch_nodes(context)
+    return calls
+
+
+def test_show_args_lists_every_argument():
+    module = load_launch_module()
+    from launch.actions import DeclareLaunchArgument
+    declared = [e.name for e in module.generate_launch_description().entities
+                if isinstance(e, DeclareLaunchArgument)]
+    assert sorted(declared) == sorted(ARGUMENTS)
+
+
+def test_a_namespace_moves_the_nodes_and_prefixes_the_frames(monkeypatch):
+    calls = launched({'namespace': 'robot1', 'controller': 'lqr_i',
+                      'command_type': 'ackermann'}, monkeypatch)
+    assert sorted(calls) == ['controller', 'reference', 'sim']
+    assert {kw['namespace'] for kw in calls.values()} == {'robot1'}
+    merged = {name: {k: v for p in kw['parameters'] for k, v in p.items()}
+              for name, kw in calls.items()}
+    # the params files apply to the namespaced nodes (read here), the arguments on top
+    assert merged['sim']['noise_position_m'] == 0.01 and merged['sim']['slip_amplitude'] == 0.2
+    assert merged['controller']['critic.eta'] == 100.0
+    assert merged['controller']['controller'] == 'lqr_i'
+    assert merged['controller']['command_type'] == merged['sim']['command_type'] == 'ackermann'
+    assert {merged[n]['frame_prefix'] for n in merged} == {'robot1/'}
+    assert merged['sim']['clock_mode'] == 'publish'
+
+
+def test_a_follower_launch_and_lockstep(monkeypatch):
+    calls = launched({'namespace': '/robot2/', 'clock': 'follow', 'lockstep': 'true',
+                      'frame_prefix': 'r2_'}, monkeypatch)
+    merged = {name: {k: v for p in kw['parameters'] for k, v in p.items()}
+              for name, kw in calls.items()}
+    assert calls['sim']['namespace'] == 'robot2'
+    assert merged['sim']['clock_mode'] == 'follow' and merged['sim']['lockstep'] is True
+    assert merged['controller']['control_trigger'] == 'odometry'
+    assert merged['reference']['frame_prefix'] == 'r2_'
+
+
+def test_without_a_namespace_the_params_files_are_passed_as_before(monkeypatch):
+    calls = launched({}, monkeypatch)
+    assert all(kw['namespace'] is None for kw in calls.values())
+    assert calls['sim']['parameters'][0] == str(ROOT / 'config' / 'sim.yaml')
+    assert calls['sim']['parameters'][1]['frame_prefix'] == ''
+
+
+def test_launch_params_read_a_params_file_for_a_namespaced_node(tmp_path):
+    from adp_tracker.ros.launch_params import argument_parameters, file_parameters, frame_prefix
+    path = tmp_path / 'p.yaml'
+    path.write_text('sim:\n  ros__parameters:\n    noise_seed: 3\n'
+                    '/**:\n  ros__parameters:\n    diagnostics_period_s: 2.0\n'
+                    '/robot2/sim:\n  ros__parameters:\n    noise_seed: 4\n'
+                    'controller:\n  ros__parameters:\n    critic:\n      eta: 5.0\n'
+                    '      q_diag: []\n')
+    assert file_parameters(str(path), 'sim', 'robot1') == {
+        'noise_seed': 3, 'diagnostics_period_s': 2.0}
+    assert file_parameters(str(path), 'sim', '/robot2') == {
+        'noise_seed': 4, 'diagnostics_period_s': 2.0}
+    assert file_parameters(str(path), 'controller', 'robot1') == {
+        'critic.eta': 5.0, 'diagnostics_period_s': 2.0}
+    assert frame_prefix('/robot1') == 'robot1/' and frame_prefix('') == ''
+    assert frame_prefix('robot1', '') == ''
+    assert argument_parameters('reference', {'controller': 'mpc', 'frame_prefix': 'a/'}) == {
+        'frame_prefix': 'a/'}
+    with pytest.raises(ValueError, match='p.yaml'):
+        (tmp_path / 'p.yaml').write_text('[1, 2]')
+        file_parameters(str(path), 'sim')
+
+
+def test_a_scenario_gives_parameters_the_nodes_declare():
+    from adp_tracker.ros.launch_params import scenario_parameters
+    params = scenario_parameters(str(ROOT / 'config' / 'vineyard.yaml'))
+    for node in ('sim', 'controller', 'reference'):
+        names = declared_names(node)
+        assert set(params[node]) <= names | EVERY_NODE, set(params[node]) - names
+    assert params['sim']['slip_model'] == 'lateral'
+    with pytest.raises(ValueError, match='scenario'):
+        scenario_parameters(str(ROOT / 'config' / 'no_such.yaml'))

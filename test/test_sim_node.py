@@ -380,8 +380,8 @@ class NamespacedDriver:
     """Answers each odometry of the robot in ``namespace`` with (v, δ̇), stamped with it."""
 
     def __init__(self, ros_context, executor, namespace, command=(0.5, 0.0)):
-        import rclpy
         from geometry_msgs.msg import TwistStamped
+        import rclpy
         self.node = rclpy.create_node('driver', namespace=namespace, context=ros_context)
         executor.add_node(self.node)
         self.odom: list[Odometry] = []
