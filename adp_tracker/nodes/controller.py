@@ -182,12 +182,6 @@ class ControllerNode(CriticServices, PathIntake, Node):
             f'{itf.TOPIC_REFERENCE_PATH}')
 
     @property
-    def odom_frame(self) -> str:
-        """``frame_id`` behind ``frame_prefix`` ('' = no frame check)."""
-        frame = str(self._values['frame_id'])
-        return str(self._values['frame_prefix']) + frame if frame else ''
-
-    @property
     def controller(self) -> TrackingController:
         """The controller the loop runs."""
         return self.loop.controller

@@ -75,7 +75,12 @@ class PathIntake:
     frames: gov.FrameCheck
     received: dict[str, int]
     path_worker: LatestWorker[bytes]
-    odom_frame: str   # the node's frame_id behind its frame_prefix
+
+    @property
+    def odom_frame(self) -> str:
+        """The odometry's frame: ``frame_id`` behind ``frame_prefix`` ('' = no check)."""
+        frame = str(self._values['frame_id'])
+        return str(self._values['frame_prefix']) + frame if frame else ''
 
     def _setup_paths(self) -> None:
         node: Any = self
