@@ -19,7 +19,9 @@ with a timeout, the owner's (``lockstep_timeout_s``), republishes /clock t_k, on
 follower that has stepped repeats its ready and one that has not republishes its state (its
 controller may have missed it). A stopped follower stalls the fleet, as a stopped controller
 stalls one robot (the owner's diagnostics say so); a finished one (``duration_s``) answers
-every clock at once. The owner holds at t = 0 until ``clock_followers`` followers are up.
+every clock at once. The owner holds at t = 0 until ``clock_followers`` followers are up (a
+follower creates its `/clock_ready` publisher once its own controller listens: the owner
+counts those publishers), so the fleet starts together.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -79,7 +82,9 @@ class ClockFleet:
         self._second_clock_warned = False
         self.ready_pub: Publisher | None = None
         if self.follows_clock:
-            self.ready_pub = node.create_publisher(Header, itf.TOPIC_CLOCK_READY, RELIABLE_QOS)
+            # announced (the owner counts the publishers) once this robot's own nodes are up
+            self._announce_timer = node.create_timer(
+                0.05, self._announce, clock=Clock(clock_type=ClockType.STEADY_TIME))
             node.create_subscription(ClockMsg, itf.TOPIC_CLOCK, self._on_clock, RELIABLE_QOS)
         elif self._values['clock_followers'] > 0:
             node.create_subscription(Header, itf.TOPIC_CLOCK_READY, self._on_ready,
@@ -134,6 +139,13 @@ class ClockFleet:
             self.ready_from = set()
 
     # -- follower ---------------------------------------------------------------------------
+    def _announce(self) -> None:
+        """Steady timer: the `/clock_ready` publisher once this robot is ready to start."""
+        node: Any = self
+        if self.ready_pub is None and self._ready():
+            self.ready_pub = node.create_publisher(Header, itf.TOPIC_CLOCK_READY, RELIABLE_QOS)
+            node.destroy_timer(self._announce_timer)
+
     def _send_ready(self) -> None:
         node: Any = self
         if self.ready_pub is None:
