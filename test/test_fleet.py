@@ -115,9 +115,13 @@ class FleetProbe:
         from nav_msgs.msg import Path as PathMsg
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import String
 
-        from adp_tracker.ros.qos import LATCHED_QOS, RELIABLE_QOS
+        # deep queues: a probe slower than a lockstep run as fast as possible loses nothing
+        deep = QoSProfile(depth=20000, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain)
@@ -131,11 +135,11 @@ class FleetProbe:
         self.diagnostics: dict[str, dict[str, str]] = {}
         for robot in ROBOTS:
             self.node.create_subscription(Odometry, f'/{robot}/ground_truth/odom',
-                                          self._truth(robot), RELIABLE_QOS)
+                                          self._truth(robot), deep)
             self.node.create_subscription(PathMsg, f'/{robot}/reference_path',
-                                          self._path(robot), LATCHED_QOS)
+                                          self._path(robot), latched)
             self.node.create_subscription(String, f'/{robot}/controller_status',
-                                          self._status(robot), LATCHED_QOS)
+                                          self._status(robot), latched)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._diag, 50)
 
     def _truth(self, robot: str):
