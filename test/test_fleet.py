@@ -62,8 +62,9 @@ def robot_commands(robot: str, owner: bool, lockstep: bool) -> list[list[str]]:
            f'clock_mode:={"publish" if owner else "follow"}',
            f'clock_followers:={1 if owner else 0}', f'duration_s:={END_S + 1.0}']
     controller = ['use_sim_time:=true', f'frame_prefix:={prefix}']
-    if lockstep:
-        sim += ['lockstep:=true', 'real_time_factor:=0.0', 'lockstep_timeout_s:=2.0']
+    if lockstep:  # started by the test once both controllers have their path
+        sim += ['lockstep:=true', 'real_time_factor:=0.0', 'lockstep_timeout_s:=2.0',
+                'autostart:=false']
         controller += ['control_trigger:=odometry']
     reference = ['use_sim_time:=true', f'frame_prefix:={prefix}']
     out = []
@@ -173,6 +174,22 @@ class FleetProbe:
             self.executor.spin_once(timeout_sec=0.05)
         return True
 
+    def start_once_both_have_paths(self) -> None:
+        """Lockstep: start the simulators (follower first) once both controllers track a path.
+
+        Each robot then starts its path at the same step, so the two trajectories of one
+        configuration are the same (a path arriving later would delay one robot).
+        """
+        from std_srvs.srv import Trigger
+        have = self.spin_until(lambda: all(self.diagnostics.get(
+            f'{r}/controller: controller', {}).get('has_path') == 'true' for r in ROBOTS), 60.0)
+        assert have, sorted(self.diagnostics)
+        for robot in reversed(ROBOTS):
+            client = self.node.create_client(Trigger, f'/{robot}/sim/start')
+            assert client.wait_for_service(timeout_sec=30.0)
+            future = client.call_async(Trigger.Request())
+            assert self.spin_until(future.done, 30.0) and future.result().success
+
     def sim_time(self, robot: str) -> float:
         return self.truth[robot][-1][0] if self.truth[robot] else -math.inf
 
@@ -270,6 +287,7 @@ def test_two_namespaced_robots_in_lockstep(fleet):
     for robot in ROBOTS:
         for i, args in enumerate(robot_commands(robot, robot == 'robot1', lockstep=True)):
             procs.start(args, f'{robot}_{i}')
+    probe.start_once_both_have_paths()
     _run_and_check(procs, probe, timeout_s=300.0)
     # the follower answered every state: never stepped without its own command
     assert probe.spin_until(lambda: 'robot2/sim: simulator' in probe.diagnostics, 10.0)
