@@ -34,10 +34,14 @@ _STOPPABLE: Final = {'model.limits.speed_min_m_s': (None, 0.0),
 
 
 def _setting_param(name: str, default: object, spec: FieldSpec) -> Param:
-    lo, hi = _STOPPABLE.get(name, (spec.min_value, spec.max_value))
-    return Param.from_spec(name, default,  # type: ignore[arg-type]  # a setting's value
-                           replace(spec, min_value=spec.min_value if lo is None else lo,
-                                   max_value=spec.max_value if hi is None else hi))
+    if name not in _STOPPABLE:
+        return Param.from_spec(name, default, spec)  # type: ignore[arg-type]  # its value
+    lo, hi = _STOPPABLE[name]
+    stoppable = replace(spec, min_value=spec.min_value if lo is None else lo,
+                        max_value=spec.max_value if hi is None else hi,
+                        description=f'{spec.description}; the range holds 0: the robot must '
+                                    'be able to stop')
+    return Param.from_spec(name, default, stoppable)  # type: ignore[arg-type]  # its value
 
 
 CONTROLLER_PARAMS = tuple(_setting_param(spec.name, spec.default, spec.field_spec)
