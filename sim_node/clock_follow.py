@@ -65,6 +65,7 @@ class ClockFleet:
     _advance: Callable[[], bool]
     _publish: Callable[[], None]
     _step_and_publish: Callable[[], None]
+    _owns_clock: Callable[[], bool]
 
     def _setup_clock(self) -> None:
         node: Any = self
@@ -105,9 +106,11 @@ class ClockFleet:
     def _check_one_clock(self) -> None:
         """An owner that sees another /clock publisher says so once (two sim times)."""
         node: Any = self
-        if self.follows_clock or self._second_clock_warned:
+        if self.follows_clock or self._second_clock_warned or not self._owns_clock():
             return
         if node.count_publishers(itf.TOPIC_CLOCK) > 1:
+            #: another /clock publisher was seen (logged once; checked at start and with
+            #: every diagnostics array)
             self._second_clock_warned = True
             node.get_logger().error(
                 'another node publishes /clock too: the robots get two sim times (set '

@@ -73,6 +73,7 @@ class SimOutput:
     _ready: Callable[[], bool]
     _clock_after_publish: Callable[[], None]
     _clock_values: Callable[[], dict[str, Any]]
+    _check_one_clock: Callable[[], None]
 
     def frame(self, key: str) -> str:
         """The frame parameter ``key`` (``odom_frame``, ...) behind ``frame_prefix``."""
@@ -135,6 +136,7 @@ class SimOutput:
 
     def _diagnostics(self) -> list[Status]:
         """The simulator's health: pace, slip, lockstep, divergence (one status)."""
+        self._check_one_clock()
         wall, sim_t, timeouts = time.monotonic(), self.sim.t_s, self.lockstep_timeouts
         running = self._ready() and not self.finished
         wall0, sim0, timeouts0, was_running = self._window

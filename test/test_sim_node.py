@@ -455,3 +455,12 @@ def test_a_follower_steps_to_the_clock_it_hears(ros_context, executor):
     assert [round(stamp_to_s(m.header.stamp), 6) for m in odom] == pytest.approx(
         [3.0, 3.02, 3.04, 3.06, 3.08, 3.1])
     assert follower.clock_pub is None and follower.clock_jumps == 0
+
+
+def test_a_second_clock_owner_is_reported(ros_context, executor, capfd):
+    # two simulators that both own /clock (the two robots): each says so, once
+    sims = [fleet_sim(ros_context, executor, robot, diagnostics_period_s=0.05,
+                      start_min_subscribers=0) for robot in ('robot1', 'robot2')]
+    assert spin_until(executor, lambda: all(s._second_clock_warned for s in sims),
+                      timeout_s=10.0)
+    assert capfd.readouterr().err.count('another node publishes /clock too') == 2
