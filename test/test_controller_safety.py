@@ -86,13 +86,14 @@ def test_a_speed_range_without_zero_is_refused(ros_context, executor):
     assert controller.set_parameters([Parameter('model.limits.speed_min_m_s',
                                                 value=-10.0)])[0].successful
     result = controller.set_parameters([Parameter('model.limits.speed_max_m_s', value=-5.0)])[0]
-    assert not result.successful and 'model.limits.speed_max_m_s: must be >= 0 (the robot ' \
-        'must be able to stop)' in result.reason
+    # refused by the declared range (0..inf), before the governor's own check
+    assert not result.successful and 'out of range' in result.reason
+    assert 'model.limits.speed_max_m_s' in result.reason
     assert controller.set_parameters([Parameter('model.limits.speed_min_m_s',
                                                 value=0.0)])[0].successful
     result = controller.set_parameters([Parameter('model.limits.speed_min_m_s', value=2.0)])[0]
-    assert not result.successful and 'must be <= 0 (the robot must be able to stop)' \
-        in result.reason
+    assert not result.successful and 'out of range' in result.reason
+    assert 'model.limits.speed_min_m_s' in result.reason
     assert controller.set_parameters([Parameter('model.limits.speed_max_m_s',
                                                 value=2.0)])[0].successful
     assert controller.governor.limits.speed_max_m_s == 2.0
