@@ -40,15 +40,15 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 import dataclasses
-from dataclasses import dataclass
 import math
 from typing import Any
 
 import numpy as np
 
-from adp_tracker.controllers.api import ControlOutput, FloatArray, TrackingController
+from adp_tracker.controllers.api import FloatArray, TrackingController
 from adp_tracker.core import governor as gov
-from adp_tracker.core.interfaces import TRACKING_ERROR_LABELS
+from adp_tracker.core.loop_step import LoopHealth, LoopStep, limited_message, output_problem
+from adp_tracker.core.status_hold import StatusHold
 from adp_tracker.core.statuses import (
     STATUS_APPROACHING,
     STATUS_CLIPPED,
@@ -58,7 +58,6 @@ from adp_tracker.core.statuses import (
     STATUS_SATURATED,
     STATUS_STALE_ODOMETRY,
     STATUS_TRACKING,
-    STATUSES,
 )
 from adp_tracker.core.vehicle import ActuatorLimits
 from adp_tracker.path.arrival import (
@@ -79,91 +78,7 @@ TIME_JUMP_BACK_S = 1.0
 JOIN_S = 2.0
 #: what a controller may raise when it refuses its input (a bad measurement, not a bug)
 _REFUSALS = (ValueError, ArithmeticError, np.linalg.LinAlgError)
-_N_ERRORS = len(TRACKING_ERROR_LABELS)
-_STATUS_SET = frozenset(STATUSES)
 _DRIVING = frozenset((STATUS_TRACKING, STATUS_SATURATED, STATUS_APPROACHING))
-
-
-@dataclass(frozen=True)
-class LoopStep:
-    """One answer of the loop: the command to publish [m/s, rad/s] and the status.
-
-    ``output`` is the controller's (checked) output, None for a zero command the loop chose
-    (``held``); ``clipped`` names what the governor limited; ``message`` says why a command
-    was held or what was clipped, ``weight_reset`` why the critic's weights were reset in
-    this step (for log lines; '' otherwise).
-    """
-
-    speed_m_s: float
-    steer_rate_rad_s: float
-    status: str
-    output: ControlOutput | None = None
-    clipped: tuple[str, ...] = ()
-    message: str = ''
-    weight_reset: str = ''
-
-    @property
-    def held(self) -> bool:
-        """The loop answered with a zero command (no path, stale, jump, fault)."""
-        return self.output is None
-
-
-def output_problem(out: object, n_weights: int) -> str:
-    """What is wrong with a controller's output ('' when it is usable)."""
-    try:
-        command = (float(out.speed_m_s), float(out.steer_rate_rad_s))  # type: ignore[attr-defined]
-    except (AttributeError, TypeError, ValueError):
-        return f'expected a ControlOutput with a numeric command, got {type(out).__name__}'
-    if not (math.isfinite(command[0]) and math.isfinite(command[1])):
-        return f'non-finite command (v, steering rate) = {command}'
-    status = getattr(out, 'status', None)
-    if not isinstance(status, str) or status not in _STATUS_SET:
-        return f'status {status!r} is not one of {", ".join(STATUSES)}'
-    try:
-        errors = np.asarray(getattr(out, 'errors'), dtype=np.float64)  # noqa: B009
-    except (AttributeError, TypeError, ValueError):
-        return 'errors: expected 7 numbers'
-    if errors.shape != (_N_ERRORS,):
-        return f'errors: expected {_N_ERRORS} entries ({", ".join(TRACKING_ERROR_LABELS)}), ' \
-               f'got shape {errors.shape}'
-    weights = getattr(out, 'weights', None)
-    if weights is not None and np.shape(weights) != (n_weights,):
-        return f'weights: expected {n_weights} entries (weight_labels), got shape ' \
-               f'{np.shape(weights)}'
-    return ''
-
-
-class LoopHealth:
-    """Control steps since the last report: count, clock span, saturated and clipped ones."""
-
-    def __init__(self) -> None:
-        self.steps = 0        # control steps in all
-        self.holds = 0        # zero commands for a fault (stale, no path, jump, ...)
-        self.faults = 0       # controller_fault holds among them
-        self.restarts = 0     # the controller was rebuilt (new gains)
-        self.resets_reported = 0
-        self.new_window()
-
-    def new_window(self) -> None:
-        """Start counting a new report window."""
-        self.window_steps = 0
-        self.window_saturated = 0
-        self.window_clipped = 0
-        self.window_clock: tuple[float, float] | None = None  # first, last step [s]
-
-    def stepped(self, status: str, clock_s: float) -> None:
-        """One control step ending in ``status`` at clock time ``clock_s`` [s]."""
-        self.steps += 1
-        self.window_steps += 1
-        self.window_saturated += status == STATUS_SATURATED
-        self.window_clipped += status == STATUS_CLIPPED
-        first = clock_s if self.window_clock is None else self.window_clock[0]
-        self.window_clock = (first, clock_s)
-
-    def held(self, status: str) -> None:
-        """A zero command was published for ``status``."""
-        self.holds += 1
-        self.faults += status == STATUS_CONTROLLER_FAULT
 
 
 class ControlLoop:
@@ -207,6 +122,8 @@ class ControlLoop:
         self.catching_up = False
         self._join: float | None = None   # a replan: ramp until this clock time (nan: unset)
         self.health = LoopHealth()
+        #: what the steps report: no flapping (core/status_hold.py); faults never delayed
+        self.status_hold = StatusHold()
         self.last_step_s: float | None = None
         self._weight_resets = 0
 
@@ -245,6 +162,7 @@ class ControlLoop:
         self._arrival_pending = timed and self.gate.last is None
         self._cap_m_s = catch_up_cap_m_s(given, self.timing) if given is not None else math.inf
         self.catching_up = False
+        self.status_hold.reset()
         self.n_paths += 1
         return ''
 
@@ -291,6 +209,7 @@ class ControlLoop:
         self._arrival_pending = self.path is not None and self.from_arrival
         self.catching_up = False
         self._join = None
+        self.status_hold.reset()
         if self._delayed is not None:   # time went back: the schedule as given again
             self._delayed.delay_s, self._s_hint = 0.0, None
 
@@ -370,12 +289,11 @@ class ControlLoop:
         if cmd.limited:
             if status in (STATUS_TRACKING, STATUS_SATURATED):
                 status = STATUS_CLIPPED
-            message = (
-                f'command limited ({", ".join(cmd.clipped)}): v {out.speed_m_s:.4g} -> '
-                f'{cmd.speed_m_s:.4g} m/s, steering rate {out.steer_rate_rad_s:.4g} -> '
-                f'{cmd.steer_rate_rad_s:.4g} rad/s')
+            message = limited_message(cmd.clipped, (out.speed_m_s, out.steer_rate_rad_s),
+                                      (cmd.speed_m_s, cmd.steer_rate_rad_s))
         self._applied(*(applied or (cmd.speed_m_s, cmd.steer_rate_rad_s)))
         self.health.stepped(status, clock)
+        status = self.status_hold.report(status, clock)
         return LoopStep(cmd.speed_m_s, cmd.steer_rate_rad_s, status, out, cmd.clipped, message,
                         self._weight_reset_message())
 
@@ -410,7 +328,7 @@ class ControlLoop:
         self.governor.stop()
         self.health.held(status)
         self._applied(0.0, 0.0)
-        return LoopStep(0.0, 0.0, status, None, (), why)
+        return LoopStep(0.0, 0.0, self.status_hold.interrupt(status), None, (), why)
 
     def _fault(self, why: str) -> LoopStep:
         """A controller fault: a zero command, and the controller back to its warm start."""
