@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from adp_tracker.analysis.following import follows, reference_s, tracking_mode
 from adp_tracker.analysis.smoothness import run_smoothness
 from adp_tracker.core.interfaces import TRACKING_ERROR_LABELS
 from adp_tracker.core.rundata import RunData
@@ -138,6 +139,8 @@ def run_errors(run: RunData) -> dict[str, np.ndarray]:
     projection is global when it lands within ``NEAR_PATH_M`` of the path, else at the
     path's start (as the controllers do: a robot off the path joins it at its beginning).
     Samples with a non-finite position give NaN errors. Empty dict without a path or samples.
+    A path-following run (:func:`~adp_tracker.analysis.following.follows`) is measured
+    against the reference point it recorded instead of q_d(t) (``path.sample_s``).
     """
     if run.path is None or run.t_s.size == 0:
         return {}
@@ -147,12 +150,13 @@ def run_errors(run: RunData) -> dict[str, np.ndarray]:
     n = run.t_s.size
     out = np.full((n, len(TRACKING_ERROR_LABELS)), np.nan)
     s_hint: float | None = None
+    s_ref = reference_s(run) if follows(run) else None
     for i in range(n):
         x, y, theta, _ = run.q[i]
         if not (math.isfinite(x) and math.isfinite(y)):
             continue
         theta_arg = float(theta) if math.isfinite(theta) else None
-        ref = path.sample(float(run.t_s[i]))
+        ref = path.sample(float(run.t_s[i])) if s_ref is None else path.sample_s(s_ref[i])
         try:
             proj = path.project(float(x), float(y), theta_arg, s_hint_m=s_hint)
             if s_hint is None and abs(proj.cross_track_m) > NEAR_PATH_M:
@@ -168,11 +172,12 @@ def robot_arc_length(run: RunData, errors: Mapping[str, np.ndarray],
                      near_m: float = NEAR_PATH_M) -> np.ndarray:
     """(N,) arc length of the robot's projection on the path [m]; NaN farther than ``near_m``.
 
-    s = along_track + s_ref(t) (:func:`run_errors`); NaN also where the errors are unknown.
+    s = along_track + s_ref(t) (:func:`run_errors`; s_ref the recorded reference of a
+    path-following run); NaN also where the errors are unknown.
     """
     if run.path is None or 'along_track' not in errors:
         return np.full(run.t_s.size, np.nan)
-    s_ref = np.array([run.path.schedule_s(t) for t in run.t_s.tolist()])
+    s_ref = reference_s(run)
     s = np.asarray(errors['along_track'], dtype=float) + s_ref
     cross = np.asarray(errors['cross_track'], dtype=float)
     with np.errstate(invalid='ignore'):
@@ -238,7 +243,7 @@ def completion_metrics(run: RunData, errors: Mapping[str, np.ndarray] | None = N
         first = int(np.argmax(done))
         out.update(completed=True, t_complete_s=float(t[first]))
         n_active = first
-    s_ref = np.array([path.schedule_s(tk) for tk in t[:n_active].tolist()])
+    s_ref = reference_s(run, t[:n_active])
     demanded = s_ref > reached[:n_active] + stall_progress_m   # the schedule is ahead
     starts = [_first_stall(t[:n_active], reached, demanded, run.q, window, stall_progress_m,
                            moving)
@@ -379,6 +384,7 @@ def compute_metrics(run: RunData, windows: Mapping[str, tuple[float, float]] | N
         't1_s': run.end_s,
         'n_samples': int(run.t_s.size),
         'slip_intervals_s': [list(iv) for iv in run.slip_intervals()],
+        'tracking_mode': tracking_mode(run),
         'errors': whole['errors'],
         'windows': blocks,
     }

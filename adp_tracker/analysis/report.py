@@ -3,7 +3,7 @@
     python -m adp_tracker.analysis.report BAG [--out DIR] [--window T0 T1]... [--compare BAG ...]
         [--no-plots] [--strict] [--odom TOPIC] [--path TOPIC] [--cmd TOPIC] [--joints TOPIC]
         [--steer-joint NAME] [--pose-from-tf PARENT CHILD] [--run N|all] [--no-split]
-        [--max-speed M_S] [--restart-jump M]
+        [--max-speed M_S] [--restart-jump M] [--tracking-mode auto|time|path]
 
 The batch runner calls :func:`analyze_run` with the `RunData` of its loop; the CLI reads the
 bag with :func:`adp_tracker.bag.read_runs` first (any rosbag2 bag: topics named or found by
@@ -35,7 +35,7 @@ if TYPE_CHECKING:
     from adp_tracker.bag import BagRuns
 
 __all__ = ['add_bag_arguments', 'analyze_run', 'build_parser', 'json_safe', 'main',
-           'markdown_table',
+           'markdown_table', 'mode_line',
            'metrics_markdown', 'path_errors', 'printed_tables', 'read_bag_runs', 'version_table',
            'write_csv']
 
@@ -80,7 +80,8 @@ def metrics_markdown(metrics: Mapping[str, Any]) -> str:
     """metrics.md: the whole-run table, one table per other window, effort, notes."""
     parts = [f"# Tracking metrics\n\nsource: {metrics.get('source', '')}  \n"
              f"run: t0 = {_fmt(metrics['t0_s'])} s to t1 = {_fmt(metrics['t1_s'])} s, "
-             f"{metrics['n_samples']} state samples; τ = t − t0 in ITAE/ITSE.\n"]
+             f"{metrics['n_samples']} state samples; τ = t − t0 in ITAE/ITSE.  \n"
+             + mode_line(metrics) + '\n']
     state = metrics.get('state', {})
     if state.get('ground_truth') is False:
         parts.append('state: the robot\'s own estimate (no ground truth): the errors are '
@@ -135,7 +136,7 @@ def printed_tables(metrics: Mapping[str, Any],
     if not metrics['errors']:
         parts = ['no tracking errors (no reference path or no state samples)']
     else:
-        parts = [markdown_table(metrics['errors'])]
+        parts = [mode_line(metrics), markdown_table(metrics['errors'])]
     for name in windows or {}:
         block = metrics['windows'].get(name)
         if block and block['errors']:
@@ -146,6 +147,14 @@ def printed_tables(metrics: Mapping[str, Any],
     if smooth:
         parts.append('command smoothness\n' + smooth)
     return '\n'.join(parts)
+
+
+def mode_line(metrics: Mapping[str, Any]) -> str:
+    """Which tracking mode the errors are of (docs/reference.md, path following)."""
+    if metrics.get('tracking_mode') == 'path':
+        return ('tracking mode: path (path following: the errors, along-track included, are '
+                'against the reference point the controller tracked, its delayed schedule)')
+    return 'tracking mode: time (the errors are against the clock reference q_d(t))'
 
 
 def version_table(versions: Sequence[Mapping[str, Any]]) -> str:
@@ -172,7 +181,10 @@ def path_errors(run: RunData) -> dict[str, np.ndarray]:
         if idx.size == 0:
             continue
         part = run_errors(RunData(t_s=run.t_s[idx], q=run.q[idx],
-                                  path=run.path_versions[i].path))
+                                  path=run.path_versions[i].path,
+                                  tracking_mode=run.tracking_mode,
+                                  reference_t_s=run.reference_t_s,
+                                  reference_s_m=run.reference_s_m))
         for name, e in part.items():
             out.setdefault(name, np.full(run.t_s.size, np.nan))[idx] = e
     return out
@@ -298,6 +310,10 @@ def add_bag_arguments(parser: argparse.ArgumentParser, *, wheelbase: bool = True
         parser.add_argument('--wheelbase', type=float, default=0.8, help='wheelbase L [m]')
     parser.add_argument('--speed', type=float, default=0.5,
                         help='reference speed for an unstamped path [m/s]')
+    parser.add_argument('--tracking-mode', choices=('auto', 'time', 'path'), default='auto',
+                        help='how the controller advanced its reference: time (q_d(t)), path '
+                        '(path following: errors against the point it tracked), auto (path '
+                        'when its tracking_error says so or every path is unstamped)')
 
 
 def _positive(name: str, value: float) -> None:
@@ -322,7 +338,8 @@ def read_bag_runs(args: argparse.Namespace, bag: str, *, wheelbase_m: float | No
                            pose_from_tf=tuple(args.pose_from_tf) if args.pose_from_tf else None)
     runs = read_runs(bag, mapping=mapping, wheelbase_m=wheelbase, speed_m_s=args.speed,
                      strict=args.strict, max_speed_m_s=args.max_speed,
-                     restart_jump_m=args.restart_jump, split=not args.no_split)
+                     restart_jump_m=args.restart_jump, split=not args.no_split,
+                     tracking_mode=args.tracking_mode)
     n = len(runs.runs)
     choice = str(args.run).strip().lower()
     if choice == 'all':

@@ -31,6 +31,7 @@ from adp_tracker.bag.series import (
     decode_topic,
     path_versions,
     pose_samples,
+    reference_series,
     sorted_unique,
     stamped_times,
 )
@@ -69,6 +70,8 @@ class _Decoded:
     weights: Rows[tuple[str, np.ndarray]]
     notes: list[str]
     warnings: list[BagWarning]
+    #: the controller's tracking_error (path following's reference point)
+    errors: Rows[tuple[str, np.ndarray]] | None = None
 
 
 def _first_frame(raw: RawBag, topic: str | None) -> str:
@@ -118,7 +121,7 @@ def _joints(raw: RawBag, topics: ResolvedTopics, out: _Decoded) -> None:
                                   out.warnings)
 
 
-def _decode_all(raw: RawBag, topics: ResolvedTopics) -> _Decoded:
+def _decode_all(raw: RawBag, topics: ResolvedTopics, errors_topic: str | None) -> _Decoded:
     none: Rows[Any] = Rows([], np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
     out = _Decoded(PoseSamples(*(np.zeros(0),) * 4, none.seq, none.log_ns, False), '', None,
                    {}, none, none, none, none, none, topics.notes(), list(topics.warnings))
@@ -130,6 +133,7 @@ def _decode_all(raw: RawBag, topics: ResolvedTopics) -> _Decoded:
                                out.warnings)
     out.slip = decode_topic(raw, topics.slip, cdr.ARRAY, out.warnings)
     out.weights = decode_topic(raw, topics.weights, cdr.ARRAY, out.warnings)
+    out.errors = decode_topic(raw, errors_topic, cdr.ARRAY, out.warnings)
     state_frame = (out.chain.parent if out.chain is not None
                    else _first_frame(raw, topics.state.topic))
     path_frame = _first_frame(raw, topics.path.topic)
@@ -159,8 +163,34 @@ def _run_state(d: _Decoded, split: RunSplit, r: int, notes: list[str]) -> PoseSa
     return pose
 
 
+def _following(rows: Rows[Any] | None, clock: LogClock, versions: list[PathVersion],
+               t_s: np.ndarray, q: np.ndarray, mode: str, notes: list[str]
+               ) -> tuple[str, np.ndarray, np.ndarray]:
+    """The run's tracking mode and the reference it recorded (``mode``: auto, time, path).
+
+    auto: path following when the controller published its reference arc length, or when
+    every path version is unstamped (the controller node's default ``tracking_mode`` auto
+    follows those); else time.
+    """
+    t_ref, s_ref, how = (reference_series(rows, clock, versions, t_s, q) if rows
+                         else (np.zeros(0), np.zeros(0), ''))
+    if mode == 'auto':
+        unstamped = bool(versions) and not any(v.path.stamped for v in versions)
+        mode = 'path' if how.startswith('the controller') or unstamped else 'time'
+    if mode == 'time':
+        return 'time', np.zeros(0), np.zeros(0)
+    if how:
+        notes.append(f'path following: the errors are against the reference point the '
+                     f'controller tracked ({how}, /{itf.TOPIC_TRACKING_ERROR})')
+    else:
+        notes.append(f'path following, but no usable /{itf.TOPIC_TRACKING_ERROR}: the errors '
+                     'are against the path\'s clock schedule')
+    return 'path', t_ref, s_ref
+
+
 def _build_run(d: _Decoded, split: RunSplit, r: int, *, wheelbase_m: float, speed_m_s: float,
-               source: str, topics: ResolvedTopics, in_force: PathVersion | None) -> RunData:
+               source: str, topics: ResolvedTopics, in_force: PathVersion | None,
+               tracking_mode: str = 'auto') -> RunData:
     """The RunData of run ``r`` (0-based) of ``split``; ``in_force``: the previous run's path."""
     from adp_tracker.path import path_from_arrays
 
@@ -200,6 +230,8 @@ def _build_run(d: _Decoded, split: RunSplit, r: int, *, wheelbase_m: float, spee
         warnings.append(BagWarning(WarningCode.SEVERAL_PATHS, (
             f'/{topics.path.topic}: {len(versions)} path versions (replans), each applied from '
             'its time on')))
+    mode, ref_t, ref_s = _following(mine(d.errors) if d.errors is not None else None, clock,
+                                    versions, t_s, q, tracking_mode, notes)
     cmd_t, cmd = commands_series(mine(d.cmd), topics.cmd.msgtype, clock, notes)
     if not cmd_t.size:
         missing.append(itf.TOPIC_CMD_VEL)
@@ -221,7 +253,7 @@ def _build_run(d: _Decoded, split: RunSplit, r: int, *, wheelbase_m: float, spee
         weights_t_s=w_t, weights=w, weight_labels=labels, cmd_t_s=cmd_t, cmd=cmd,
         source=f'bag {source} ({state_note}{run_note})', missing=tuple(missing),
         warnings=tuple(map(str, warnings)), ground_truth=topics.ground_truth,
-        notes=tuple(notes))
+        notes=tuple(notes), tracking_mode=mode, reference_t_s=ref_t, reference_s_m=ref_s)
 
 
 def _slip(rows: Rows[tuple[str, np.ndarray]], clock: LogClock, missing: list[str]
@@ -267,8 +299,13 @@ def _weights(rows: Rows[tuple[str, np.ndarray]], clock: LogClock, missing: list[
 def read_runs(bag_path: str | Path, *, mapping: TopicMapping | None = None,
               wheelbase_m: float = 0.8, speed_m_s: float = 0.5, strict: bool = False,
               max_speed_m_s: float = DEFAULT_MAX_SPEED_M_S, restart_jump_m: float = RESTART_JUMP_M,
-              split: bool = True) -> BagRuns:
+              split: bool = True, tracking_mode: str = 'auto') -> BagRuns:
     """Read every run of a bag (see the module docstring and docs/analysis.md).
+
+    ``tracking_mode`` (auto, time, path) says how the run's controller advanced its reference
+    (auto: path following when its tracking_error carries ``reference_s_m`` or every path
+    version is unstamped); in path following the errors are measured against the reference
+    point it tracked (``RunData.reference_s_m``).
 
     ``mapping`` names topics (others are found by type); ``wheelbase_m`` and ``speed_m_s``
     (for unstamped paths) build the reference; ``max_speed_m_s`` bounds the motion between
@@ -280,18 +317,23 @@ def read_runs(bag_path: str | Path, *, mapping: TopicMapping | None = None,
     file the readable part is returned with warnings (or, with ``strict``, BagError with
     ``.partial`` = the last run and ``.warnings`` = the damage warnings).
     """
+    if tracking_mode not in ('auto', 'time', 'path'):
+        raise ValueError(f'tracking_mode: expected auto, time or path, got {tracking_mode!r}')
     chosen: list[ResolvedTopics] = []
+    errors_topic: list[str | None] = [None]
 
     def select(types: Any, counts: Any) -> list[str]:
         chosen.append(resolve_topics(types, counts, mapping))
-        return chosen[-1].to_read()
+        errors_topic[0] = next((t for t in types if t.lstrip('/') == itf.TOPIC_TRACKING_ERROR
+                                and types[t] == cdr.ARRAY.msgtype), None)
+        return chosen[-1].to_read() + ([errors_topic[0]] if errors_topic[0] else [])
 
     raw = read_raw(bag_path, select=select)
     if raw.total_messages == 0 or not chosen:
         problem = '; '.join(map(str, raw.warnings)) or 'no messages'
         raise BagError(f'bag {bag_path} contains no messages ({problem})')
     topics = chosen[-1]
-    decoded = _decode_all(raw, topics)
+    decoded = _decode_all(raw, topics, errors_topic[0])
     decoded.warnings[:0] = raw.warnings
     state = decoded.state
     runs_split = RunSplit()
@@ -305,7 +347,7 @@ def read_runs(bag_path: str | Path, *, mapping: TopicMapping | None = None,
         in_force = built[-1].path_versions[-1] if built and built[-1].path_versions else None
         built.append(_build_run(decoded, runs_split, r, wheelbase_m=wheelbase_m,
                                 speed_m_s=speed_m_s, source=str(bag_path), topics=topics,
-                                in_force=in_force))
+                                in_force=in_force, tracking_mode=tracking_mode))
     runs = tuple(built)
     damage = damage_of(raw.warnings)
     if strict and damage:
@@ -317,7 +359,7 @@ def read_runs(bag_path: str | Path, *, mapping: TopicMapping | None = None,
 def read_run(bag_path: str | Path, *, mapping: TopicMapping | None = None,
              wheelbase_m: float = 0.8, speed_m_s: float = 0.5, strict: bool = False,
              max_speed_m_s: float = DEFAULT_MAX_SPEED_M_S, restart_jump_m: float = RESTART_JUMP_M,
-             split: bool = True, run: int = -1) -> RunData:
+             split: bool = True, run: int = -1, tracking_mode: str = 'auto') -> RunData:
     """One run of a bag (:func:`read_runs`): the last by default (``run`` indexes the runs).
 
     For this package's own recorder the state is ``ground_truth/odom`` if it has messages,
@@ -328,7 +370,7 @@ def read_run(bag_path: str | Path, *, mapping: TopicMapping | None = None,
     """
     runs = read_runs(bag_path, mapping=mapping, wheelbase_m=wheelbase_m, speed_m_s=speed_m_s,
                      strict=strict, max_speed_m_s=max_speed_m_s, restart_jump_m=restart_jump_m,
-                     split=split).runs
+                     split=split, tracking_mode=tracking_mode).runs
     if not -len(runs) <= run < len(runs):
         raise BagError(f'bag {bag_path}: run {run} does not exist (the bag holds {len(runs)} '
                        f'run{"s" if len(runs) > 1 else ""})')

@@ -24,7 +24,8 @@ from adp_tracker.bag.tf import PoseSamples
 from adp_tracker.core.rundata import PathVersion
 from adp_tracker.ros import msgconv
 
-__all__ = ['CLOCK_OFFSET_TOL_S', 'LogClock', 'Rows', 'commands_series', 'decode_topic',
+__all__ = ['CLOCK_OFFSET_TOL_S', 'REFERENCE_S_LABEL', 'LogClock', 'Rows', 'commands_series',
+           'decode_topic', 'reference_series',
            'path_versions', 'pose_samples', 'sorted_unique', 'stamped_times']
 
 RowT = TypeVar('RowT')
@@ -206,3 +207,57 @@ def path_versions(rows: Rows[Any], clock: LogClock, topic: str, *, wheelbase_m: 
                  f'{"stamped" if stamped else f"unstamped at {speed_m_s:g} m/s"})')
         out.append(PathVersion(t_from, path, label))
     return out
+
+
+#: the label of the reference arc length in a controller's tracking_error (path following)
+REFERENCE_S_LABEL = 'reference_s_m'
+
+
+def reference_series(rows: Rows[tuple[str, np.ndarray]], clock: LogClock,
+                     versions: list[PathVersion], t_s: np.ndarray, q: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, str]:
+    """(t [s], s_ref [m], how) of the reference point a path-following controller tracked.
+
+    From its ``tracking_error`` rows (labelled arrays): the entry ``reference_s_m`` when the
+    controller published it; else (older bags) s_ref = s_state − ``along_track``: the state's
+    projection on the path version in force at the sample's time minus the controller's own
+    along-track error (so the analysis's along-track error is the controller's, measured on
+    its odometry). Empty arrays and '' without usable rows.
+    """
+    empty = (np.zeros(0), np.zeros(0), '')
+    if not rows or not versions or t_s.size == 0:
+        return empty
+    times = clock(rows.log_ns)
+    direct, along = [], []
+    for t, (label, values) in zip(times.tolist(), rows.rows, strict=True):
+        labels = label.split(',')
+        if REFERENCE_S_LABEL in labels and len(labels) == values.size:
+            direct.append((t, float(values[labels.index(REFERENCE_S_LABEL)])))
+        elif 'along_track' in labels and len(labels) == values.size:
+            along.append((t, float(values[labels.index('along_track')])))
+    if direct:
+        arr = np.array(direct)
+        t_ref, s_ref = sorted_unique(arr[:, 0], arr[:, 1])
+        return t_ref, s_ref, f'the controller\'s {REFERENCE_S_LABEL}'
+    if not along:
+        return empty
+    starts = np.array([v.t_from_s for v in versions])
+    out: list[tuple[float, float]] = []
+    hints: dict[int, float | None] = {}
+    for t, e_along in sorted(along):
+        k = int(np.searchsorted(t_s, t, side='right')) - 1
+        if k < 0 or not (np.isfinite(e_along) and np.all(np.isfinite(q[k, :3]))):
+            continue
+        v = max(int(np.searchsorted(starts, t, side='right')) - 1, 0)
+        path = versions[v].path
+        try:
+            proj = path.project(float(q[k, 0]), float(q[k, 1]), float(q[k, 2]), hints.get(v))
+        except ValueError:
+            continue
+        hints[v] = proj.s_m
+        out.append((t, proj.s_m - e_along))
+    if not out:
+        return empty
+    arr = np.array(out)
+    t_ref, s_ref = sorted_unique(arr[:, 0], arr[:, 1])
+    return t_ref, s_ref, 'the state\'s progress minus the controller\'s along_track'

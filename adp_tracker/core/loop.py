@@ -171,6 +171,19 @@ class ControlLoop:
         """How long path following has held the schedule back so far [s] (0 in time mode)."""
         return self._delayed.delay_s if self._delayed is not None else 0.0
 
+    @property
+    def following(self) -> bool:
+        """Path following is on for the current path (its schedule waits for the robot)."""
+        return self._delayed is not None
+
+    def reference_s_m(self, t_s: float) -> float:
+        """Arc length [m] of the current reference point at ``t_s`` [s] (NaN: no path).
+
+        In path following, the delayed schedule's: what a run records for its along-track
+        error (RunData.reference_s_m).
+        """
+        return math.nan if self.path is None else float(self.path.schedule_s(t_s))
+
     def _following(self, path: Any) -> tuple[Any, DelayedProfile | None]:
         if not self._follow or path is None:
             return path, None

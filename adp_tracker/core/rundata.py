@@ -11,6 +11,11 @@ carries its own time vector because the topics are sampled at different instants
 A path that changed during the run (a planner's replans) is kept as :class:`PathVersion` s,
 each applied from its time on (:meth:`RunData.version_spans`); ``RunData.path`` is then the
 last version.
+
+In path following (``tracking_mode`` 'path') the reference point does not run on the clock:
+``reference_t_s`` / ``reference_s_m`` record the arc length the controller's (delayed)
+schedule gave at each control step, and the analysis measures against it
+(docs/reference.md, "Along-track error in path following").
 """
 
 from __future__ import annotations
@@ -24,10 +29,12 @@ import numpy as np
 if TYPE_CHECKING:
     from adp_tracker.path import ReferencePath
 
-__all__ = ['CMD_LABELS', 'STATE_LABELS', 'PathVersion', 'RunData']
+__all__ = ['CMD_LABELS', 'STATE_LABELS', 'TRACKING_MODES', 'PathVersion', 'RunData']
 
 STATE_LABELS = ('x_m', 'y_m', 'theta_rad', 'delta_rad')
 CMD_LABELS = ('speed_m_s', 'steer_rate_rad_s')
+#: how the run's reference advanced: on the clock, with the robot's progress, '' not known
+TRACKING_MODES = ('time', 'path', '')
 
 
 def _empty(*shape: int) -> np.ndarray:
@@ -74,6 +81,11 @@ class RunData:
         ground_truth: the state is ground truth (True), a robot's own estimate such as
             odometry (False), or not stated (None).
         notes: how the producer built the run (topics chosen, runs split), for the report.
+        tracking_mode: 'time' (the reference is q_d(t) on the clock), 'path' (path following:
+            the schedule waits for the robot) or '' (not known: as 'time').
+        reference_t_s, reference_s_m: (R,) control-step times [s] and the arc length [m] of
+            the reference point the controller tracked then (path following: its delayed
+            schedule's), held until the next step; empty: the path's own schedule.
 
     Arrays are copied to float (bool for ``slip_active``) and checked in ``__post_init__``;
     a bad shape or order raises ValueError naming the field.
@@ -96,6 +108,9 @@ class RunData:
     path_versions: tuple[PathVersion, ...] = ()
     ground_truth: bool | None = None
     notes: tuple[str, ...] = ()
+    tracking_mode: str = ''
+    reference_t_s: np.ndarray = field(default_factory=lambda: _empty())
+    reference_s_m: np.ndarray = field(default_factory=lambda: _empty())
 
     def __post_init__(self) -> None:
         def setf(name: str, value: object) -> None:
@@ -124,6 +139,18 @@ class RunData:
                 raise ValueError(f'{aname}: {a.shape[0]} rows but {tname} has {t.size} times')
             setf(tname, t)
             setf(aname, a)
+        ref_t = np.array(self.reference_t_s, dtype=float).reshape(-1)
+        ref_s = np.array(self.reference_s_m, dtype=float).reshape(-1)
+        if ref_s.size != ref_t.size:
+            raise ValueError(f'reference_s_m: {ref_s.size} values but reference_t_s has '
+                             f'{ref_t.size} times')
+        if not (np.all(np.isfinite(ref_t)) and np.all(np.diff(ref_t) >= 0.0)):
+            raise ValueError('reference_t_s: times must be finite and non-decreasing')
+        setf('reference_t_s', ref_t)
+        setf('reference_s_m', ref_s)
+        if self.tracking_mode not in TRACKING_MODES:
+            raise ValueError(f'tracking_mode: must be one of {TRACKING_MODES}, got '
+                             f'{self.tracking_mode!r}')
         labels = tuple(str(label) for label in self.weight_labels)
         if labels and len(labels) != self.weights.shape[1]:
             raise ValueError(f'weight_labels: {len(labels)} labels for '

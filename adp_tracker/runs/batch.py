@@ -127,6 +127,7 @@ def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = 
     cmd = np.empty((n + 1, 2))
     slip = np.empty(n + 1, dtype=bool)
     weights = np.full((n + 1, len(labels)), np.nan)
+    ref_s = np.full(n + 1, np.nan)   # path following: the reference point the loop tracked
     slip_start = scenario.sim_config().slip.onset_s
     last = n
     warnings: list[str] = []
@@ -144,6 +145,8 @@ def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = 
         if step is None:  # cannot happen with a simulator's increasing stamps
             raise RuntimeError(f'the loop gave no command at t = {t:.3f} s')
         cmd[k] = step.speed_m_s, step.steer_rate_rad_s
+        if loop.following:
+            ref_s[k] = loop.reference_s_m(t_s[k])
         out = step.output
         if out is None:
             if len(warnings) < _MAX_WARNINGS:
@@ -165,12 +168,15 @@ def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = 
             progress(k / n)
     m = last + 1
     has_weights = bool(labels)
+    stepped = np.isfinite(ref_s[:m])
     return RunData(
         t_s=t_s[:m], q=q[:m], path=path, slip_t_s=t_s[:m], slip_active=slip[:m],
         weights_t_s=t_s[:m] if has_weights else np.zeros(0),
         weights=weights[:m] if has_weights else np.zeros((0, 0)),
         weight_labels=labels, cmd_t_s=t_s[:m], cmd=cmd[:m], source=f'batch:{scenario.name}',
-        t0_s=0.0, ground_truth=True, warnings=tuple(warnings))
+        t0_s=0.0, ground_truth=True, warnings=tuple(warnings),
+        tracking_mode='path' if loop.mode == 'path' else 'time',
+        reference_t_s=t_s[:m][stepped], reference_s_m=ref_s[:m][stepped])
 
 
 @dataclass(frozen=True)
@@ -188,6 +194,8 @@ class RunResult:
 
         The cross-track and smoothness columns are of one window (``error_window``: during
         slip when the run has slip, else the whole run); the others of the whole run.
+        ``tracking_mode``: 'time' (errors against q_d(t)) or 'path' (path following: against
+        the reference point the run recorded, docs/reference.md).
         """
         whole = self.metrics['errors']
         head = headline_errors(self.metrics)  # during slip when the run has slip, else whole
@@ -195,6 +203,7 @@ class RunResult:
         effort = self.metrics.get('effort', {})
         return {
             **self.label,
+            'tracking_mode': self.metrics.get('tracking_mode', 'time'),
             'lost': self.lost,
             'completed': bool(done.get('completed', False)),
             'progress': round(float(done.get('progress', math.nan)), 4),

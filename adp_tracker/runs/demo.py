@@ -240,8 +240,9 @@ def demo_summary(scenario: Scenario, metrics: dict[str, Any], end_s: float, bag:
     lead = 'during_slip' if windows.get('during_slip', {}).get('errors') else 'whole'
     block = windows.get(lead, {'t0_s': float('nan'), 't1_s': float('nan'), 'errors': {}})
     lines.append(f'{scenario.name}: tracking errors {lead.replace("_", " ")} '
-                 f'[{_number(block["t0_s"])}, {_number(block["t1_s"])}] s '
-                 '(u = the row\'s unit, τ = t − run start)')
+                 f'[{_number(block["t0_s"])}, {_number(block["t1_s"])}] s, tracking mode '
+                 f'{metrics.get("tracking_mode", "time")} (u = the row\'s unit, '
+                 'τ = t − run start)')
     lines.append('| error [u] | RMSE [u] | max abs [u] | IE [u·s] | IAE [u·s] | ITAE [u·s²] | '
                  'ISE [u²·s] | ITSE [u²·s²] |')
     lines.append('|---|' + '---:|' * 7)
