@@ -103,7 +103,8 @@ def test_default_vineyard_batch_run_reports_no_flapping_status(monkeypatch):
     changes = _changes(statuses)
     print(f'default vineyard: {len(changes) - 1} status changes: {changes}')
     assert not _flaps(statuses)
-    assert all(b[0] - a[0] >= STATUS_HOLD_S for a, b in zip(changes[:-1], changes[1:], strict=True))
+    gaps = [b[0] - a[0] for a, b in zip(changes[:-1], changes[1:], strict=True)]
+    assert min(gaps) >= STATUS_HOLD_S
     assert changes[-1][1] == STATUS_FINISHED and statuses[-1][0] - changes[-1][0] >= 2.0
 
 
