@@ -13,6 +13,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 import numpy as np
 import pytest
+from std_msgs.msg import String
 
 from adp_tracker.controllers import ControllerConfig, make_controller
 from adp_tracker.core.governor import DEFAULT_COMMAND_LIMITS, JumpCheck
@@ -225,6 +226,23 @@ def test_path_in_another_frame_goes_through_tf(ros_context, executor):
         _FakeBuffer.offset = (2.0, 0.0)
 
 
+def _status_recorder(probe, sim):
+    """(sim time [s], status) of every controller_status message (published on change)."""
+    statuses = []
+    probe.node.create_subscription(String, 'controller_status',
+                                   lambda m: statuses.append((sim.sim.t_s, m.data)), RELIABLE_QOS)
+    return statuses
+
+
+def _back_and_forth(changes, within_s=2.0):
+    """Status changes A -> B -> A within ``within_s`` [s] (the never-delayed ones left out)."""
+    from adp_tracker.core.status_hold import IMMEDIATE_STATUSES
+
+    return [changes[k - 2:k + 1] for k in range(2, len(changes))
+            if changes[k][1] == changes[k - 2][1] and changes[k][0] - changes[k - 2][0] < within_s
+            and not {changes[k][1], changes[k - 1][1]} & IMMEDIATE_STATUSES]
+
+
 def _distance_to(arrays, x, y):
     return float(np.min(np.hypot(arrays['x_m'] - x, arrays['y_m'] - y)))
 
@@ -236,11 +254,12 @@ def test_planner_path_at_30_s_is_driven_at_its_speed(ros_context, executor, pose
     pub = probe.path_pub if qos == 'latched' else probe.node.create_publisher(
         Path, 'reference_path', PATH_QOS_VOLATILE)
     sim, controller = make_loop(ros_context, executor)
+    statuses = _status_recorder(probe, sim)
     assert spin_until(executor, lambda: controller.path is not None, 10.0)
     assert spin_until(executor, lambda: sim.sim.t_s >= PLAN_AT_S, timeout_s=120.0)
     x0, y0, th0, _ = sim.sim.state
     arrays = planner_arrays(x0, y0, th0)
-    n_status = len(probe.status)
+    n_status, n_cmd = len(probe.status), len(probe.cmd)
     pub.publish(message(arrays, stamp_s=sim.sim.t_s, pose_stamps=pose_stamps))
     t_plan = sim.sim.t_s
     assert spin_until(executor, lambda: controller.path_counts['replans'] == 1, 20.0)
@@ -263,6 +282,14 @@ def test_planner_path_at_30_s_is_driven_at_its_speed(ros_context, executor, pose
     assert np.all(np.abs(v[after][on_straight] - SPEED_M_S) <= 0.05)
     assert math.sqrt(np.mean(dist ** 2)) <= 0.03 and dist.max() <= 0.12
     assert probe.status[n_status:].count('finished') == 1 and probe.status[-1] == 'finished'
+    # joined without a jump: the speed command ramps at arrival_accel_m_s2 (0.25 m/s²)
+    speeds = np.array([c.linear.x for c in probe.cmd[n_cmd:n_cmd + 300]])
+    assert np.max(np.abs(np.diff(speeds))) <= 0.25 * 0.02 + 1e-9
+    # reported once on /diagnostics
+    values = controller._diagnostics()[0].values
+    assert values['paths_replans'] == 1 and values['paths_taken'] == 2
+    # no status flapping: was saturated / tracking every few steps, finished / tracking
+    assert statuses and not _back_and_forth(statuses), statuses
 
 
 def test_vineyard_scenario_completes_and_finished_is_stable(monkeypatch):

@@ -105,8 +105,10 @@ def _steering(run: RunData, wheelbase_m: float, notes: list[str]) -> np.ndarray:
 
 
 def replay_loop(config: ControllerConfig, period_s: float,
-                unbounded_commands: bool = False) -> ControlLoop:
+                unbounded_commands: bool = False, mode: str = 'time') -> ControlLoop:
     """``config``'s controller in the controller node's loop (gate, output check, governor).
+
+    ``mode``: the loop's tracking mode (time, or path: path following, as the run was driven).
 
     The recorded robot is taken to declare the model's finite limits; without finite limits
     the loop needs ``unbounded_commands`` (ValueError with the node's reason otherwise).
@@ -119,7 +121,7 @@ def replay_loop(config: ControllerConfig, period_s: float,
     except ValueError as exc:
         raise ValueError(f'the controller refuses these settings: {exc}') from None
     return ControlLoop(make_controller(config), limits, check, period_s=period_s,
-                       wheelbase_m=config.model.wheelbase_m)
+                       wheelbase_m=config.model.wheelbase_m, mode=mode)
 
 
 def replay_run(run: RunData, config: ControllerConfig, *, period_s: float | None = None,
@@ -146,7 +148,9 @@ def replay_run(run: RunData, config: ControllerConfig, *, period_s: float | None
     q = run.q.copy()
     q[:, 3] = _steering(run, config.model.wheelbase_m, notes)
     recorded = matched_commands(t, run.cmd_t_s, run.cmd)
-    loop = replay_loop(config, period_s, unbounded_commands)
+    # a path-following run is replayed following its path, as it was driven
+    loop = replay_loop(config, period_s, unbounded_commands,
+                       'path' if run.tracking_mode == 'path' else 'time')
     commanded = np.full((t.size, 2), np.nan)
     status: list[str] = []
     k_version = -1
