@@ -129,3 +129,24 @@ def test_a_path_following_bag_gives_the_batch_numbers(tmp_path, layout):
     assert any('path following' in note for note in run.notes)
     if layout == 'old':   # read as the clock's, by default (its path is stamped)
         assert read_run(bag).tracking_mode == 'time'
+
+
+def test_each_step_says_which_reference_point_it_tracked():
+    """What the node would publish in tracking_error (reference_s_m) and the batch records."""
+    from adp_tracker.controllers import ControllerConfig, make_controller
+    from adp_tracker.core.governor import DEFAULT_COMMAND_LIMITS, JumpCheck
+    from adp_tracker.core.loop import ControlLoop
+    from adp_tracker.core.loop_step import REFERENCE_S_LABEL
+
+    assert REFERENCE_S_LABEL not in itf.TRACKING_ERROR_LABELS
+    path = vineyard_path(VineyardConfig(n_rows=1))
+    for mode in ('time', 'path'):
+        loop = ControlLoop(make_controller(ControllerConfig()), DEFAULT_COMMAND_LIMITS,
+                           JumpCheck(), period_s=0.02, wheelbase_m=0.8, mode=mode)
+        assert loop.set_path(path) == ''
+        step = loop.step_measured(10.0, np.array([0.0, 0.0, math.pi / 2, 0.0]))
+        if mode == 'time':
+            assert math.isnan(step.reference_s_m) and not loop.following
+        else:   # the schedule waits at the robot (s = 0) plus the lead, not at 5 m
+            assert loop.following and step.reference_s_m == pytest.approx(0.25, abs=1e-6)
+            assert step.reference_s_m == pytest.approx(loop.path.schedule_s(10.0))

@@ -21,10 +21,11 @@ from adp_tracker.bag import cdr
 from adp_tracker.bag.errors import BagWarning, WarningCode
 from adp_tracker.bag.reader import RawBag
 from adp_tracker.bag.tf import PoseSamples
+from adp_tracker.core.loop_step import REFERENCE_S_LABEL
 from adp_tracker.core.rundata import PathVersion
 from adp_tracker.ros import msgconv
 
-__all__ = ['CLOCK_OFFSET_TOL_S', 'REFERENCE_S_LABEL', 'LogClock', 'Rows', 'commands_series',
+__all__ = ['CLOCK_OFFSET_TOL_S', 'LogClock', 'Rows', 'commands_series',
            'decode_topic', 'reference_series',
            'path_versions', 'pose_samples', 'sorted_unique', 'stamped_times']
 
@@ -209,8 +210,6 @@ def path_versions(rows: Rows[Any], clock: LogClock, topic: str, *, wheelbase_m: 
     return out
 
 
-#: the label of the reference arc length in a controller's tracking_error (path following)
-REFERENCE_S_LABEL = 'reference_s_m'
 
 
 def reference_series(rows: Rows[tuple[str, np.ndarray]], clock: LogClock,

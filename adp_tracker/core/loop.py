@@ -307,8 +307,9 @@ class ControlLoop:
         self._applied(*(applied or (cmd.speed_m_s, cmd.steer_rate_rad_s)))
         self.health.stepped(status, clock)
         status = self.status_hold.report(status, clock)
+        ref_s = self.reference_s_m(t_s) if self._delayed is not None else math.nan
         return LoopStep(cmd.speed_m_s, cmd.steer_rate_rad_s, status, out, cmd.clipped, message,
-                        self._weight_reset_message())
+                        self._weight_reset_message(), ref_s)
 
     def _schedule(self, t_s: float, x_m: float, y_m: float, theta_rad: float) -> None:
         """A path waiting for its arrival time is timed; path following delays the schedule."""

@@ -10,10 +10,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from adp_tracker.controllers.api import ControlOutput
+if TYPE_CHECKING:
+    from adp_tracker.controllers.api import ControlOutput
 from adp_tracker.core.interfaces import TRACKING_ERROR_LABELS
 from adp_tracker.core.statuses import (
     STATUS_CLIPPED,
@@ -22,7 +24,11 @@ from adp_tracker.core.statuses import (
     STATUSES,
 )
 
-__all__ = ['LoopHealth', 'LoopStep', 'limited_message', 'output_problem']
+__all__ = ['REFERENCE_S_LABEL', 'LoopHealth', 'LoopStep', 'limited_message', 'output_problem']
+
+#: the entry of a path-following step's reference arc length [m] in the ``tracking_error``
+#: labelled array (after the 7 errors), what the analysis of a bag measures against
+REFERENCE_S_LABEL = 'reference_s_m'
 
 _N_ERRORS = len(TRACKING_ERROR_LABELS)
 _STATUS_SET = frozenset(STATUSES)
@@ -35,7 +41,9 @@ class LoopStep:
     ``output`` is the controller's (checked) output, None for a zero command the loop chose
     (``held``); ``clipped`` names what the governor limited; ``message`` says why a command
     was held or what was clipped, ``weight_reset`` why the critic's weights were reset in
-    this step (for log lines; '' otherwise).
+    this step (for log lines; '' otherwise). ``reference_s_m``: in path following, the arc
+    length [m] of the reference point this step tracked (its delayed schedule's), NaN
+    otherwise — what a run records for its along-track error (docs/reference.md).
     """
 
     speed_m_s: float
@@ -45,6 +53,7 @@ class LoopStep:
     clipped: tuple[str, ...] = ()
     message: str = ''
     weight_reset: str = ''
+    reference_s_m: float = math.nan
 
     @property
     def held(self) -> bool:

@@ -145,8 +145,7 @@ def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = 
         if step is None:  # cannot happen with a simulator's increasing stamps
             raise RuntimeError(f'the loop gave no command at t = {t:.3f} s')
         cmd[k] = step.speed_m_s, step.steer_rate_rad_s
-        if loop.following:
-            ref_s[k] = loop.reference_s_m(t_s[k])
+        ref_s[k] = step.reference_s_m   # NaN unless following
         out = step.output
         if out is None:
             if len(warnings) < _MAX_WARNINGS:
