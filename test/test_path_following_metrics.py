@@ -150,3 +150,22 @@ def test_each_step_says_which_reference_point_it_tracked():
         else:   # the schedule waits at the robot (s = 0) plus the lead, not at 5 m
             assert loop.following and step.reference_s_m == pytest.approx(0.25, abs=1e-6)
             assert step.reference_s_m == pytest.approx(loop.path.schedule_s(10.0))
+
+
+def test_the_tables_say_which_mode(tmp_path):
+    from adp_tracker.analysis.report import analyze_run, printed_tables
+    from adp_tracker.runs.batch import markdown_table
+    from adp_tracker.runs.demo import demo_summary
+
+    scenario, follow = _evaluate('path')
+    metrics = analyze_run(follow.run, tmp_path, plots=False, quiet=True)
+    assert metrics['tracking_mode'] == 'path'
+    assert 'tracking mode: path' in (tmp_path / 'metrics.md').read_text()
+    assert printed_tables(metrics).startswith('tracking mode: path')
+    table = markdown_table([follow.row(), _evaluate('time')[1].row()])
+    header = [cell.strip() for cell in table.splitlines()[0].split('|')]
+    column = header.index('tracking_mode')
+    assert [line.split('|')[column].strip() for line in table.splitlines()[2:]] == [
+        'path', 'time']
+    assert 'tracking mode path' in demo_summary(scenario, metrics, follow.run.end_s,
+                                                tmp_path / 'bag')

@@ -350,7 +350,9 @@ def test_batch_replan_is_joined_without_a_jump():
             assert loop.set_path(plan, from_arrival=True) == '' and loop.n_paths == 2
         step = loop.step_measured(t, q)
         v, rate = step.speed_m_s, step.steer_rate_rad_s
-        log.append((t, v, step.status))
+        on_plan = plan.project(*q[:3]) if k >= int(PLAN_AT_S / dt) else None
+        log.append((t, v, step.status, on_plan and on_plan.cross_track_m,
+                    on_plan and on_plan.s_m))
         for _ in range(4):
             q = q + dt / 4 * np.array([v * math.cos(q[2]), v * math.sin(q[2]),
                                        v * math.tan(q[3]) / 0.8, rate])
@@ -362,6 +364,13 @@ def test_batch_replan_is_joined_without_a_jump():
     changes = [s for k, s in enumerate(statuses) if k == 0 or statuses[k - 1] != s]
     assert changes.count('finished') == 1 and statuses[-1] == 'finished'
     assert abs(plan.project(*q[:2]).s_m - plan.length_m) < 0.15
+    # the planner case's targets in batch too (was: the plan driven at 1.0 m/s from t = 0,
+    # 5-7 cm off on the straights, 27 cm in the turn)
+    after = [e for e in log if e[0] >= PLAN_AT_S + 6.0 and e[3] is not None]
+    dist = np.array([abs(e[3]) for e in after])
+    assert math.sqrt(np.mean(dist ** 2)) <= 0.03 and dist.max() <= 0.12
+    straight = [e[1] for e in after if 3.0 < e[4] < 14.0 or 21.0 < e[4] < 23.0]
+    assert straight and all(abs(v - SPEED_M_S) <= 0.05 for v in straight)
 
 
 @pytest.mark.parametrize('name', ['robust_adp', 'paper_adp', 'frozen_adp', 'pure_pursuit',
