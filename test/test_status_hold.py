@@ -18,14 +18,16 @@ from adp_tracker.controllers import ControllerConfig, make_controller
 from adp_tracker.core.governor import DEFAULT_COMMAND_LIMITS, JumpCheck
 from adp_tracker.core.loop import ControlLoop
 from adp_tracker.core.loop_step import limited_message
-from adp_tracker.core.status_hold import IMMEDIATE_STATUSES, STATUS_HOLD_S, StatusHold
+from adp_tracker.core.status_hold import IMMEDIATE_STATUSES, RANK, STATUS_HOLD_S, StatusHold
 from adp_tracker.core.statuses import (
     FAULT_STATUSES,
     HOLD_STATUSES,
     STATUS_FINISHED,
     STATUS_SATURATED,
+    STATUS_SOLVER_FALLBACK,
     STATUS_STALE_ODOMETRY,
     STATUS_TRACKING,
+    STATUSES,
 )
 from adp_tracker.path import VineyardConfig, path_from_arrays, vineyard_path
 
@@ -63,10 +65,12 @@ def test_finished_is_stable_and_faults_are_never_delayed():
     out = [hold.report(STATUS_FINISHED if k % 2 else STATUS_TRACKING, 100.0 + k * DT_S)
            for k in range(300)]
     assert out[0] == STATUS_TRACKING and set(out[100:]) == {STATUS_FINISHED}
-    for status in sorted(set(FAULT_STATUSES + HOLD_STATUSES)):   # at once, every time
+    for status in sorted({*FAULT_STATUSES, *HOLD_STATUSES, STATUS_SOLVER_FALLBACK}):
         assert hold.report(status, 106.0) == status
         assert hold.report(STATUS_TRACKING, 106.02) == STATUS_TRACKING   # and out at once
     assert hold.interrupt(STATUS_STALE_ODOMETRY) == STATUS_STALE_ODOMETRY
+    # every status is either held or immediate, never both
+    assert set(RANK) | IMMEDIATE_STATUSES == set(STATUSES) and not set(RANK) & IMMEDIATE_STATUSES
     with pytest.raises(ValueError, match='hold_s'):
         StatusHold(0.0)
 

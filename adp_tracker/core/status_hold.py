@@ -8,8 +8,8 @@ end of a path as noise moves the robot across the finish tolerance). What the ru
 
 - a status of :data:`IMMEDIATE_STATUSES` (every fault and every zero command the loop chose:
   ``blocked``, ``odometry_jump``, ``controller_fault``, ``path_frame_unavailable``,
-  ``stale_odometry``, ``no_path``) is reported at once, never delayed, and so is the first
-  status after one of them;
+  ``stale_odometry``, ``no_path``, and the MPC's ``solver_fallback``) is reported at once,
+  never delayed, and so is the first status after one of them;
 - otherwise the reported status changes at most once per ``hold_s`` (2 s); when it may
   change, it becomes the highest-ranked status (:data:`RANK`) the controller gave within the
   last ``hold_s`` — so a limit touched now and then reads ``saturated`` / ``clipped`` until
@@ -37,12 +37,13 @@ __all__ = ['IMMEDIATE_STATUSES', 'RANK', 'STATUS_HOLD_S', 'StatusHold']
 
 #: a reported status other than an immediate one holds at least this long [s]
 STATUS_HOLD_S = 2.0
-#: reported at once whatever was reported before: faults and the loop's zero commands
-IMMEDIATE_STATUSES = frozenset(FAULT_STATUSES + HOLD_STATUSES)
+#: reported at once whatever was reported before: faults (the MPC's solver failure among
+#: them) and the loop's zero commands
+IMMEDIATE_STATUSES = frozenset((*FAULT_STATUSES, *HOLD_STATUSES, STATUS_SOLVER_FALLBACK))
 #: which of the held statuses a hold window reports (higher wins): the modes (approaching,
 #: finished) over the per-command limits (saturated, clipped) over plain tracking
 RANK = {STATUS_TRACKING: 0, STATUS_SATURATED: 1, STATUS_CLIPPED: 2, STATUS_APPROACHING: 3,
-        STATUS_SOLVER_FALLBACK: 4, STATUS_FINISHED: 5}
+        STATUS_FINISHED: 4}
 
 
 class StatusHold:
