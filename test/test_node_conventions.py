@@ -114,7 +114,8 @@ def test_controller_diagnostics_carry_rate_saturation_and_critic_health(ros_cont
     conv = []
     probe.node.create_subscription(type(__import__('std_msgs.msg').msg.Float64MultiArray()),
                                    itf.TOPIC_CRITIC_CONVERGENCE, conv.append, RELIABLE_QOS)
-    assert spin_until(executor, lambda: sim.sim.t_s >= 3.0, 60.0)
+    # the reported status is held 2 s (core/status_hold.py): the approach shows until ~4 s
+    assert spin_until(executor, lambda: sim.sim.t_s >= 6.0, 60.0)
     level, message, values = diagnostics_of(ros_context, executor, 'controller: controller')
     assert level == OK and message in ('tracking', 'saturated', 'clipped')
     assert values['command_type'] == 'twist_stamped' and values['command_topic'] == 'cmd_vel'
