@@ -35,6 +35,7 @@ from adp_tracker.controllers.plugins import (
     load_plugin,
     settings_class,
 )
+from adp_tracker.controllers.preview import PreviewSettings
 from adp_tracker.controllers.slip_observer import OBSERVER_FRAMES
 from adp_tracker.core.settings import (
     SPEC_KEY,
@@ -56,8 +57,8 @@ __all__ = ['ADP_CONTROLLERS', 'CONTROLLERS', 'FILTER_INITS', 'PARAMETER_SPECS',
            'POLICY_INPUT_MATRICES', 'SETTING_DEFAULTS', 'SLIP_COMPENSATIONS', 'ControllerConfig',
            'CriticSettings', 'FinishSettings', 'GeometricSettings', 'LqrISettings',
            'MpcSettings', 'PaperSettings', 'ParameterSpec', 'ParameterValue', 'PluginSettings',
-           'PurePursuitSettings', 'RobustSettings', 'RppSettings', 'StanleySettings',
-           'dotted_parameters', 'plugin_parameter_specs', 'setting_defaults']
+           'PreviewSettings', 'PurePursuitSettings', 'RobustSettings', 'RppSettings',
+           'StanleySettings', 'dotted_parameters', 'plugin_parameter_specs', 'setting_defaults']
 
 CONTROLLERS = ('robust_adp', 'paper_adp', 'frozen_adp', 'pure_pursuit', 'stanley', 'mpc',
                'lqr_i', 'rpp')
@@ -228,6 +229,7 @@ class ControllerConfig:
     lqr_i: LqrISettings = field(default_factory=LqrISettings)
     mpc: MpcSettings = field(default_factory=MpcSettings)
     learning: LearningSettings = field(default_factory=LearningSettings)
+    preview: PreviewSettings = field(default_factory=PreviewSettings)
     approach: ApproachSettings = field(default_factory=ApproachSettings)
     #: a plugin's own settings (``plugin.*``: its ``Settings`` class; none for a built-in)
     plugin: PluginSettings = field(default_factory=PluginSettings)

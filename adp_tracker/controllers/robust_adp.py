@@ -25,11 +25,20 @@ from adp_tracker.controllers.adp_base import (
 )
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.config import ControllerConfig
-from adp_tracker.controllers.critic import Critic, weights_from_quadratic_form
+from adp_tracker.controllers.critic import (
+    Critic,
+    quadratic_form_from_weights,
+    weights_from_quadratic_form,
+)
 from adp_tracker.controllers.learning import (
     CONVERGENCE_LABELS,
     MeasuredLearner,
     learning_settings,
+)
+from adp_tracker.controllers.preview import (
+    PathPreview,
+    linearized_error_model,
+    preview_settings,
 )
 from adp_tracker.controllers.slip_observer import SlipObserver
 from adp_tracker.controllers.turn_margin import (
@@ -40,7 +49,7 @@ from adp_tracker.controllers.turn_margin import (
 from adp_tracker.core.angles import wrap_angle
 
 if TYPE_CHECKING:
-    from adp_tracker.path import Projection, ReferenceSample
+    from adp_tracker.path import Projection, ReferencePath, ReferenceSample
 
 __all__ = ['ROBUST_Q_DIAG', 'ROBUST_R_DIAG', 'RobustAdpController', 'linearized_error_model',
            'riccati_warm_start']
@@ -53,18 +62,6 @@ _PSI_MAX_RAD = 1.3      # largest crab angle the feed-forward asks for (~75 deg)
 _DENOM_MIN = 0.1        # floor of 1 − κ·e_c (the along-track rate's denominator)
 _CATCH_UP_GAIN_1_S = 1.0   # how fast the robot closes an along-track lag, for the crab [1/s]
 _CATCH_UP_DEADBAND_M = 0.25   # ... once it is this far behind the schedule [m]
-
-
-def linearized_error_model(speed_m_s: float, wheelbase_m: float
-                           ) -> tuple[FloatArray, FloatArray]:
-    """(A, B) of the path-frame error model linearized on a straight path at ``speed_m_s``."""
-    a_mat = np.zeros((N_ERRORS, N_ERRORS))
-    a_mat[1, 2] = speed_m_s
-    a_mat[2, 3] = speed_m_s / wheelbase_m
-    b_mat = np.zeros((N_ERRORS, 2))
-    b_mat[0, 0] = 1.0
-    b_mat[3, 1] = 1.0
-    return a_mat, b_mat
 
 
 def riccati_warm_start(config: ControllerConfig) -> FloatArray:
@@ -125,6 +122,14 @@ class RobustAdpController(AdpController):
         self._e = np.zeros(N_ERRORS)
         self._e_dot = np.zeros(N_ERRORS)
         self._u = np.zeros(2)
+        #: the path ahead (docs/controller.md, "Preview"): b of the augmented critic
+        self.preview = PathPreview(preview_settings(config), critic.config.r_diag,
+                                   critic.config.gamma, model.wheelbase_m)
+        self._r_inv = 1.0 / np.asarray(critic.config.r_diag, dtype=float)
+        self._p_mat = quadratic_form_from_weights(critic.weights, N_ERRORS)
+        self._p_weights = critic.weights.copy()
+        self._du_preview = np.zeros(2)
+        self._steer_tan_max = (math.tan(min(model.limits.steer_max_rad, 1.5)))
 
     # --- slip estimate ----------------------------------------------------------------
     @property
@@ -153,6 +158,12 @@ class RobustAdpController(AdpController):
     def _reset_state(self) -> None:
         super()._reset_state()
         self.observer.reset()
+        self._du_preview.fill(0.0)
+
+    def set_path(self, path: ReferencePath) -> None:
+        """Track ``path`` from now on; the preview reads the path the controller tracks."""
+        super().set_path(path)
+        self.preview.set_path(self._path)
 
     def _observe(self, q: FloatArray, dt_s: float) -> None:
         if self._observing:
@@ -176,6 +187,7 @@ class RobustAdpController(AdpController):
                                              delta_ff)
         cos_psi, sin_psi, tan_delta = math.cos(psi), math.sin(psi), math.tan(delta)
         self._input_matrix(cos_psi, sin_psi, denom, tan_delta, kappa)
+        self._preview_input(proj.s_m, ref.speed_m_s, kappa)
         v_cmd, rate_cmd = self._policy(v_ff, rate_ff, v_floor)
         v, rate, saturated = self._limits.clip_command(v_cmd, rate_cmd, delta, dt_s)
         observer.last_speed_m_s, observer.last_steer_rate_rad_s = v, rate
@@ -255,11 +267,33 @@ class RobustAdpController(AdpController):
         g[1, 0] = sin_psi
         g[2, 0] = tan_delta / self._wheelbase_m - kappa * cos_psi / denom
 
+    def _preview_input(self, s_m: float, speed_m_s: float, kappa: float) -> None:
+        """Stage 3b, the augmented critic's preview input −R⁻¹gᵀb into ``_du_preview``.
+
+        κ₀, what the feed-forward holds now, is the path's curvature ``kappa`` here within
+        the steering limit (the crab's share of the feed-forward is no change of the path).
+        """
+        du = self._du_preview
+        if not self.preview.enabled:
+            return
+        critic = self.critic
+        if critic.weights is not self._p_weights and not np.array_equal(critic.weights,
+                                                                        self._p_weights):
+            self._p_weights = critic.weights.copy()
+            self._p_mat = quadratic_form_from_weights(self._p_weights, N_ERRORS)
+        t_max = self._steer_tan_max
+        kappa0 = min(max(kappa * self._wheelbase_m, -t_max), t_max) / self._wheelbase_m
+        b = self.preview.term(s_m, speed_m_s, kappa0, self._p_weights, self._p_mat)
+        np.dot(self._g.T, b, out=du)
+        du *= -self._r_inv
+        if not np.all(np.isfinite(du)):
+            du.fill(0.0)
+
     def _policy(self, v_ff: float, rate_ff: float, v_floor: float) -> tuple[float, float]:
-        """Stage 4, feed-forward + Û (Eq. 14), never slower than the turn needs."""
+        """Stage 4, feed-forward + Û over the augmented critic (Eq. 14 and the preview)."""
         du = self.critic.control(self._e, self._g)
-        v_cmd = v_ff + float(du[0])
-        rate_cmd = rate_ff + float(du[1])
+        v_cmd = v_ff + float(du[0]) + float(self._du_preview[0])
+        rate_cmd = rate_ff + float(du[1]) + float(self._du_preview[1])
         if not (math.isfinite(v_cmd) and math.isfinite(rate_cmd)):
             v_cmd, rate_cmd = v_ff, rate_ff
         return max(v_cmd, v_floor), rate_cmd
