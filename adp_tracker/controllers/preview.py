@@ -1,26 +1,27 @@
 """Preview of the path ahead for ``robust_adp``: the critic over the error and the exosystem.
 
 ROS-free. The linearized path-frame error model of the robust formulation (straight path at
-speed v, :func:`~adp_tracker.controllers.robust_adp.linearized_error_model`) with the path's
-heading ahead as a known exosystem input,
+speed v, :func:`linearized_error_model`) with the reference's heading ahead as a known
+exosystem input,
 
     ė = A(v)·e + B·u + D·w(t),   D = −e₃ (the heading error),   w(t) = v·(κ(s(t)) − κ₀)
 
-where κ₀ is the curvature the feed-forward holds now (tan δ_ff / L) and κ(s) the path's
-curvature where the robot will be. With the discount γ the value of the augmented system
-[e; w(t + ·)] is V(e, w) = eᵀPe + 2eᵀb(w) + c(w), P the Riccati solution of (A, B) (the
-critic's Ŵ, warm start or learnt), and the off-diagonal block is the preview integral
+where κ₀ is the curvature the feed-forward holds now and κ(s) the path's curvature where
+the robot will be. The discounted value of the augmented system [e; w(t + ·)] is
+V(e, w) = eᵀPe + 2eᵀb(w) + c(w): P the Riccati solution of (A − γ/2·I, B) (the warm start),
+and the off-diagonal block, the solution of the augmented Riccati equation's Sylvester block
+for a shift exosystem (the costate of the preview problem), is the preview integral
 
-    b(t) = ∫₀^T e^{Ãcᵀτ}·P·D·w(t + τ) dτ,   Ãc = A − γ/2·I − B R⁻¹ Bᵀ P
+    b(t) = ∫₀^T e^{(Ãc − γ/2·I)ᵀτ}·P·D·w(t + τ) dτ,   Ãc = A − γ/2·I − B R⁻¹ Bᵀ P
 
-(the costate of the augmented problem, the solution of the augmented Riccati equation's
-off-diagonal Sylvester block for a shift exosystem; docs/controller.md, "Preview"). The policy
-is Eq. 14 over the augmented critic, Û = −½R⁻¹gᵀ∇ₑV = −½R⁻¹gᵀ(∇φᵀŴ + 2b). With σ = vτ the
-integral over the path ahead is Σⱼ kⱼ·(Δθⱼ − κ₀·Δσ) with kⱼ = e^{Ãcᵀτⱼ}·P·e₃ at each cell's
-midpoint and Δθⱼ the path's heading change over the cell: exact for a corner of any
-sharpness (the heading change, not a sampled curvature). :class:`PathPreview` keeps the path's
-heading as a function of arc length (cumulated from its constant-curvature pieces) and the
-kernels kⱼ per speed, recomputed when the critic's weights have moved.
+The policy is Eq. 14 over the augmented critic with the linear model's B,
+u = −R⁻¹Bᵀ(Pe + b): the critic's Û plus the steering rate −b₄/R₂ (docs/controller.md,
+"Preview"). With σ = vτ the integral is Σⱼ kⱼ·(Δθⱼ − κ₀·Δσ) over cells of ``step_s``, kⱼ the
+kernel at the cell midpoint and Δθⱼ the path's heading change over the cell: exact for a
+corner of any sharpness (the heading change, not a sampled curvature). The crab heading
+the slip estimate is still turning adds (ψ̇_c/ω)(1 − e^{−ωτ}) to the heading ahead (the
+observer of bandwidth ω settles so). :class:`PathPreview` keeps the path's heading over arc
+length (cumulated from its constant-curvature pieces) and the kernels per path speed.
 """
 
 from __future__ import annotations
@@ -39,15 +40,16 @@ from adp_tracker.core.settings import CheckedSection, setting
 if TYPE_CHECKING:
     from adp_tracker.path import ReferencePath
 
-__all__ = ['PathPreview', 'PreviewSettings', 'closed_loop_matrix', 'heading_table',
-           'linearized_error_model', 'preview_kernel', 'preview_settings']
+__all__ = ['SPEED_QUANTUM_M_S', 'PathPreview', 'PreviewSettings', 'closed_loop_matrix',
+           'heading_kernel', 'heading_table', 'linearized_error_model', 'preview_kernel',
+           'preview_riccati', 'preview_settings']
 
 #: speeds are rounded to this for the kernel cache [m/s]
 SPEED_QUANTUM_M_S = 0.02
 #: kernels kept (one per rounded speed)
 _CACHE_SIZE = 64
-#: the kernels are recomputed when ‖Ŵ − Ŵ_kernel‖ exceeds this share of ‖Ŵ_kernel‖
-_REFRESH_SHARE = 0.01
+#: a heading change per cell below this is no change of the path ahead [rad]
+_PATH_IDLE_RAD = 1.0e-9
 #: no preview below this path speed [m/s]
 _SPEED_MIN_M_S = 0.02
 
@@ -76,7 +78,7 @@ class PreviewSettings(CheckedSection):
     """How far ``robust_adp`` looks ahead (``preview.*``); the other controllers ignore it."""
 
     horizon_s: float = setting(
-        3.0, "robust: horizon T of the path preview (0 = off: the critic sees the error only)",
+        1.0, "robust: horizon T of the path preview (0 = off: the critic sees the error only)",
         's', min_value=0.0, max_value=20.0, finite=True)
     step_s: float = setting(0.1, 'robust: cell length of the preview integral (in time at the '
                             'path speed)', 's', min_value=0.0, max_value=1.0,
@@ -123,29 +125,64 @@ def heading_table(path: ReferencePath) -> tuple[FloatArray, FloatArray]:
     return s, theta
 
 
+def preview_riccati(speed_m_s: float, wheelbase_m: float, q_diag: tuple[float, ...],
+                    r_diag: tuple[float, ...], gamma: float) -> FloatArray:
+    """P of the discounted Riccati equation of the error model at ``speed_m_s`` (the e-block).
+
+    The same equation as the warm start (``robust_adp.riccati_warm_start``) at this speed.
+    """
+    a_mat, b_mat = linearized_error_model(speed_m_s, wheelbase_m)
+    shifted = a_mat - 0.5 * gamma * np.eye(a_mat.shape[0])
+    p = scipy.linalg.solve_continuous_are(shifted, b_mat, np.diag(q_diag), np.diag(r_diag))
+    return np.asarray(0.5 * (p + p.T), dtype=float)
+
+
+def heading_kernel(speed_m_s: float, wheelbase_m: float, q_diag: tuple[float, ...],
+                   r_diag: tuple[float, ...], gamma: float, n_cells: int, cell_s: float
+                   ) -> FloatArray:
+    """(n_cells, n): b = Σⱼ kⱼ·Δθⱼ for heading changes Δθⱼ of the reference over cell j [rad].
+
+    kⱼ = e^{(Ãc − γ/2·I)ᵀτⱼ}·P·D at the cell midpoints, D = −e₃ (the reference's heading
+    rate enters ė_ψ with a minus), P and Ãc of the Riccati solution at ``speed_m_s``.
+    """
+    a_mat, b_mat = linearized_error_model(speed_m_s, wheelbase_m)
+    p_mat = preview_riccati(speed_m_s, wheelbase_m, q_diag, r_diag, gamma)
+    a_cl = closed_loop_matrix(a_mat, b_mat, p_mat, np.asarray(r_diag, dtype=float), gamma)
+    # the costate of the discounted problem decays at Ãc − γ/2 (the exosystem is discounted
+    # as the error: the augmented Riccati equation shifts both blocks by −γ/2)
+    a_cl -= 0.5 * gamma * np.eye(a_cl.shape[0])
+    d_vec = np.zeros(a_mat.shape[0])
+    d_vec[2] = -1.0
+    return preview_kernel(a_cl, p_mat, d_vec, n_cells, cell_s)
+
+
 class PathPreview:
     """The preview term b of the augmented critic for one controller (module docstring).
 
-    ``model(v)`` gives (A, B) at speed v; :meth:`set_path` reads the path's headings;
-    :meth:`term` returns b (n,) for the robot at arc length s with the feed-forward curvature
-    κ₀ and the critic's current P.
+    :meth:`set_path` reads the path's headings; :meth:`term` returns b (n,) for the robot at
+    arc length s with the feed-forward curvature κ₀, plus the change of the crab heading the
+    slip estimate is still making. Kernels are cached per path speed (rounded to
+    :data:`SPEED_QUANTUM_M_S`); ``n_kernel_builds`` counts the Riccati solutions;
+    ``path_active``: the last term saw the path ahead change.
     """
 
-    def __init__(self, settings: PreviewSettings, r_diag: tuple[float, ...], gamma: float,
-                 wheelbase_m: float) -> None:
+    def __init__(self, settings: PreviewSettings, q_diag: tuple[float, ...],
+                 r_diag: tuple[float, ...], gamma: float, wheelbase_m: float) -> None:
         self.enabled = settings.horizon_s > 0.0
         self._cell_s = settings.step_s
         self._n_cells = max(1, int(math.ceil(settings.horizon_s / settings.step_s - 1e-9)))
-        self._r = np.asarray(r_diag, dtype=float)
+        self._q = tuple(q_diag)
+        self._r = tuple(r_diag)
         self._gamma = gamma
         self._wheelbase_m = wheelbase_m
         self._kernels: OrderedDict[int, FloatArray] = OrderedDict()
-        self._w_kernel: FloatArray | None = None
         self._s_tab = np.zeros(2)
         self._theta_tab = np.zeros(2)
-        self._offsets = (np.arange(self._n_cells + 1, dtype=float) * self._cell_s)
+        self._offsets = np.arange(self._n_cells + 1, dtype=float) * self._cell_s
         self._b = np.zeros(4)
         self.n_kernel_builds = 0
+        #: whether the last term saw the path ahead change (not only the crab heading)
+        self.path_active = False
 
     def set_path(self, path: ReferencePath | None) -> None:
         """Read the headings of ``path`` (None: no path, no preview)."""
@@ -154,42 +191,42 @@ class PathPreview:
             return
         self._s_tab, self._theta_tab = heading_table(path)
 
-    def _kernel(self, speed_m_s: float, weights: FloatArray, p_mat: FloatArray) -> FloatArray:
-        w_k = self._w_kernel
-        if w_k is None or (float(np.linalg.norm(weights - w_k))
-                           > _REFRESH_SHARE * float(np.linalg.norm(w_k))):
-            self._kernels.clear()
-            self._w_kernel = weights.copy()
-        key = int(round(speed_m_s / SPEED_QUANTUM_M_S))
+    def kernel(self, speed_m_s: float) -> FloatArray:
+        """The (n_cells, n) heading kernel at ``speed_m_s`` rounded (cached)."""
+        key = max(int(round(speed_m_s / SPEED_QUANTUM_M_S)), 1)
         kernel = self._kernels.get(key)
         if kernel is None:
-            v = max(key * SPEED_QUANTUM_M_S, _SPEED_MIN_M_S)
-            a_mat, b_mat = linearized_error_model(v, self._wheelbase_m)
-            a_cl = closed_loop_matrix(a_mat, b_mat, p_mat, self._r, self._gamma)
-            d_vec = np.zeros(a_mat.shape[0])
-            d_vec[2] = -1.0
-            # b = Σ kⱼ·wⱼ·τ-cell with wⱼ·Δτ = Δθⱼ − κ₀Δσ: the kernel per unit heading
-            kernel = preview_kernel(a_cl, p_mat, d_vec, self._n_cells, self._cell_s)
+            kernel = heading_kernel(key * SPEED_QUANTUM_M_S, self._wheelbase_m, self._q,
+                                    self._r, self._gamma, self._n_cells, self._cell_s)
             self._kernels[key] = kernel
             self.n_kernel_builds += 1
             if len(self._kernels) > _CACHE_SIZE:
                 self._kernels.popitem(last=False)
         return kernel
 
-    def term(self, s_m: float, speed_m_s: float, kappa0_1_m: float, weights: FloatArray,
-             p_mat: FloatArray) -> FloatArray:
+    def term(self, s_m: float, speed_m_s: float, kappa0_1_m: float,
+             crab_rate_rad_s: float = 0.0, settle_rate_1_s: float = 0.0) -> FloatArray:
         """The term b (n,) at arc length ``s_m`` [m], path speed [m/s], feed-forward κ₀ [1/m].
 
-        Zero when off, standing or non-finite. ``weights``/``p_mat``: the critic's Ŵ and P.
+        ``crab_rate_rad_s``: how fast the crab heading of the slip feed-forward turns now;
+        it is taken to settle at ``settle_rate_1_s`` (the observer's bandwidth): the heading
+        reference ahead turns by (ψ̇/ω)·(1 − e^{−ωτ}) more. Zero when off, standing or
+        non-finite.
         """
         b = self._b
+        self.path_active = False
         if not (self.enabled and speed_m_s > _SPEED_MIN_M_S and math.isfinite(s_m)
                 and math.isfinite(kappa0_1_m)):
             b.fill(0.0)
             return b
-        kernel = self._kernel(speed_m_s, weights, p_mat)
-        sigma = self._offsets * speed_m_s
-        theta = np.interp(s_m + sigma, self._s_tab, self._theta_tab)
-        w = np.diff(theta) - kappa0_1_m * (self._cell_s * speed_m_s)
+        kernel = self.kernel(speed_m_s)
+        offsets = self._offsets
+        theta = np.interp(s_m + offsets * speed_m_s, self._s_tab, self._theta_tab)
+        w = np.diff(theta)
+        w -= kappa0_1_m * (self._cell_s * speed_m_s)
+        self.path_active = bool(np.max(np.abs(w)) > _PATH_IDLE_RAD)
+        if crab_rate_rad_s != 0.0 and math.isfinite(crab_rate_rad_s) and settle_rate_1_s > 0.0:
+            crab = (crab_rate_rad_s / settle_rate_1_s) * np.exp(-settle_rate_1_s * offsets)
+            w -= np.diff(crab)
         np.dot(w, kernel, out=b)
         return b

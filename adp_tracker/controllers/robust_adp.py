@@ -27,7 +27,6 @@ from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.config import ControllerConfig
 from adp_tracker.controllers.critic import (
     Critic,
-    quadratic_form_from_weights,
     weights_from_quadratic_form,
 )
 from adp_tracker.controllers.learning import (
@@ -62,6 +61,7 @@ _PSI_MAX_RAD = 1.3      # largest crab angle the feed-forward asks for (~75 deg)
 _DENOM_MIN = 0.1        # floor of 1 − κ·e_c (the along-track rate's denominator)
 _CATCH_UP_GAIN_1_S = 1.0   # how fast the robot closes an along-track lag, for the crab [1/s]
 _CATCH_UP_DEADBAND_M = 0.25   # ... once it is this far behind the schedule [m]
+_CRAB_RATE_S = 0.1      # smoothing of the crab angle's rate for the preview [s]
 
 
 def riccati_warm_start(config: ControllerConfig) -> FloatArray:
@@ -123,12 +123,14 @@ class RobustAdpController(AdpController):
         self._e_dot = np.zeros(N_ERRORS)
         self._u = np.zeros(2)
         #: the path ahead (docs/controller.md, "Preview"): b of the augmented critic
-        self.preview = PathPreview(preview_settings(config), critic.config.r_diag,
-                                   critic.config.gamma, model.wheelbase_m)
+        self.preview = PathPreview(preview_settings(config), critic.config.q_diag,
+                                   critic.config.r_diag, critic.config.gamma,
+                                   model.wheelbase_m)
         self._r_inv = 1.0 / np.asarray(critic.config.r_diag, dtype=float)
-        self._p_mat = quadratic_form_from_weights(critic.weights, N_ERRORS)
-        self._p_weights = critic.weights.copy()
         self._du_preview = np.zeros(2)
+        self._crab_rad = math.nan          # the crab angle of the last step [rad]
+        self._crab_rate_rad_s = 0.0        # its rate, smoothed [rad/s]
+        self._crab_settle_1_s = robust.slip_observer_bandwidth_rad_s
         self._steer_tan_max = (math.tan(min(model.limits.steer_max_rad, 1.5)))
 
     # --- slip estimate ----------------------------------------------------------------
@@ -159,6 +161,8 @@ class RobustAdpController(AdpController):
         super()._reset_state()
         self.observer.reset()
         self._du_preview.fill(0.0)
+        self._crab_rad = math.nan
+        self._crab_rate_rad_s = 0.0
 
     def set_path(self, path: ReferencePath) -> None:
         """Track ``path`` from now on; the preview reads the path the controller tracks."""
@@ -187,7 +191,7 @@ class RobustAdpController(AdpController):
                                              delta_ff)
         cos_psi, sin_psi, tan_delta = math.cos(psi), math.sin(psi), math.tan(delta)
         self._input_matrix(cos_psi, sin_psi, denom, tan_delta, kappa)
-        self._preview_input(proj.s_m, ref.speed_m_s, kappa)
+        self._preview_input(proj.s_m, ref.speed_m_s, kappa, psi_ff, dt_s)
         v_cmd, rate_cmd = self._policy(v_ff, rate_ff, v_floor)
         v, rate, saturated = self._limits.clip_command(v_cmd, rate_cmd, delta, dt_s)
         observer.last_speed_m_s, observer.last_steer_rate_rad_s = v, rate
@@ -267,25 +271,34 @@ class RobustAdpController(AdpController):
         g[1, 0] = sin_psi
         g[2, 0] = tan_delta / self._wheelbase_m - kappa * cos_psi / denom
 
-    def _preview_input(self, s_m: float, speed_m_s: float, kappa: float) -> None:
+    def _preview_input(self, s_m: float, speed_m_s: float, kappa: float, crab_rad: float,
+                       dt_s: float) -> None:
         """Stage 3b, the augmented critic's preview input −R⁻¹gᵀb into ``_du_preview``.
 
         κ₀, what the feed-forward holds now, is the path's curvature ``kappa`` here within
         the steering limit (the crab's share of the feed-forward is no change of the path).
+        The crab angle's rate (smoothed over :data:`_CRAB_RATE_S`) is the heading reference's
+        change the slip estimate is still making (docs/controller.md, "Slip onsets").
         """
         du = self._du_preview
         if not self.preview.enabled:
+            self.preview.path_active = False
             return
-        critic = self.critic
-        if critic.weights is not self._p_weights and not np.array_equal(critic.weights,
-                                                                        self._p_weights):
-            self._p_weights = critic.weights.copy()
-            self._p_mat = quadratic_form_from_weights(self._p_weights, N_ERRORS)
+        rate = 0.0
+        if dt_s > 0.0 and math.isfinite(self._crab_rad):
+            alpha = min(dt_s / _CRAB_RATE_S, 1.0)
+            rate = self._crab_rate_rad_s + alpha * ((crab_rad - self._crab_rad) / dt_s
+                                                    - self._crab_rate_rad_s)
+        self._crab_rad = crab_rad
+        self._crab_rate_rad_s = rate if math.isfinite(rate) else 0.0
         t_max = self._steer_tan_max
         kappa0 = min(max(kappa * self._wheelbase_m, -t_max), t_max) / self._wheelbase_m
-        b = self.preview.term(s_m, speed_m_s, kappa0, self._p_weights, self._p_mat)
-        np.dot(self._g.T, b, out=du)
-        du *= -self._r_inv
+        b = self.preview.term(s_m, speed_m_s, kappa0, self._crab_rate_rad_s,
+                              self._crab_settle_1_s)
+        # the augmented Riccati solution's input −R⁻¹Bᵀb: B of the linear model, the
+        # steering rate only (b has no along-track part)
+        du[0] = 0.0
+        du[1] = -self._r_inv.item(1) * b.item(3)
         if not np.all(np.isfinite(du)):
             du.fill(0.0)
 
@@ -306,12 +319,21 @@ class RobustAdpController(AdpController):
     def _learn(self, du_speed: float, du_rate: float, vx: float, d_left: float,
                cos_psi: float, sin_psi: float, denom: float, tan_delta: float, kappa: float,
                v_d: float, dt_s: float) -> None:
-        """Stage 6, one adaptive-law step with the applied deviation u.
+        """Stage 6, one adaptive-law step of the augmented critic's e-block Ŵ.
 
+        Only while the path ahead is as here (the augmented value is then the e-block's, whose
+        Riccati equation is the original one; docs/controller.md, "Preview"): otherwise the
+        sample would credit the preview's anticipation to Ŵ. The crab-rate share of the
+        preview input u_p is taken out of the sample: (e, ė − B·u_p, u − u_p).
         learning.mode 'measured': the residual from the observed error increment
         (:class:`~adp_tracker.controllers.learning.MeasuredLearner`); 'model': from the
         model's ė. ``vx`` is the forward speed over ground (command + forward slip) [m/s].
         """
+        if self.preview.path_active:
+            if self.learner is not None:
+                self.learner.interrupt()
+            return
+        du_rate -= self._du_preview.item(1)
         u = self._u
         u[0] = du_speed
         u[1] = du_rate
