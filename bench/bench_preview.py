@@ -10,10 +10,14 @@ from 20 s, odometry noise as the scenario):
 - an S-curve y = 2 m·sin(2πx / 12 m), x ∈ [0, 40] m: cross-track RMSE during slip;
 - nominal vineyard.yaml, seeds 0–2: max (target ≤ 7 cm each) and RMSE (≤ 1.2 cm) during slip;
 - the step cost (p50, p99 µs, replaying each run's states as bench/compare_controllers.py
-  does): robust_adp's p99 ≤ 1/5 of mpc's on the same run.
+  does, best of ``--repeats`` replays: the machine is shared, a busy core only adds):
+  robust_adp's p99 ≤ 1/5 of mpc's on the same run.
 
     .venv/bin/python bench/bench_preview.py [--controllers robust_adp,mpc] [--quick]
       [--set controller.preview.horizon_s=0]     (any scenario override, repeatable)
+    .venv/bin/python bench/bench_preview.py --suite [--set ...]
+      (robust_adp alone on every case of bench/compare_controllers.py, seed 0: RMSE and max
+      during slip; the horizon table of docs/controller.md)
 
 Prints numbers only.
 """
@@ -35,7 +39,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / 'bench'))
 
-from compare_controllers import step_costs_us  # noqa: E402
+from compare_controllers import CONFIG, all_cases, step_costs_us, summary  # noqa: E402
 
 from adp_tracker.runs.batch import evaluate  # noqa: E402
 from adp_tracker.runs.scenario import Scenario, load_scenario  # noqa: E402
@@ -100,7 +104,8 @@ def _slip_stats(result: Any) -> tuple[float, float]:
     return 100.0 * ct['rmse'], 100.0 * ct['max_abs']
 
 
-def _row(label: str, scenario: Scenario, xy: np.ndarray | None) -> dict[str, Any]:
+def _row(label: str, scenario: Scenario, xy: np.ndarray | None, repeats: int
+         ) -> dict[str, Any]:
     result = evaluate(scenario, stop_when_lost=False)
     rmse, peak = _slip_stats(result)
     row: dict[str, Any] = {'case': label, 'rmse_slip_cm': rmse, 'max_slip_cm': peak,
@@ -108,8 +113,9 @@ def _row(label: str, scenario: Scenario, xy: np.ndarray | None) -> dict[str, Any
     if xy is not None and result.run is not None:
         dist = polyline_distance_m(xy, result.run.q[:, :2])
         row['max_polyline_cm'] = 100.0 * float(dist.max())
-    p50, p99 = step_costs_us(scenario, result)
-    row['p50_us'], row['p99_us'] = p50, p99
+    costs = [step_costs_us(scenario, result) for _ in range(repeats)]
+    row['p50_us'] = min(c[0] for c in costs)
+    row['p99_us'] = min(c[1] for c in costs)
     return row
 
 
@@ -121,18 +127,37 @@ def _print(controller: str, row: dict[str, Any]) -> None:
           f"p99 {row['p99_us']:5.0f} µs{'  LOST' if row['lost'] else ''}", flush=True)
 
 
+def suite(extra: dict[str, Any]) -> None:
+    """robust_adp (with ``extra``) on the comparison's cases, seed 0: RMSE, max during slip."""
+    base = load_scenario([CONFIG / 'vineyard.yaml'])
+    for case in all_cases(False):
+        scenario = base.with_overrides({**case.overrides, 'controller.controller': 'robust_adp',
+                                        **extra})
+        result = evaluate(scenario, stop_when_lost=True)
+        head = summary(result.metrics)
+        print(f"{case.name:12s} rmse(slip) {head['ct_rmse_slip_cm']:5.2f} cm  max(slip) "
+              f"{head['ct_max_slip_cm']:6.2f} cm{'  LOST' if result.lost else ''}", flush=True)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--controllers', default='robust_adp,mpc')
     parser.add_argument('--quick', action='store_true', help='seed 0 only, one square')
     parser.add_argument('--cases', default='square,s_curve,vineyard')
+    parser.add_argument('--suite', action='store_true',
+                        help="robust_adp on bench/compare_controllers.py's cases only")
+    parser.add_argument('--repeats', type=int, default=3, help='replays for the step cost')
     parser.add_argument('--set', action='append', default=[],
                         help='scenario override key=value (YAML value), for robust_adp')
     args = parser.parse_args()
+    repeats = max(1, args.repeats)
     extra = {}
     for item in args.set:
         key, _, value = item.partition('=')
         extra[key] = yaml.safe_load(value)
+    if args.suite:
+        suite(extra)
+        return 0
     cases = args.cases.split(',')
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
@@ -146,16 +171,17 @@ def main() -> int:
                 for turn in (('right',) if args.quick else ('right', 'left')):
                     xy = square_xy(turn=turn)
                     out.append(_row(f'square_{turn}', _waypoint_scenario(
-                        xy, folder, f'square_{turn}', over), xy))
+                        xy, folder, f'square_{turn}', over), xy, repeats))
                     _print(controller, out[-1])
             if 's_curve' in cases:
                 xy = s_curve_xy()
-                out.append(_row('s_curve', _waypoint_scenario(xy, folder, 's_curve', over), xy))
+                out.append(_row('s_curve', _waypoint_scenario(xy, folder, 's_curve', over), xy,
+                                repeats))
                 _print(controller, out[-1])
             if 'vineyard' in cases:
                 for seed in ((0,) if args.quick else (0, 1, 2)):
                     scenario = load_scenario([SCENARIO], {**over, 'sim.noise_seed': seed})
-                    out.append(_row(f'vineyard_seed{seed}', scenario, None))
+                    out.append(_row(f'vineyard_seed{seed}', scenario, None, repeats))
                     _print(controller, out[-1])
     if 'robust_adp' in rows and 'mpc' in rows:
         print('\nrobust_adp p99 / mpc p99 per run:')

@@ -321,17 +321,16 @@ class RobustAdpController(AdpController):
                v_d: float, dt_s: float) -> None:
         """Stage 6, one adaptive-law step of the augmented critic's e-block Ŵ.
 
-        Only while the path ahead is as here (the augmented value is then the e-block's, whose
-        Riccati equation is the original one; docs/controller.md, "Preview"): otherwise the
-        sample would credit the preview's anticipation to Ŵ. The crab-rate share of the
-        preview input u_p is taken out of the sample: (e, ė − B·u_p, u − u_p).
-        learning.mode 'measured': the residual from the observed error increment
-        (:class:`~adp_tracker.controllers.learning.MeasuredLearner`); 'model': from the
-        model's ė. ``vx`` is the forward speed over ground (command + forward slip) [m/s].
+        The e-block of the augmented Riccati equation is the original one (docs/controller.md,
+        "Preview"), so the law fits Ŵ to the sample without the preview input u_p:
+        (e, ė − B·u_p, u − u_p). learning.mode 'model' (ė from the model): every step;
+        'measured' (the residual from the observed error increment,
+        :class:`~adp_tracker.controllers.learning.MeasuredLearner`): only while the path
+        ahead is as here (the observed increment holds the anticipation's effect).
+        ``vx`` is the forward speed over ground (command + forward slip) [m/s].
         """
-        if self.preview.path_active:
-            if self.learner is not None:
-                self.learner.interrupt()
+        if self.preview.path_active and self.learner is not None:
+            self.learner.interrupt()
             return
         du_rate -= self._du_preview.item(1)
         u = self._u
@@ -346,7 +345,7 @@ class RobustAdpController(AdpController):
         e_dot[1] = vx * sin_psi + d_left * cos_psi
         e_dot[2] = vx * (tan_delta / self._wheelbase_m + self.observer.slip_curvature_1_m) \
             - kappa * s_dot
-        e_dot[3] = du_rate
+        e_dot[3] = du_rate        # the preview's share taken out above
         self.critic.update(self._e, e_dot, u, dt_s)
 
     def convergence(self) -> tuple[tuple[str, ...], tuple[float, ...]]:
