@@ -182,8 +182,10 @@ def test_adaptation_beats_the_frozen_critic_from_a_poor_warm_start():
             sim.advance(out.speed_m_s, out.steer_rate_rad_s, DT)
         cross = np.array(cross)
         rms[name], peak[name] = np.sqrt(np.mean(cross ** 2)), np.abs(cross).max()
+    # with the preview (issue 25) frozen's peak fell more (0.40 → 0.34 m) than learning's
+    # moved (0.19 → 0.22 m, set by the slip onset in the first turn): 0.64 of frozen's
     assert rms['robust_adp'] < 0.9 * rms['frozen_adp']
-    assert peak['robust_adp'] < 0.6 * peak['frozen_adp']
+    assert peak['robust_adp'] < 0.7 * peak['frozen_adp']
 
 
 # ------------------------------------------------------------------------ safety

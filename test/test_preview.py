@@ -194,3 +194,32 @@ def test_square_corners_under_slip_in_a_batch_run(tmp_path: Path) -> None:
     assert with_preview < 0.32
     without = _square_run(0.0, tmp_path)
     assert without > with_preview + 0.05
+
+
+def _vineyard_run(controller: str, mode: str, duration_s: float = 40.0):
+    from sim_node.model import SimConfig, Simulator, SlipConfig
+    config = ControllerConfig.from_mapping({'controller': controller, 'learning.mode': mode})
+    path = vineyard_path(VineyardConfig())
+    sim = Simulator(SimConfig(limits=config.model.limits,
+                              slip=SlipConfig(model='lateral', amplitude=0.2, start_s=20.0,
+                                              stop_s=140.0),
+                              noise_position_m=0.01, noise_seed=0))
+    ctl = make_controller(config)
+    ctl.set_path(path)
+    dt = 0.02
+    for k in range(int(duration_s / dt)):
+        out = ctl.step(k * dt, sim.measure(), dt)
+        sim.advance(out.speed_m_s, out.steer_rate_rad_s, dt)
+    return ctl
+
+
+@pytest.mark.parametrize('mode', ['model', 'measured'])
+def test_the_law_still_learns_over_the_augmented_critic(mode: str) -> None:
+    """The e-block Ŵ keeps learning with the preview on (both modes), no resets."""
+    ctl = _vineyard_run('robust_adp', mode)
+    moved = float(np.linalg.norm(ctl.weights - ctl.critic.warm_start))
+    assert moved > 1e-6
+    assert ctl.n_weight_resets == 0
+    if mode == 'measured':
+        assert ctl.learner is not None and ctl.learner.n_accepted > 0
+        assert ctl.learner.n_breaks > 0     # windows restarted while the path ahead changed

@@ -5,8 +5,10 @@ steering relative to the feed-forward], reference feed-forward (speed, steering 
 actuator limits, the critic warm-started from the discounted Riccati solution of the
 linearized error model and adapted by the paper's law every step, and an online slip
 estimate (:class:`~adp_tracker.controllers.slip_observer.SlipObserver`) that sets the crab
-angle and speed the robot needs to stay on the line under slip. ``frozen_adp`` is the same
-with adaptation off (the ablation). See docs/controller.md.
+angle and speed the robot needs to stay on the line under slip, and the preview of the path
+ahead (:class:`~adp_tracker.controllers.preview.PathPreview`: the critic over the error and
+the reference exosystem). ``frozen_adp`` is the same with adaptation off (the ablation).
+See docs/controller.md.
 """
 
 from __future__ import annotations
