@@ -10,8 +10,9 @@ from 20 s, odometry noise as the scenario):
 - an S-curve y = 2 m·sin(2πx / 12 m), x ∈ [0, 40] m: cross-track RMSE during slip;
 - nominal vineyard.yaml, seeds 0–2: max (target ≤ 7 cm each) and RMSE (≤ 1.2 cm) during slip;
 - the step cost (p50, p99 µs, replaying each run's states as bench/compare_controllers.py
-  does, best of ``--repeats`` replays: the machine is shared, a busy core only adds):
-  robust_adp's p99 ≤ 1/5 of mpc's on the same run.
+  does, best of ``--repeats`` replays: the machine is shared, a busy core only adds), and
+  the same in CPU time of the thread (``cpu_p50``/``cpu_p99``: what another process's load
+  does not add): robust_adp's p99 ≤ 1/5 of mpc's on the same run.
 
     .venv/bin/python bench/bench_preview.py [--controllers robust_adp,mpc] [--quick]
       [--set controller.preview.horizon_s=0]     (any scenario override, repeatable)
@@ -41,6 +42,7 @@ sys.path.insert(0, str(ROOT / 'bench'))
 
 from compare_controllers import CONFIG, all_cases, step_costs_us, summary  # noqa: E402
 
+from adp_tracker.controllers import make_controller  # noqa: E402
 from adp_tracker.runs.batch import evaluate  # noqa: E402
 from adp_tracker.runs.scenario import Scenario, load_scenario  # noqa: E402
 
@@ -98,6 +100,24 @@ def _waypoint_scenario(xy: np.ndarray, folder: Path, name: str, extra: dict[str,
     return load_scenario([SCENARIO], over)
 
 
+def cpu_step_costs_us(scenario: Scenario, result: Any) -> tuple[float, float]:
+    """p50, p99 of the control step in thread CPU time [µs], replaying the run's states."""
+    run = result.run
+    if run is None or len(run.t_s) == 0:
+        return math.nan, math.nan
+    ctl = make_controller(scenario.controller_config())
+    ctl.set_path(run.path)
+    period = scenario.period_s
+    times = np.empty(len(run.t_s))
+    for k in range(len(run.t_s)):
+        t0 = time.thread_time_ns()
+        ctl.step(float(run.t_s[k]), run.q[k], period)
+        times[k] = time.thread_time_ns() - t0
+        ctl.command_applied(float(run.cmd[k, 0]), float(run.cmd[k, 1]))
+    p50, p99 = np.percentile(times, [50.0, 99.0]) * 1e-3
+    return float(p50), float(p99)
+
+
 def _slip_stats(result: Any) -> tuple[float, float]:
     slip = result.metrics['windows'].get('during_slip', result.metrics['windows']['whole'])
     ct = slip['errors']['cross_track']
@@ -116,6 +136,9 @@ def _row(label: str, scenario: Scenario, xy: np.ndarray | None, repeats: int
     costs = [step_costs_us(scenario, result) for _ in range(repeats)]
     row['p50_us'] = min(c[0] for c in costs)
     row['p99_us'] = min(c[1] for c in costs)
+    cpu = [cpu_step_costs_us(scenario, result) for _ in range(repeats)]
+    row['cpu_p50_us'] = min(c[0] for c in cpu)
+    row['cpu_p99_us'] = min(c[1] for c in cpu)
     return row
 
 
@@ -124,7 +147,8 @@ def _print(controller: str, row: dict[str, Any]) -> None:
              if 'max_polyline_cm' in row else '')
     print(f"{controller:12s} {row['case']:16s} rmse(slip) {row['rmse_slip_cm']:5.2f} cm  "
           f"max(slip) {row['max_slip_cm']:6.2f} cm{extra}  step p50 {row['p50_us']:5.0f} "
-          f"p99 {row['p99_us']:5.0f} µs{'  LOST' if row['lost'] else ''}", flush=True)
+          f"p99 {row['p99_us']:5.0f} µs  cpu p50 {row['cpu_p50_us']:5.0f} p99 "
+          f"{row['cpu_p99_us']:5.0f} µs{'  LOST' if row['lost'] else ''}", flush=True)
 
 
 def suite(extra: dict[str, Any]) -> None:
@@ -186,7 +210,8 @@ def main() -> int:
     if 'robust_adp' in rows and 'mpc' in rows:
         print('\nrobust_adp p99 / mpc p99 per run:')
         for r, m in zip(rows['robust_adp'], rows['mpc'], strict=False):
-            print(f"  {r['case']:16s} {r['p99_us'] / m['p99_us']:.3f} (target <= 0.2)")
+            print(f"  {r['case']:16s} wall {r['p99_us'] / m['p99_us']:.3f}, cpu "
+                  f"{r['cpu_p99_us'] / m['cpu_p99_us']:.3f} (target <= 0.2)")
     print(f'\n({time.perf_counter() - t0:.0f} s)')
     return 0
 

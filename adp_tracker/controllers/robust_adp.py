@@ -27,10 +27,7 @@ from adp_tracker.controllers.adp_base import (
 )
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.config import ControllerConfig
-from adp_tracker.controllers.critic import (
-    Critic,
-    weights_from_quadratic_form,
-)
+from adp_tracker.controllers.critic import Critic, weights_from_quadratic_form
 from adp_tracker.controllers.learning import (
     CONVERGENCE_LABELS,
     MeasuredLearner,
@@ -275,12 +272,12 @@ class RobustAdpController(AdpController):
 
     def _preview_input(self, s_m: float, speed_m_s: float, kappa: float, crab_rad: float,
                        dt_s: float) -> None:
-        """Stage 3b, the augmented critic's preview input −R⁻¹gᵀb into ``_du_preview``.
+        """Stage 3b, the augmented critic's preview input −R⁻¹Bᵀb into ``_du_preview``.
 
         κ₀, what the feed-forward holds now, is the path's curvature ``kappa`` here within
         the steering limit (the crab's share of the feed-forward is no change of the path).
         The crab angle's rate (smoothed over :data:`_CRAB_RATE_S`) is the heading reference's
-        change the slip estimate is still making (docs/controller.md, "Slip onsets").
+        change the slip estimate is still making (docs/controller.md, "Preview", slip onsets).
         """
         du = self._du_preview
         if not self.preview.enabled:
