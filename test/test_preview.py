@@ -223,3 +223,23 @@ def test_the_law_still_learns_over_the_augmented_critic(mode: str) -> None:
     if mode == 'measured':
         assert ctl.learner is not None and ctl.learner.n_accepted > 0
         assert ctl.learner.n_breaks > 0     # windows restarted while the path ahead changed
+
+
+def test_preview_term_equals_the_sum_over_the_cells() -> None:
+    """term() (with its shortcut where the curvature ahead is constant) = Σⱼ kⱼ·wⱼ."""
+    path = vineyard_path(VineyardConfig())
+    settings = PreviewSettings()
+    preview = PathPreview(settings, ROBUST_Q_DIAG, ROBUST_R_DIAG, GAMMA, WHEELBASE_M)
+    preview.set_path(path)
+    s_tab, theta_tab = heading_table(path)
+    n = int(round(settings.horizon_s / settings.step_s))
+    offsets = np.arange(n + 1) * settings.step_s
+    omega, rate, v = 4.0, 0.3, 0.5
+    kernel = heading_kernel(v, WHEELBASE_M, ROBUST_Q_DIAG, ROBUST_R_DIAG, GAMMA, n,
+                            settings.step_s)
+    for s in np.linspace(0.0, path.length_m, 301):
+        kappa = path.point_s(float(s))[3]
+        w = np.diff(np.interp(s + offsets * v, s_tab, theta_tab)) - kappa * settings.step_s * v
+        w -= np.diff((rate / omega) * np.exp(-omega * offsets))
+        np.testing.assert_allclose(preview.term(float(s), v, kappa, rate, omega), w @ kernel,
+                                   rtol=1e-9, atol=1e-12)

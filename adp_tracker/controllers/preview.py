@@ -26,6 +26,7 @@ length (cumulated from its constant-curvature pieces) and the kernels per path s
 
 from __future__ import annotations
 
+import bisect
 from collections import OrderedDict
 from dataclasses import dataclass
 import math
@@ -41,8 +42,8 @@ if TYPE_CHECKING:
     from adp_tracker.path import ReferencePath
 
 __all__ = ['SPEED_QUANTUM_M_S', 'PathPreview', 'PreviewSettings', 'closed_loop_matrix',
-           'heading_kernel', 'heading_table', 'linearized_error_model', 'preview_kernel',
-           'preview_riccati', 'preview_settings']
+           'curvature_changes', 'heading_kernel', 'heading_table', 'linearized_error_model',
+           'preview_kernel', 'preview_riccati', 'preview_settings']
 
 #: speeds are rounded to this for the kernel cache [m/s]
 SPEED_QUANTUM_M_S = 0.02
@@ -50,6 +51,8 @@ SPEED_QUANTUM_M_S = 0.02
 _CACHE_SIZE = 64
 #: a heading change per cell below this is no change of the path ahead [rad]
 _PATH_IDLE_RAD = 1.0e-9
+#: curvatures this close are the same [1/m]
+_KAPPA_TOL_1_M = 1.0e-9
 #: no preview below this path speed [m/s]
 _SPEED_MIN_M_S = 0.02
 
@@ -125,6 +128,21 @@ def heading_table(path: ReferencePath) -> tuple[FloatArray, FloatArray]:
     return s, theta
 
 
+def curvature_changes(s_tab: FloatArray, theta_tab: FloatArray
+                      ) -> tuple[list[float], list[float]]:
+    """Where the curvature of a heading table changes, and the curvature of each stretch.
+
+    Returns the arc lengths [m] of the changes (the path's end included) and the curvature
+    [1/m] of the stretches before, between and after them (0 beyond the end).
+    """
+    ds = np.diff(s_tab)
+    kappa = np.divide(np.diff(theta_tab), ds, out=np.zeros_like(ds), where=ds > 0.0)
+    change = np.flatnonzero(np.abs(np.diff(kappa)) > 1e-12) + 1
+    changes = [float(s_tab[i]) for i in change] + [float(s_tab[-1])]
+    pieces = [float(kappa[0])] + [float(kappa[i]) for i in change] + [0.0]
+    return changes, pieces
+
+
 def preview_riccati(speed_m_s: float, wheelbase_m: float, q_diag: tuple[float, ...],
                     r_diag: tuple[float, ...], gamma: float) -> FloatArray:
     """P of the discounted Riccati equation of the error model at ``speed_m_s`` (the e-block).
@@ -178,6 +196,9 @@ class PathPreview:
         self._kernels: OrderedDict[int, FloatArray] = OrderedDict()
         self._s_tab = np.zeros(2)
         self._theta_tab = np.zeros(2)
+        self._changes: list[float] = [0.0]
+        self._pieces: list[float] = [0.0, 0.0]
+        self._crab: dict[tuple[int, float], FloatArray] = {}
         self._offsets = np.arange(self._n_cells + 1, dtype=float) * self._cell_s
         self._b = np.zeros(4)
         self.n_kernel_builds = 0
@@ -188,8 +209,9 @@ class PathPreview:
         """Read the headings of ``path`` (None: no path, no preview)."""
         if path is None:
             self._s_tab, self._theta_tab = np.zeros(2), np.zeros(2)
-            return
-        self._s_tab, self._theta_tab = heading_table(path)
+        else:
+            self._s_tab, self._theta_tab = heading_table(path)
+        self._changes, self._pieces = curvature_changes(self._s_tab, self._theta_tab)
 
     def kernel(self, speed_m_s: float) -> FloatArray:
         """The (n_cells, n) heading kernel at ``speed_m_s`` rounded (cached)."""
@@ -203,6 +225,18 @@ class PathPreview:
             if len(self._kernels) > _CACHE_SIZE:
                 self._kernels.popitem(last=False)
         return kernel
+
+    def _crab_term(self, speed_m_s: float, settle_rate_1_s: float) -> FloatArray:
+        """The term b per unit crab rate [rad/s] at this speed and settling rate (cached)."""
+        key = (max(int(round(speed_m_s / SPEED_QUANTUM_M_S)), 1), settle_rate_1_s)
+        vec = self._crab.get(key)
+        if vec is None:
+            if len(self._crab) >= _CACHE_SIZE:
+                self._crab.clear()
+            steps = -np.diff(np.exp(-settle_rate_1_s * self._offsets)) / settle_rate_1_s
+            vec = steps @ self.kernel(speed_m_s)
+            self._crab[key] = vec
+        return vec
 
     def term(self, s_m: float, speed_m_s: float, kappa0_1_m: float,
              crab_rate_rad_s: float = 0.0, settle_rate_1_s: float = 0.0) -> FloatArray:
@@ -219,14 +253,25 @@ class PathPreview:
                 and math.isfinite(kappa0_1_m)):
             b.fill(0.0)
             return b
+        crab = (crab_rate_rad_s != 0.0 and math.isfinite(crab_rate_rad_s)
+                and settle_rate_1_s > 0.0)
+        j = bisect.bisect_right(self._changes, s_m)
+        reach_m = s_m + self._offsets[-1] * speed_m_s
+        if ((j >= len(self._changes) or self._changes[j] >= reach_m)
+                and abs(self._pieces[j] - kappa0_1_m) <= _KAPPA_TOL_1_M):
+            # the curvature ahead is κ₀ over the whole horizon: only the crab term
+            if crab:
+                np.multiply(self._crab_term(speed_m_s, settle_rate_1_s), crab_rate_rad_s, out=b)
+            else:
+                b.fill(0.0)
+            return b
         kernel = self.kernel(speed_m_s)
         offsets = self._offsets
         theta = np.interp(s_m + offsets * speed_m_s, self._s_tab, self._theta_tab)
         w = np.diff(theta)
         w -= kappa0_1_m * (self._cell_s * speed_m_s)
         self.path_active = bool(np.max(np.abs(w)) > _PATH_IDLE_RAD)
-        if crab_rate_rad_s != 0.0 and math.isfinite(crab_rate_rad_s) and settle_rate_1_s > 0.0:
-            crab = (crab_rate_rad_s / settle_rate_1_s) * np.exp(-settle_rate_1_s * offsets)
-            w -= np.diff(crab)
         np.dot(w, kernel, out=b)
+        if crab:
+            b += crab_rate_rad_s * self._crab_term(speed_m_s, settle_rate_1_s)
         return b

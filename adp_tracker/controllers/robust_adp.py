@@ -290,8 +290,8 @@ class RobustAdpController(AdpController):
                                                     - self._crab_rate_rad_s)
         self._crab_rad = crab_rad
         self._crab_rate_rad_s = rate if math.isfinite(rate) else 0.0
-        t_max = self._steer_tan_max
-        kappa0 = min(max(kappa * self._wheelbase_m, -t_max), t_max) / self._wheelbase_m
+        k_max = self._steer_tan_max / self._wheelbase_m
+        kappa0 = kappa if abs(kappa) <= k_max else math.copysign(k_max, kappa)
         b = self.preview.term(s_m, speed_m_s, kappa0, self._crab_rate_rad_s,
                               self._crab_settle_1_s)
         # the augmented Riccati solution's input −R⁻¹Bᵀb: B of the linear model, the
