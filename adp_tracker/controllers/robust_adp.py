@@ -5,8 +5,10 @@ steering relative to the feed-forward], reference feed-forward (speed, steering 
 actuator limits, the critic warm-started from the discounted Riccati solution of the
 linearized error model and adapted by the paper's law every step, and an online slip
 estimate (:class:`~adp_tracker.controllers.slip_observer.SlipObserver`) that sets the crab
-angle and speed the robot needs to stay on the line under slip. ``frozen_adp`` is the same
-with adaptation off (the ablation). See docs/controller.md.
+angle and speed the robot needs to stay on the line under slip, and the preview of the path
+ahead (:class:`~adp_tracker.controllers.preview.PathPreview`: the critic over the error and
+the reference exosystem). ``frozen_adp`` is the same with adaptation off (the ablation).
+See docs/controller.md.
 """
 
 from __future__ import annotations
@@ -31,6 +33,11 @@ from adp_tracker.controllers.learning import (
     MeasuredLearner,
     learning_settings,
 )
+from adp_tracker.controllers.preview import (
+    PathPreview,
+    linearized_error_model,
+    preview_settings,
+)
 from adp_tracker.controllers.slip_observer import SlipObserver
 from adp_tracker.controllers.turn_margin import (
     HEADROOM_SHARE,
@@ -40,7 +47,7 @@ from adp_tracker.controllers.turn_margin import (
 from adp_tracker.core.angles import wrap_angle
 
 if TYPE_CHECKING:
-    from adp_tracker.path import Projection, ReferenceSample
+    from adp_tracker.path import Projection, ReferencePath, ReferenceSample
 
 __all__ = ['ROBUST_Q_DIAG', 'ROBUST_R_DIAG', 'RobustAdpController', 'linearized_error_model',
            'riccati_warm_start']
@@ -53,18 +60,7 @@ _PSI_MAX_RAD = 1.3      # largest crab angle the feed-forward asks for (~75 deg)
 _DENOM_MIN = 0.1        # floor of 1 − κ·e_c (the along-track rate's denominator)
 _CATCH_UP_GAIN_1_S = 1.0   # how fast the robot closes an along-track lag, for the crab [1/s]
 _CATCH_UP_DEADBAND_M = 0.25   # ... once it is this far behind the schedule [m]
-
-
-def linearized_error_model(speed_m_s: float, wheelbase_m: float
-                           ) -> tuple[FloatArray, FloatArray]:
-    """(A, B) of the path-frame error model linearized on a straight path at ``speed_m_s``."""
-    a_mat = np.zeros((N_ERRORS, N_ERRORS))
-    a_mat[1, 2] = speed_m_s
-    a_mat[2, 3] = speed_m_s / wheelbase_m
-    b_mat = np.zeros((N_ERRORS, 2))
-    b_mat[0, 0] = 1.0
-    b_mat[3, 1] = 1.0
-    return a_mat, b_mat
+_CRAB_RATE_S = 0.1      # smoothing of the crab angle's rate for the preview [s]
 
 
 def riccati_warm_start(config: ControllerConfig) -> FloatArray:
@@ -125,6 +121,16 @@ class RobustAdpController(AdpController):
         self._e = np.zeros(N_ERRORS)
         self._e_dot = np.zeros(N_ERRORS)
         self._u = np.zeros(2)
+        #: the path ahead (docs/controller.md, "Preview"): b of the augmented critic
+        self.preview = PathPreview(preview_settings(config), critic.config.q_diag,
+                                   critic.config.r_diag, critic.config.gamma,
+                                   model.wheelbase_m)
+        self._r_inv = 1.0 / np.asarray(critic.config.r_diag, dtype=float)
+        self._du_preview = np.zeros(2)
+        self._crab_rad = math.nan          # the crab angle of the last step [rad]
+        self._crab_rate_rad_s = 0.0        # its rate, smoothed [rad/s]
+        self._crab_settle_1_s = robust.slip_observer_bandwidth_rad_s
+        self._steer_tan_max = (math.tan(min(model.limits.steer_max_rad, 1.5)))
 
     # --- slip estimate ----------------------------------------------------------------
     @property
@@ -153,6 +159,14 @@ class RobustAdpController(AdpController):
     def _reset_state(self) -> None:
         super()._reset_state()
         self.observer.reset()
+        self._du_preview.fill(0.0)
+        self._crab_rad = math.nan
+        self._crab_rate_rad_s = 0.0
+
+    def set_path(self, path: ReferencePath) -> None:
+        """Track ``path`` from now on; the preview reads the path the controller tracks."""
+        super().set_path(path)
+        self.preview.set_path(self._path)
 
     def _observe(self, q: FloatArray, dt_s: float) -> None:
         if self._observing:
@@ -176,6 +190,7 @@ class RobustAdpController(AdpController):
                                              delta_ff)
         cos_psi, sin_psi, tan_delta = math.cos(psi), math.sin(psi), math.tan(delta)
         self._input_matrix(cos_psi, sin_psi, denom, tan_delta, kappa)
+        self._preview_input(proj.s_m, ref.speed_m_s, kappa, psi_ff, dt_s)
         v_cmd, rate_cmd = self._policy(v_ff, rate_ff, v_floor)
         v, rate, saturated = self._limits.clip_command(v_cmd, rate_cmd, delta, dt_s)
         observer.last_speed_m_s, observer.last_steer_rate_rad_s = v, rate
@@ -255,11 +270,42 @@ class RobustAdpController(AdpController):
         g[1, 0] = sin_psi
         g[2, 0] = tan_delta / self._wheelbase_m - kappa * cos_psi / denom
 
+    def _preview_input(self, s_m: float, speed_m_s: float, kappa: float, crab_rad: float,
+                       dt_s: float) -> None:
+        """Stage 3b, the augmented critic's preview input −R⁻¹Bᵀb into ``_du_preview``.
+
+        κ₀, what the feed-forward holds now, is the path's curvature ``kappa`` here within
+        the steering limit (the crab's share of the feed-forward is no change of the path).
+        The crab angle's rate (smoothed over :data:`_CRAB_RATE_S`) is the heading reference's
+        change the slip estimate is still making (docs/controller.md, "Preview", slip onsets).
+        """
+        du = self._du_preview
+        if not self.preview.enabled:
+            self.preview.path_active = False
+            return
+        rate = 0.0
+        if dt_s > 0.0 and math.isfinite(self._crab_rad):
+            alpha = min(dt_s / _CRAB_RATE_S, 1.0)
+            rate = self._crab_rate_rad_s + alpha * ((crab_rad - self._crab_rad) / dt_s
+                                                    - self._crab_rate_rad_s)
+        self._crab_rad = crab_rad
+        self._crab_rate_rad_s = rate if math.isfinite(rate) else 0.0
+        k_max = self._steer_tan_max / self._wheelbase_m
+        kappa0 = kappa if abs(kappa) <= k_max else math.copysign(k_max, kappa)
+        b = self.preview.term(s_m, speed_m_s, kappa0, self._crab_rate_rad_s,
+                              self._crab_settle_1_s)
+        # the augmented Riccati solution's input −R⁻¹Bᵀb: B of the linear model, the
+        # steering rate only (b has no along-track part)
+        du[0] = 0.0
+        du[1] = -self._r_inv.item(1) * b.item(3)
+        if not np.all(np.isfinite(du)):
+            du.fill(0.0)
+
     def _policy(self, v_ff: float, rate_ff: float, v_floor: float) -> tuple[float, float]:
-        """Stage 4, feed-forward + Û (Eq. 14), never slower than the turn needs."""
+        """Stage 4, feed-forward + Û over the augmented critic (Eq. 14 and the preview)."""
         du = self.critic.control(self._e, self._g)
-        v_cmd = v_ff + float(du[0])
-        rate_cmd = rate_ff + float(du[1])
+        v_cmd = v_ff + float(du[0]) + float(self._du_preview[0])
+        rate_cmd = rate_ff + float(du[1]) + float(self._du_preview[1])
         if not (math.isfinite(v_cmd) and math.isfinite(rate_cmd)):
             v_cmd, rate_cmd = v_ff, rate_ff
         return max(v_cmd, v_floor), rate_cmd
@@ -272,12 +318,20 @@ class RobustAdpController(AdpController):
     def _learn(self, du_speed: float, du_rate: float, vx: float, d_left: float,
                cos_psi: float, sin_psi: float, denom: float, tan_delta: float, kappa: float,
                v_d: float, dt_s: float) -> None:
-        """Stage 6, one adaptive-law step with the applied deviation u.
+        """Stage 6, one adaptive-law step of the augmented critic's e-block Ŵ.
 
-        learning.mode 'measured': the residual from the observed error increment
-        (:class:`~adp_tracker.controllers.learning.MeasuredLearner`); 'model': from the
-        model's ė. ``vx`` is the forward speed over ground (command + forward slip) [m/s].
+        The e-block of the augmented Riccati equation is the original one (docs/controller.md,
+        "Preview"), so the law fits Ŵ to the sample without the preview input u_p:
+        (e, ė − B·u_p, u − u_p). learning.mode 'model' (ė from the model): every step;
+        'measured' (the residual from the observed error increment,
+        :class:`~adp_tracker.controllers.learning.MeasuredLearner`): only while the path
+        ahead is as here (the observed increment holds the anticipation's effect).
+        ``vx`` is the forward speed over ground (command + forward slip) [m/s].
         """
+        if self.preview.path_active and self.learner is not None:
+            self.learner.interrupt()
+            return
+        du_rate -= self._du_preview.item(1)
         u = self._u
         u[0] = du_speed
         u[1] = du_rate
@@ -290,7 +344,7 @@ class RobustAdpController(AdpController):
         e_dot[1] = vx * sin_psi + d_left * cos_psi
         e_dot[2] = vx * (tan_delta / self._wheelbase_m + self.observer.slip_curvature_1_m) \
             - kappa * s_dot
-        e_dot[3] = du_rate
+        e_dot[3] = du_rate        # the preview's share taken out above
         self.critic.update(self._e, e_dot, u, dt_s)
 
     def convergence(self) -> tuple[tuple[str, ...], tuple[float, ...]]:
