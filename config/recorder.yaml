@@ -3,18 +3,15 @@
 recorder:
   ros__parameters:
     use_sim_time: true           # message log times from the sim clock
-    topics:                      # names from interfaces.MSG_TYPES, or 'name:pkg/msg/Type'
-      - odom
-      - ground_truth/odom
+    topics:                      # names from interfaces.MSG_TYPES, or 'name:pkg/msg/Type';
+      - odom                     # the default: what the analysis reads ('all' adds
+      - ground_truth/odom        # tracking_error, cross_track_error, critic_convergence)
       - cmd_vel                  # the command of command_type (ackermann: ackermann_cmd)
       - reference_path
       - joint_states
-      - critic_weights
-      - tracking_error
-      - cross_track_error
+      - critic_weights           # at the controller's monitor_rate_hz
       - controller_status
-      - slip_state
-      - critic_convergence
+      - slip_state               # at the sim's monitor_rate_hz and at each slip change
     command_type: twist_stamped  # twist_stamped | twist | ackermann: as the controller's
     diagnostics_period_s: 1.0    # wall time between /diagnostics arrays (0 = none)
     bag_path: ''                 # '' = adp_run_YYYYmmdd_HHMMSS in the working directory

@@ -20,6 +20,7 @@ from adp_tracker.core import interfaces as itf
 from adp_tracker.ros.commands import COMMAND_TYPES
 from adp_tracker.ros.param_overrides import override_names, unknown_overrides
 from adp_tracker.ros.params import Param
+from adp_tracker.ros.rate_gate import MONITOR_RATE_DESCRIPTION
 from sim_node.clock_follow import CLOCK_MODES
 from sim_node.model import SIM_PARAMETER_DEFAULTS, SIM_PARAMETER_RANGES
 
@@ -110,6 +111,8 @@ PARAMS = (
           'needs tf2_msgs (without it: a warning and no /tf)', read_only=True),
     Param('diagnostics_period_s', 1.0, 'wall time between /diagnostics arrays (0 = none)',
           0.0, 60.0, unit='s', read_only=True),
+    Param('monitor_rate_hz', 10.0, 'slip_state (also at every change of the slip on/off or '
+          'segment): ' + MONITOR_RATE_DESCRIPTION, 0.0, 2000.0, unit='Hz', read_only=True),
     Param('autostart', True, 'start at once (false: hold at t = 0 until start() is called)'),
     Param('start_min_subscribers', 0, 'hold at t = 0 until odom has this many subscribers '
           'and the command topic a publisher (0 = do not wait)', 0, 100),

@@ -60,6 +60,7 @@ from adp_tracker.ros.optional import OptionalModuleError, optional_import
 from adp_tracker.ros.param_overrides import warn_unknown_parameters
 from adp_tracker.ros.params import declare_params, on_set_validator
 from adp_tracker.ros.qos import RELIABLE_QOS
+from adp_tracker.ros.rate_gate import RateGate
 from adp_tracker.ros.spin import spin_node
 from sim_node.clock_follow import ClockFleet
 from sim_node.model import DivergedError, Simulator, sim_config_from_params
@@ -141,6 +142,8 @@ class SimNode(ClockFleet, SimOutput, Node):
         self.slip_pub = self.create_publisher(type(labelled_array((), ())),
                                               itf.TOPIC_SLIP_STATE, RELIABLE_QOS)
         self.tf_pub = self._tf_publisher()
+        #: slip_state's decimation (monitor_rate_hz) and the (active, segment) last published
+        self._slip_gate, self._slip_key = RateGate(self._values['monitor_rate_hz']), None
         self.create_subscription(cmd_class, self.cmd_topic, self._on_cmd, RELIABLE_QOS)
         self._lockstep = self._values['lockstep']
         self._setup_clock()

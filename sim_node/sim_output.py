@@ -2,7 +2,9 @@
 
 Once per state: `/clock` (unless it follows another simulator's clock), `joint_states`, `/tf`
 (odom → base_link from the odometry, odom → base_link_truth from the ground truth; every frame
-name behind ``frame_prefix``), `ground_truth/odom`, `odom` and `slip_state`.
+name behind ``frame_prefix``), `ground_truth/odom`, `odom`; `slip_state` at ``monitor_rate_hz``
+and at each change of the slip's on/off or segment. `/tf`, `ground_truth/odom` and
+`slip_state` are built only while someone subscribes to them.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from adp_tracker.ros.diagnostics import ERROR, OK, WARN, Status, status_name
 from adp_tracker.ros.messages import labelled_array
 from adp_tracker.ros.msgconv import s_to_sec_nanosec
+from adp_tracker.ros.rate_gate import RateGate
 from sim_node.messages import (
     SLIP_STATE_LABELS,
     joint_state_message,
@@ -51,6 +54,8 @@ class SimOutput:
     odom_pub: Publisher
     slip_pub: Publisher
     tf_pub: Publisher | None
+    _slip_gate: RateGate
+    _slip_key: tuple[bool, int] | None
     _tf_message: Any
     _lockstep: bool
     _published_once: bool
@@ -98,14 +103,13 @@ class SimOutput:
             # one noise draw per state: a lockstep republish sends the same measurement
             self._measurement = (self.sim.t_s, self.sim.measure())
         odom_q = self._measurement[1]
-        if self.tf_pub is not None and new_state:  # tf2 warns about a repeated stamp
+        # tf2 warns about a repeated stamp; a message nobody subscribes to is not built
+        if self.tf_pub is not None and new_state and self.tf_pub.get_subscription_count():
             self.tf_pub.publish(self._transforms(stamp, odom_q, q))
-        self.truth_pub.publish(self._odometry(stamp, q, rates, ground_truth=True))
+        if self.truth_pub.get_subscription_count():
+            self.truth_pub.publish(self._odometry(stamp, q, rates, ground_truth=True))
         self.odom_pub.publish(self._odometry(stamp, odom_q, rates, ground_truth=False))
-        active, *slip = self.sim.slip_now()
-        index, amplitude = self.sim.slip_segment_now()
-        self.slip_pub.publish(labelled_array(SLIP_STATE_LABELS,
-                                             (float(active), *slip, amplitude, float(index))))
+        self._publish_slip()
         if new_state:
             self.published_steps += 1
             self._measurement_t = self.sim.t_s
@@ -114,6 +118,17 @@ class SimOutput:
         self._last_publish_wall = time.monotonic()
         self._waiting_for_command = self._lockstep
         self._clock_after_publish()
+
+    def _publish_slip(self) -> None:
+        """slip_state at monitor_rate_hz and at every change of slip on/off or segment."""
+        active, *slip = self.sim.slip_now()
+        index, amplitude = self.sim.slip_segment_now()
+        key = (bool(active), index)
+        due = self._slip_gate.due(self.sim.t_s)  # the gate sees every stamp
+        if (due or key != self._slip_key) and self.slip_pub.get_subscription_count():
+            self._slip_key = key
+            self.slip_pub.publish(labelled_array(
+                SLIP_STATE_LABELS, (float(active), *slip, amplitude, float(index))))
 
     def _odometry(self, stamp: Time, q: NDArray[np.float64],
                   rates: tuple[float, float, float, float], ground_truth: bool) -> Odometry:

@@ -3,8 +3,8 @@
 In: `odom`, `joint_states` (steering angle), `reference_path` (latched). Out: the command of
 ``command_type`` (:mod:`adp_tracker.ros.commands`; TwistStamped on `cmd_vel` stamped with the
 odometry stamp it answers by default), `critic_weights`, `critic_convergence` (controllers
-with ``convergence()``), `tracking_error`, `cross_track_error` (positive = left of the path),
-`controller_status` (latched, on change), `/diagnostics` (:mod:`.controller_diagnostics`).
+with ``convergence()``), `tracking_error`, `cross_track_error` (positive = left of the path)
+at ``monitor_rate_hz`` and only when subscribed, `controller_status` (latched, on change), `/diagnostics` (:mod:`.controller_diagnostics`).
 
 ``control_trigger``: ``timer`` runs the control step at ``control_rate_hz`` on the node clock
 (sim time with use_sim_time) using the latest odometry; ``odometry`` runs it once per odometry
@@ -84,6 +84,7 @@ from adp_tracker.ros.msgconv import quaternion_to_yaw, stamp_to_s
 from adp_tracker.ros.param_overrides import warn_unknown_parameters
 from adp_tracker.ros.params import declare_params, on_set_validator
 from adp_tracker.ros.qos import LATCHED_QOS, RELIABLE_QOS
+from adp_tracker.ros.rate_gate import RateGate
 from adp_tracker.ros.spin import spin_node
 from adp_tracker.ros.workers import LatestWorker, ThrottledLog
 
@@ -134,6 +135,8 @@ class ControllerNode(CriticServices, PathIntake, Node):
         self._odom_stamp: Any = None  # header stamp of the odometry being answered
         self._last_status = ''
         self._last_publish_wall = -math.inf
+        #: the monitoring topics' decimation (monitor_rate_hz) on the step's time
+        self._monitor, self._step_t = RateGate(self._values['monitor_rate_hz']), 0.0
         self.received = dict.fromkeys((itf.TOPIC_ODOM, itf.TOPIC_JOINT_STATES,
                                        itf.TOPIC_REFERENCE_PATH), 0)  # messages per topic
         self.commands_published = 0
@@ -354,6 +357,7 @@ class ControllerNode(CriticServices, PathIntake, Node):
         # a repeated stamp (a lockstep republish) was answered already: a second answer
         # would be taken by the simulator as the command for the next step
         if (step := self.loop.step(t, q, clock_s=now)) is not None:
+            self._step_t = t if now is None else now
             self._publish(step, delta)
 
     def _hold(self, status: str, why: str, quiet: bool = False) -> None:
@@ -376,22 +380,27 @@ class ControllerNode(CriticServices, PathIntake, Node):
             self._log('info', 'clipped', step.message)
         if step.weight_reset:
             self._log('warning', 'weights', step.weight_reset)
-        out = step.output
-        if out is None:
-            self._publish_status(step.status)
-            return
+        if step.output is not None and self._monitor.due(self._step_t):
+            self._publish_monitoring(step.output)
+        self._publish_status(step.status)
+
+    def _publish_monitoring(self, out: Any) -> None:
+        """Convergence, weights and errors: each only when someone subscribes to it."""
         convergence = getattr(self.controller, 'convergence', None)
-        if callable(convergence):
+        if callable(convergence) and self.convergence_pub.get_subscription_count():
             labels, values = convergence()
             self.convergence_pub.publish(labelled_array(labels, values))
-        if out.weights is not None and _finite(out.weights):
+        if out.weights is not None and self.weights_pub.get_subscription_count() \
+                and _finite(out.weights):
             self.weights_pub.publish(labelled_array(self.controller.weight_labels,
-                                                       out.weights.tolist()))
+                                                    out.weights.tolist()))
         errors = np.asarray(out.errors, dtype=float)
         if _finite(errors[:6]):
-            self.error_pub.publish(labelled_array(itf.TRACKING_ERROR_LABELS, errors.tolist()))
-            self.cross_pub.publish(Float64(data=float(errors[4])))
-        self._publish_status(step.status)
+            if self.error_pub.get_subscription_count():
+                self.error_pub.publish(labelled_array(itf.TRACKING_ERROR_LABELS,
+                                                      errors.tolist()))
+            if self.cross_pub.get_subscription_count():
+                self.cross_pub.publish(Float64(data=float(errors[4])))
 
     def _publish_status(self, status: str) -> None:
         """Publish the status when it changes (the topic is latched)."""

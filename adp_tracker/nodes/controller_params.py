@@ -17,6 +17,7 @@ from adp_tracker.path.arrival import TRACKING_MODES
 from adp_tracker.ros.commands import COMMAND_TYPES, command_class
 from adp_tracker.ros.optional import OptionalModuleError
 from adp_tracker.ros.params import Param
+from adp_tracker.ros.rate_gate import MONITOR_RATE_DESCRIPTION
 
 __all__ = ['ALL_PARAMS', 'AT_START_ONLY', 'CONTROLLER_PARAMS', 'NODE_PARAMS', 'TRIGGERS',
            'command_message_class', 'plugin_params']
@@ -85,6 +86,9 @@ NODE_PARAMS = (
           'catch-up cap (catch_up_ratio) to apply', 0.0, 1000.0, unit='m'),
     Param('diagnostics_period_s', 1.0, 'wall time between /diagnostics arrays (0 = none)',
           0.0, 60.0, unit='s', read_only=True),
+    Param('monitor_rate_hz', 10.0, 'critic_weights, critic_convergence, tracking_error, '
+          'cross_track_error: ' + MONITOR_RATE_DESCRIPTION, 0.0, 2000.0, unit='Hz',
+          read_only=True),
     Param('frame_prefix', '', "prepended to frame_id and to the commands' base_link (a "
           "fleet's robot1/: the odometry in robot1/odom, as the simulator's frame_prefix; '' "
           '= none)', read_only=True),

@@ -42,20 +42,30 @@ from adp_tracker.ros.param_overrides import warn_unknown_parameters
 from adp_tracker.ros.params import Param, declare_params, on_set_validator
 from adp_tracker.ros.qos import LATCHED_QOS, RELIABLE_QOS
 
-__all__ = ['DEFAULT_TOPICS', 'PARAMS', 'RecorderNode', 'main', 'message_class', 'parse_topics',
+__all__ = ['ALL_ENTRY', 'DEFAULT_TOPICS', 'FULL_TOPICS', 'PARAMS', 'RecorderNode', 'main', 'message_class', 'parse_topics',
            'resolve_bag_path']
 
+#: what the analysis reads (adp_tracker.bag.run_reader): the state (ground truth, else the
+#: odometry), the path, the commands, the steering angle, the slip and the critic weights
+#: (both at the publishers' monitor_rate_hz), and the status changes
 DEFAULT_TOPICS = (
     itf.TOPIC_ODOM, itf.TOPIC_GROUND_TRUTH, itf.TOPIC_CMD_VEL, itf.TOPIC_REFERENCE_PATH,
-    itf.TOPIC_JOINT_STATES, itf.TOPIC_CRITIC_WEIGHTS, itf.TOPIC_TRACKING_ERROR,
-    itf.TOPIC_CROSS_TRACK_ERROR, itf.TOPIC_CONTROLLER_STATUS, itf.TOPIC_SLIP_STATE,
-    itf.TOPIC_CRITIC_CONVERGENCE,
+    itf.TOPIC_JOINT_STATES, itf.TOPIC_CRITIC_WEIGHTS, itf.TOPIC_CONTROLLER_STATUS,
+    itf.TOPIC_SLIP_STATE,
 )
+#: ``topics: [all]``: every topic the nodes publish for a run (a study's full set; the
+#: monitoring topics at the publishers' monitor_rate_hz, 0 there for every step)
+FULL_TOPICS = DEFAULT_TOPICS + (
+    itf.TOPIC_TRACKING_ERROR, itf.TOPIC_CROSS_TRACK_ERROR, itf.TOPIC_CRITIC_CONVERGENCE,
+)
+#: the ``topics`` entry that stands for :data:`FULL_TOPICS`
+ALL_ENTRY = 'all'
 
 PARAMS = (
     Param('topics', DEFAULT_TOPICS,
           "topics to record: names from interfaces.MSG_TYPES, or 'name:pkg/msg/Type' (a "
-          'command topic without a type: the one of command_type)', read_only=True),
+          "command topic without a type: the one of command_type), 'all' = every topic of a "
+          'run (the default: what the analysis reads)', read_only=True),
     Param('command_type', 'twist_stamped', 'the command recorded (as the controller and the '
           'simulator): twist_stamped (TwistStamped on cmd_vel), twist (Twist on cmd_vel), '
           'ackermann (AckermannDriveStamped on ackermann_cmd)', choices=COMMAND_TYPES,
@@ -93,10 +103,12 @@ def parse_topics(entries: list[str], command_type: str = 'twist_stamped') -> dic
     """``['odom', 'x:std_msgs/msg/String']`` → ``{topic: msgtype}``; unknown names raise.
 
     An untyped command topic (``cmd_vel``, ``ackermann_cmd``) becomes the topic and type of
-    ``command_type``.
+    ``command_type``; ``all`` stands for :data:`FULL_TOPICS`.
     """
     out: dict[str, str] = {}
-    for entry in entries:
+    expanded = [name for entry in entries for name in (
+        FULL_TOPICS if entry.strip() == ALL_ENTRY else (entry,))]
+    for entry in expanded:
         name, _, msgtype = entry.partition(':')
         name = name.strip()
         if not name:

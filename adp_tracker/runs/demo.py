@@ -6,7 +6,7 @@ the recorder writes ``OUT/bag``; then the bag is analysed into ``OUT/metrics.jso
 ``metrics.csv``, ``metrics.md`` and ``OUT/figures/``, and the metrics table is printed.
 
     demo [--scenario FILE ...] [--set SECTION.KEY=VALUE ...] [--controller NAME]
-         [--out DIR] [--real-time] [--no-plots]
+         [--out DIR] [--real-time] [--no-plots] [--full-rate]
 """
 
 from __future__ import annotations
@@ -45,11 +45,17 @@ class DemoError(RuntimeError):
 
 def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
             timeout_s: float | None = None, context: Any = None,
-            progress: bool = True, domain_id: int | None = None) -> dict[str, float]:
+            progress: bool = True, domain_id: int | None = None,
+            monitor_rate_hz: float | None = None,
+            record_topics: Sequence[str] | None = None) -> dict[str, float]:
     """Run ``scenario`` through the four nodes on one executor; record to ``bag_path``.
 
     The scenario's ``unbounded_commands`` lets the controller node publish without the
     command governor's limits (the paper's literal method, which has none): never on a robot.
+
+    ``monitor_rate_hz`` (None: the nodes' default, 0 = every step) sets the rate of the
+    monitoring topics (weights, errors, slip state) and ``record_topics`` the recorder's
+    ``topics`` (None: its default, what the analysis reads; ``['all']`` the full set).
 
     Returns the recorder's message counts per topic (and ``diverged_at_s`` when the simulated
     state diverged and the run ended early). Raises DemoError on a stall.
@@ -77,13 +83,15 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
     added: list[Any] = []
     recorder = None
     sim_time = {'use_sim_time': True}
+    monitor = {} if monitor_rate_hz is None else {'monitor_rate_hz': float(monitor_rate_hz)}
+    topics = {} if record_topics is None else {'topics': list(record_topics)}
     try:
         try:
             # the simulator first and the recorder last: a refused parameter leaves no bag
             sim = SimNode(context=context, parameter_overrides=_overrides(
                 dict(scenario.sim), odom_rate_hz=scenario.control_rate_hz,
                 real_time_factor=1.0 if real_time else 0.0, lockstep=True,
-                duration_s=scenario.duration_s, autostart=False))
+                duration_s=scenario.duration_s, autostart=False, **monitor))
             nodes.append(sim)
             controller = ControllerNode(context=context, parameter_overrides=_overrides(
                 dict(scenario.controller), control_trigger='odometry',
@@ -92,13 +100,14 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
                 reference_speed_m_s=scenario.path['speed_m_s'],
                 unbounded_commands=scenario.unbounded_commands,
                 tracking_mode=scenario.tracking_mode, **robot_parameters(scenario),
-                **sim_time))
+                **monitor, **sim_time))
             nodes.append(controller)
             reference = ReferenceNode(context=context, parameter_overrides=_overrides(
                 dict(scenario.path), wheelbase_m=scenario.vehicle['wheelbase_m'], **sim_time))
             nodes.append(reference)
             recorder = RecorderNode(context=context, parameter_overrides=_overrides(
-                {}, bag_path=str(bag_path), command_type=sim.command_type, **sim_time))
+                {}, bag_path=str(bag_path), command_type=sim.command_type, **topics,
+                **sim_time))
             nodes.append(recorder)
         except (ValueError, ParameterException) as exc:
             hint = (' (the scenario key unbounded_commands: true, or demo '
@@ -168,8 +177,11 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
 
 def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
              plots: bool = True, context: Any = None, progress: bool = True,
-             domain_id: int | None = None) -> dict[str, Any]:
-    """Run, record, analyse. Returns the metrics dict (also written to ``out_dir``)."""
+             domain_id: int | None = None, full_rate: bool = False) -> dict[str, Any]:
+    """Run, record, analyse. Returns the metrics dict (also written to ``out_dir``).
+
+    ``full_rate``: every monitoring topic at every step, all recorded (a study's bag).
+    """
     from adp_tracker.analysis.report import analyze_run
     from adp_tracker.bag import read_run
 
@@ -184,7 +196,8 @@ def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
             from None
     wall0 = time.perf_counter()
     counts = run_ros(scenario, bag, real_time=real_time, context=context, progress=progress,
-                     domain_id=domain_id)
+                     domain_id=domain_id, monitor_rate_hz=0.0 if full_rate else None,
+                     record_topics=('all',) if full_rate else None)
     wall_run = time.perf_counter() - wall0
     # one run by construction: a diverging robot's jumps are no restarts (split=False)
     run = read_run(bag, wheelbase_m=scenario.vehicle['wheelbase_m'],
@@ -294,6 +307,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--out', help='output directory (default runs/<scenario>_<time>)')
     parser.add_argument('--real-time', action='store_true', help='pace by the wall clock')
     parser.add_argument('--no-plots', action='store_true', help='skip the figures')
+    parser.add_argument('--full-rate', action='store_true',
+                        help='every monitoring topic (weights, errors, convergence, slip) at '
+                             'every step, and all recorded (default: 10 Hz, what the '
+                             'analysis reads)')
     parser.add_argument('--unbounded-commands', action='store_true',
                         help='= --set unbounded_commands=true: publish without the command '
                              "limits (the paper's literal method, which has none; never on a "
@@ -329,7 +346,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f'demo: controller model mismatch (deliberate): {scenario.mismatch_text()}',
                   file=sys.stderr)
         metrics = run_demo(scenario, out, real_time=args.real_time, plots=not args.no_plots,
-                           domain_id=domain)
+                           domain_id=domain, full_rate=args.full_rate)
     except (ScenarioError, DemoError) as exc:
         print(f'demo: {exc}', file=sys.stderr)
         return 2
