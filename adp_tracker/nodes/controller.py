@@ -4,7 +4,8 @@ In: `odom`, `joint_states` (steering angle), `reference_path` (latched). Out: th
 ``command_type`` (:mod:`adp_tracker.ros.commands`; TwistStamped on `cmd_vel` stamped with the
 odometry stamp it answers by default), `critic_weights`, `critic_convergence` (controllers
 with ``convergence()``), `tracking_error`, `cross_track_error` (positive = left of the path)
-at ``monitor_rate_hz`` and only when subscribed, `controller_status` (latched, on change), `/diagnostics` (:mod:`.controller_diagnostics`).
+at ``monitor_rate_hz`` and only when subscribed, `controller_status` (latched, on change),
+`/diagnostics` (:mod:`.controller_diagnostics`).
 
 ``control_trigger``: ``timer`` runs the control step at ``control_rate_hz`` on the node clock
 (sim time with use_sim_time) using the latest odometry; ``odometry`` runs it once per odometry

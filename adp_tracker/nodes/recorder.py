@@ -42,8 +42,8 @@ from adp_tracker.ros.param_overrides import warn_unknown_parameters
 from adp_tracker.ros.params import Param, declare_params, on_set_validator
 from adp_tracker.ros.qos import LATCHED_QOS, RELIABLE_QOS
 
-__all__ = ['ALL_ENTRY', 'DEFAULT_TOPICS', 'FULL_TOPICS', 'PARAMS', 'RecorderNode', 'main', 'message_class', 'parse_topics',
-           'resolve_bag_path']
+__all__ = ['ALL_ENTRY', 'DEFAULT_TOPICS', 'FULL_TOPICS', 'PARAMS', 'RecorderNode', 'main',
+           'message_class', 'parse_topics', 'resolve_bag_path']
 
 #: what the analysis reads (adp_tracker.bag.run_reader): the state (ground truth, else the
 #: odometry), the path, the commands, the steering angle, the slip and the critic weights
