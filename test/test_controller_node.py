@@ -34,7 +34,8 @@ def test_closed_loop_straight_row_converges(ros_context, executor):
 
 def test_closed_loop_u_turn(ros_context, executor):
     probe = Probe(ros_context, executor, n_rows=2)
-    sim, controller = make_loop(ros_context, executor)
+    # every step's cross-track error (the full rate of a study; the default is 10 Hz)
+    sim, controller = make_loop(ros_context, executor, controller_params={'monitor_rate_hz': 0.0})
     assert spin_until(executor, lambda: controller.path is not None, 10.0)
     # row 1 ends at 20 s, the half circle (π·2.5 m) takes 15.7 s; stop 4 s into row 2
     assert spin_until(executor, lambda: sim.sim.t_s >= 40.0, timeout_s=120.0)

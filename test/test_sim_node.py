@@ -141,7 +141,7 @@ def test_slip_state_reports_the_active_segment_amplitude(ros_context, executor):
                ' period_s: 0.4}]')
     sim = make_sim(ros_context, executor, real_time_factor=0.0, lockstep=True,
                    slip_profile=profile, initial_x_m=0.0, initial_y_m=0.0,
-                   initial_heading_rad=0.0, initial_steer_rad=0.0)
+                   initial_heading_rad=0.0, initial_steer_rad=0.0, monitor_rate_hz=0.0)
     assert sim.sim.config.slip.label == 'profile'
     driver = Driver(ros_context, executor, command=(0.5, 0.0))
     slip_msgs = []
