@@ -39,14 +39,22 @@ def planar_covariance(var_xy: float, var_yaw: float) -> list[float]:
     return cov
 
 
+#: the twist's covariance: the model's exact rates (the floor), the rest unknown
+_TWIST_COVARIANCE = np.array(planar_covariance(0.0, 0.0))
+_TWIST_COVARIANCE.setflags(write=False)
+
+
 def odometry_message(stamp: Time, frame_id: str, child_frame_id: str, q: NDArray[np.float64],
                      rates: tuple[float, float, float, float],
-                     pose_variances: tuple[float, float]) -> Odometry:
+                     pose_variances: tuple[float, float], msg: Odometry | None = None
+                     ) -> Odometry:
     """Odometry for the pose q = [x, y, θ, δ] and the rates q̇ (twist in the child frame).
 
-    ``pose_variances``: (var x = var y [m²], var θ [rad²]) of the pose.
+    ``pose_variances``: (var x = var y [m²], var θ [rad²]) of the pose. ``msg``: a message
+    to fill in again (a publisher's own, every field set; None: a new one).
     """
-    msg = Odometry()
+    if msg is None:
+        msg = Odometry()
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
@@ -55,19 +63,21 @@ def odometry_message(stamp: Time, frame_id: str, child_frame_id: str, q: NDArray
     qx, qy, qz, qw = yaw_to_quaternion(float(q[2]))
     msg.pose.pose.orientation.x, msg.pose.pose.orientation.y = qx, qy
     msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = qz, qw
-    msg.pose.covariance = planar_covariance(*pose_variances)
+    # float64 arrays: the message's fast path (a list is checked element by element)
+    msg.pose.covariance = np.array(planar_covariance(*pose_variances))
     # twist in the body frame (child_frame_id): forward, lateral (slip) and yaw rate
     c, s = math.cos(q[2]), math.sin(q[2])
     msg.twist.twist.linear.x = c * rates[0] + s * rates[1]
     msg.twist.twist.linear.y = -s * rates[0] + c * rates[1]
     msg.twist.twist.angular.z = rates[2]
-    msg.twist.covariance = planar_covariance(0.0, 0.0)
+    msg.twist.covariance = _TWIST_COVARIANCE
     return msg
 
 
-def joint_state_message(stamp: Time, steer_rad: float, steer_rate_rad_s: float) -> JointState:
-    """The steering joint: angle δ [rad] and rate δ̇ [rad/s]."""
-    joint = JointState()
+def joint_state_message(stamp: Time, steer_rad: float, steer_rate_rad_s: float,
+                        msg: JointState | None = None) -> JointState:
+    """The steering joint: angle δ [rad] and rate δ̇ [rad/s] (into ``msg`` when given)."""
+    joint = JointState() if msg is None else msg
     joint.header.stamp = stamp
     joint.name = [itf.STEERING_JOINT]
     joint.position = [float(steer_rad)]

@@ -144,6 +144,9 @@ class SimNode(ClockFleet, SimOutput, Node):
         self.tf_pub = self._tf_publisher()
         #: slip_state's decimation (monitor_rate_hz) and the (active, segment) last published
         self._slip_gate, self._slip_key = RateGate(self._values['monitor_rate_hz']), None
+        #: the messages filled in again each state (ground truth: True, odometry: False)
+        self._odom_msgs = {True: Odometry(), False: Odometry()}
+        self._joint_msg = JointState()
         self.create_subscription(cmd_class, self.cmd_topic, self._on_cmd, RELIABLE_QOS)
         self._lockstep = self._values['lockstep']
         self._setup_clock()

@@ -55,6 +55,8 @@ class SimOutput:
     slip_pub: Publisher
     tf_pub: Publisher | None
     _slip_gate: RateGate
+    _odom_msgs: dict[bool, Odometry]
+    _joint_msg: Any
     _slip_key: tuple[bool, int] | None
     _tf_message: Any
     _lockstep: bool
@@ -98,7 +100,7 @@ class SimOutput:
             self.clock_pub.publish(ClockMsg(clock=stamp))
         q = self.sim.state
         rates = self.sim.rates()
-        self.joint_pub.publish(joint_state_message(stamp, q[3], rates[3]))
+        self.joint_pub.publish(joint_state_message(stamp, q[3], rates[3], self._joint_msg))
         if self._measurement is None or self._measurement[0] != self.sim.t_s:
             # one noise draw per state: a lockstep republish sends the same measurement
             self._measurement = (self.sim.t_s, self.sim.measure())
@@ -136,7 +138,9 @@ class SimOutput:
         if ground_truth:
             child = self.frame('truth_frame') or child
         variances = (0.0, 0.0) if ground_truth else self.sim.odometry_variances()
-        return odometry_message(stamp, self.frame('odom_frame'), child, q, rates, variances)
+        # each publisher's own message, filled in again (publish serializes it at once)
+        return odometry_message(stamp, self.frame('odom_frame'), child, q, rates, variances,
+                                self._odom_msgs[ground_truth])
 
     def _transforms(self, stamp: Time, odom_q: NDArray[np.float64],
                     truth_q: NDArray[np.float64]) -> object:

@@ -50,6 +50,10 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
             record_topics: Sequence[str] | None = None) -> dict[str, float]:
     """Run ``scenario`` through the four nodes on one executor; record to ``bag_path``.
 
+    Sim time (/clock) where a node needs it: the reference (the path's stamp) and the
+    recorder (the bag's log times); the controller runs per odometry stamp and its node clock
+    is the wall clock (its /diagnostics stamps).
+
     The scenario's ``unbounded_commands`` lets the controller node publish without the
     command governor's limits (the paper's literal method, which has none): never on a robot.
 
@@ -100,7 +104,7 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
                 reference_speed_m_s=scenario.path['speed_m_s'],
                 unbounded_commands=scenario.unbounded_commands,
                 tracking_mode=scenario.tracking_mode, **robot_parameters(scenario),
-                **monitor, **sim_time))
+                **monitor))  # no /clock: the odometry trigger runs on the odometry's stamps
             nodes.append(controller)
             reference = ReferenceNode(context=context, parameter_overrides=_overrides(
                 dict(scenario.path), wheelbase_m=scenario.vehicle['wheelbase_m'], **sim_time))
