@@ -12,6 +12,8 @@ controller:
     command_type: twist_stamped  # twist_stamped (cmd_vel) | twist (cmd_vel, non-standard)
     #                              | ackermann (ackermann_cmd); the same as the sim's
     diagnostics_period_s: 1.0  # wall time between /diagnostics arrays (0 = none)
+    monitor_rate_hz: 10.0      # critic_weights, critic_convergence, tracking_error,
+    #                            cross_track_error [Hz] (0 = every step); only if subscribed
     odom_timeout_s: 0.5
     first_odom_timeout_s: 5.0  # waiting longer than this for the first odometry: a warning
     frame_prefix: ''           # a fleet's robot1/: odometry in robot1/odom (docs/fleets.md)

@@ -46,4 +46,5 @@ sim:
     frame_prefix: ''           # a fleet's robot1/: robot1/odom → robot1/base_link
     publish_tf: true           # odom → base_link, odom → base_link_truth (needs tf2_msgs)
     diagnostics_period_s: 1.0
+    monitor_rate_hz: 10.0      # slip_state [Hz] (and at each slip change; 0 = every step)
     start_min_subscribers: 0   # hold at t = 0 until odom has this many subscribers

@@ -75,7 +75,9 @@ def test_the_demo_publishes_at_most_six_messages_per_control_step(
     per_step = sum(n for t, n in counts.items() if t != '/parameter_events') / scenario.n_steps
     # on the code before issue 26: 10-11 per step (every monitoring topic every step, /tf)
     assert per_step <= 6.0, (per_step, dict(counts))
-    # nobody subscribes to the errors and convergence in the demo: never built
+    # nobody subscribes to /tf (where tf2_msgs is installed), the errors and the convergence
+    # in the demo: never built
+    assert '/tf' not in counts, dict(counts)
     assert not any(t.endswith(('tracking_error', 'cross_track_error', 'critic_convergence'))
                    for t in counts), dict(counts)
     # the analysis still gets what it reads: weights at 10 Hz, exact slip on/off times
