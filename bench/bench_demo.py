@@ -119,6 +119,7 @@ def main() -> int:
         trees = {'this': ROOT}
         if args.against:
             trees = {'other': _tree(args.against, Path(tmp)), 'this': ROOT}
+        names = {'this': 'this tree', 'other': args.against}
         runs: dict[str, list[dict[str, Any]]] = {k: [] for k in trees}
         for i in range(args.repeat):
             for label, tree in trees.items():
@@ -129,7 +130,7 @@ def main() -> int:
         m = _medians(rs)
         top = ', '.join(f'{t} {n / rs[0]["steps"]:.2f}' for t, n in sorted(
             rs[0]['published'].items(), key=lambda kv: -kv[1]))
-        print(f'{label} ({trees[label]}): median {m["wall_s"]:.2f} s wall (start '
+        print(f'{label} ({names[label]}): median {m["wall_s"]:.2f} s wall (start '
               f'{m["start_s"]:.2f}, ROS run + recording {m["ros_s"]:.2f}, reading '
               f'{m["read_s"]:.2f}, metrics {m["metrics_s"]:.2f}, figures {m["figures_s"]:.2f}), '
               f'{m["per_step"]:.2f} messages per control step (per topic: {top})')
