@@ -101,3 +101,23 @@ def test_full_rate_on_request_publishes_every_step(ros_context, tmp_path, monkey
     assert counts['/critic_weights'] >= scenario.n_steps
     run = read_run(tmp_path / 'bag', split=False)
     assert run.weights_t_s.size >= scenario.n_steps
+
+
+@pytest.mark.parametrize('node', ['controller', 'sim'])
+def test_monitor_rate_is_declared_with_unit_and_range(ros_context, node):
+    from rclpy.exceptions import ParameterException
+    from rclpy.parameter import Parameter
+
+    from adp_tracker.nodes.controller import ControllerNode
+    from sim_node.sim import SimNode
+
+    cls = ControllerNode if node == 'controller' else SimNode
+    ok = cls(context=ros_context, parameter_overrides=[Parameter('monitor_rate_hz', value=0.0)])
+    try:
+        descriptor = ok.describe_parameter('monitor_rate_hz')
+        assert '[Hz]' in descriptor.description or 'Hz' in descriptor.description
+        assert descriptor.read_only
+    finally:
+        ok.destroy_node()
+    with pytest.raises((ValueError, ParameterException), match='monitor_rate_hz'):
+        cls(context=ros_context, parameter_overrides=[Parameter('monitor_rate_hz', value=-1.0)])
