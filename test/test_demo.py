@@ -91,3 +91,24 @@ def test_the_paper_scenario_gives_the_same_states_in_the_demo_and_in_batch(
     diff = ros.q[:n] - batch.q[:n]
     diff[:, 2] = np.remainder(diff[:, 2] + np.pi, 2 * np.pi) - np.pi  # the bag's θ is unwrapped
     assert np.all(np.abs(diff) <= 1e-6 * (1.0 + np.abs(batch.q[:n]))), diff
+
+
+def test_a_path_following_demo_is_analysed_against_the_point_the_controller_tracked(
+        ros_context, tmp_path):
+    """tracking_mode path: the bag's tracking_error carries reference_s_m (at monitor_rate_hz);
+    its along-track error equals the batch run's, which records the point at every step."""
+    scenario = build_scenario({**SHORT, 'tracking_mode': 'path'})
+    metrics = run_demo(scenario, tmp_path / 'out', plots=False, context=ros_context,
+                       progress=False)
+    assert metrics['tracking_mode'] == 'path'
+    run = read_run(tmp_path / 'out' / 'bag')
+    assert run.tracking_mode == 'path' and run.reference_s_m is not None
+    batch = evaluate(scenario).metrics
+    for window in ('whole', 'during_slip'):
+        ros_errors = metrics['windows'][window]['errors']
+        for name in ('along_track', 'cross_track'):
+            expected = batch['windows'][window]['errors'][name]['rmse']
+            # the bag has the reference point at 10 Hz, the batch at every step: linear
+            # between samples (exact on the straights, 0.1 mm off in the join; a
+            # sample-and-hold bag would be 16 mm off during slip)
+            assert ros_errors[name]['rmse'] == pytest.approx(expected, abs=3e-4), (window, name)

@@ -41,7 +41,10 @@ def test_nanosecond_stamps_land_on_the_grid():
 
 def test_recorder_default_is_what_the_analysis_reads_and_all_is_the_full_set():
     from adp_tracker.nodes.recorder import DEFAULT_TOPICS, FULL_TOPICS, parse_topics
-    assert 'tracking_error' not in DEFAULT_TOPICS and 'critic_convergence' not in DEFAULT_TOPICS
+    assert 'cross_track_error' not in DEFAULT_TOPICS
+    assert 'critic_convergence' not in DEFAULT_TOPICS
+    # path following's reference point (reference_s_m) is read from it (at monitor_rate_hz)
+    assert 'tracking_error' in DEFAULT_TOPICS
     assert {'ground_truth/odom', 'cmd_vel', 'joint_states', 'reference_path', 'slip_state',
             'critic_weights'} <= set(DEFAULT_TOPICS)
     full = parse_topics(['all'])
@@ -75,11 +78,12 @@ def test_the_demo_publishes_at_most_six_messages_per_control_step(
     per_step = sum(n for t, n in counts.items() if t != '/parameter_events') / scenario.n_steps
     # on the code before issue 26: 10-11 per step (every monitoring topic every step, /tf)
     assert per_step <= 6.0, (per_step, dict(counts))
-    # nobody subscribes to /tf (where tf2_msgs is installed), the errors and the convergence
-    # in the demo: never built
+    # nobody subscribes to /tf (where tf2_msgs is installed), the cross-track error and the
+    # convergence in the demo: never built; tracking_error (recorded) at 10 Hz
     assert '/tf' not in counts, dict(counts)
-    assert not any(t.endswith(('tracking_error', 'cross_track_error', 'critic_convergence'))
+    assert not any(t.endswith(('cross_track_error', 'critic_convergence'))
                    for t in counts), dict(counts)
+    assert counts['/tracking_error'] <= scenario.n_steps // 5 + 1, dict(counts)
     # the analysis still gets what it reads: weights at 10 Hz, exact slip on/off times
     run = read_run(tmp_path / 'bag', split=False)
     assert not run.missing

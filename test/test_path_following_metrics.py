@@ -30,15 +30,21 @@ def _evaluate(mode: str):
     return scenario, evaluate(scenario)
 
 
-def test_recorded_reference_is_held_and_clamped():
+def test_recorded_reference_is_interpolated_held_and_clamped():
     path = vineyard_path(VineyardConfig(n_rows=1))
     t = np.arange(0.0, 10.0, 0.5)
     run = RunData(t_s=t, q=np.zeros((t.size, 4)), path=path, tracking_mode='path',
                   reference_t_s=[1.0, 4.0, 6.0], reference_s_m=[0.5, 2.0, 1e9])
     s = reference_s(run)
     assert s[t < 1.0] == pytest.approx([path.schedule_s(tk) for tk in t[t < 1.0]])
-    assert set(s[(t >= 1.0) & (t < 4.0)]) == {0.5} and set(s[(t >= 4.0) & (t < 6.0)]) == {2.0}
-    assert set(s[t >= 6.0]) == {path.length_m}
+    # between samples (a bag's 10 Hz tracking_error): linear, not the last sample held
+    inside = (t >= 1.0) & (t <= 4.0)
+    assert s[inside] == pytest.approx(np.interp(t[inside], [1.0, 4.0], [0.5, 2.0]))
+    assert s[t == 2.5] == pytest.approx(1.25)
+    between = (t > 4.0) & (t < 6.0)
+    assert s[between] == pytest.approx(np.minimum(
+        np.interp(t[between], [4.0, 6.0], [2.0, 1e9]), path.length_m))
+    assert set(s[t >= 6.0]) == {path.length_m}   # held after the last sample, clamped
     assert not follows(RunData(t_s=t, q=run.q, path=path, tracking_mode='time',
                                reference_t_s=[1.0], reference_s_m=[0.5]))
     with pytest.raises(ValueError, match='tracking_mode'):

@@ -30,8 +30,9 @@ def follows(run: RunData) -> bool:
 def reference_s(run: RunData, t_s: np.ndarray | None = None) -> np.ndarray:
     """Arc length [m] of the reference point at times ``t_s`` (default: the state samples).
 
-    The recorded reference held from each control step on (path following), clamped to
-    [0, path length]; before the first step, and for runs without the record, the path's
+    The recorded reference (path following) interpolated linearly between its samples (at
+    the samples themselves, a batch run's every step, exactly the recorded point), held
+    after the last, clamped to [0, path length]; before the first step, and for runs without the record, the path's
     clock schedule (``path.schedule_s``). NaN without a path.
     """
     t = run.t_s if t_s is None else np.asarray(t_s, dtype=float).reshape(-1)
@@ -42,6 +43,11 @@ def reference_s(run: RunData, t_s: np.ndarray | None = None) -> np.ndarray:
     if not follows(run):
         return clock
     idx = np.searchsorted(run.reference_t_s, t, side='right') - 1
+    ok = np.isfinite(run.reference_s_m)
     held = run.reference_s_m[np.clip(idx, 0, None)]
+    if np.count_nonzero(ok) >= 2:   # between samples (a bag's monitor rate): linear
+        inside = t <= run.reference_t_s[ok][-1]
+        lin = np.interp(t, run.reference_t_s[ok], run.reference_s_m[ok])
+        held = np.where(inside, lin, held)
     held = np.clip(held, 0.0, path.length_m)
     return np.where((idx >= 0) & np.isfinite(held), held, clock)
