@@ -40,6 +40,7 @@ import numpy as np
 
 from adp_tracker.analysis.following import follows, reference_s, tracking_mode
 from adp_tracker.analysis.smoothness import run_smoothness
+from adp_tracker.analysis.track_errors import path_errors
 from adp_tracker.core.interfaces import TRACKING_ERROR_LABELS
 from adp_tracker.core.rundata import RunData
 
@@ -139,32 +140,20 @@ def run_errors(run: RunData) -> dict[str, np.ndarray]:
     projection is global when it lands within ``NEAR_PATH_M`` of the path, else at the
     path's start (as the controllers do: a robot off the path joins it at its beginning).
     Samples with a non-finite position give NaN errors. Empty dict without a path or samples.
+    The chain of projections is solved vectorized (:mod:`~adp_tracker.analysis.track_errors`,
+    the same numbers as the one-by-one loop).
     A path-following run (:func:`~adp_tracker.analysis.following.follows`) is measured
     against the reference point it recorded instead of q_d(t) (``path.sample_s``).
     """
     if run.path is None or run.t_s.size == 0:
         return {}
-    from adp_tracker.path import tracking_errors
-
     path = run.path
-    n = run.t_s.size
-    out = np.full((n, len(TRACKING_ERROR_LABELS)), np.nan)
-    s_hint: float | None = None
     s_ref = reference_s(run) if follows(run) else None
-    for i in range(n):
-        x, y, theta, _ = run.q[i]
-        if not (math.isfinite(x) and math.isfinite(y)):
-            continue
-        theta_arg = float(theta) if math.isfinite(theta) else None
-        ref = path.sample(float(run.t_s[i])) if s_ref is None else path.sample_s(s_ref[i])
-        try:
-            proj = path.project(float(x), float(y), theta_arg, s_hint_m=s_hint)
-            if s_hint is None and abs(proj.cross_track_m) > NEAR_PATH_M:
-                proj = path.project(float(x), float(y), theta_arg, s_hint_m=0.0)
-        except ValueError:  # a position out of any sensible range (a diverged run)
-            continue
-        s_hint = proj.s_m
-        out[i] = tracking_errors(run.q[i], ref, proj)
+    finite = np.isfinite(run.q[:, 0]) & np.isfinite(run.q[:, 1])
+    refs = [None if not finite[i] else (
+        path.sample(t) if s_ref is None else path.sample_s(s_ref[i]))
+        for i, t in enumerate(run.t_s.tolist())]
+    out = path_errors(path, run.q, refs, NEAR_PATH_M)
     return {name: out[:, j] for j, name in enumerate(TRACKING_ERROR_LABELS)}
 
 

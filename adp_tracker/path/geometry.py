@@ -260,3 +260,123 @@ class SampledGeometry:
             if d2 < best_d2:
                 best_s, best_d2 = s, d2
         return best_s, best_d2
+
+
+#: the vectorized closest-point search handles up to this many line/arc pieces at once
+MANY_MAX_PIECES = 64
+
+
+def segments_eval_many(geo: SegmentGeometry, s: NDArray[np.float64]
+                       ) -> tuple[NDArray[np.float64], ...]:
+    """x, y, θ, κ of ``geo.eval`` at every arc length in ``s``: the same arithmetic, per element.
+
+    Bit-identical to the scalar :meth:`SegmentGeometry.eval` where numpy's sin/cos are the
+    platform's libm ones (the test compares them to 1e-9 anyway).
+    """
+    s = np.clip(np.asarray(s, dtype=float), 0.0, geo.length)
+    seg = np.asarray(geo.segs, dtype=float).reshape(-1, 6)
+    i = np.maximum(np.searchsorted(np.asarray(geo.s0), s, side='right') - 1, 0)
+    s0, x0, y0, th0, k = seg[i, 0], seg[i, 2], seg[i, 3], seg[i, 4], seg[i, 5]
+    d = s - s0
+    line = k == 0.0
+    k_safe = np.where(line, 1.0, k)
+    th = np.where(line, th0, th0 + k * d)
+    x = np.where(line, x0 + d * np.cos(th0), x0 + (np.sin(th) - np.sin(th0)) / k_safe)
+    y = np.where(line, y0 + d * np.sin(th0), y0 - (np.cos(th) - np.cos(th0)) / k_safe)
+    return x, y, th, np.where(line, 0.0, k)
+
+
+def segments_closest_many(geo: SegmentGeometry, x: NDArray[np.float64], y: NDArray[np.float64],
+                          s_lo: NDArray[np.float64], s_hi: NDArray[np.float64]
+                          ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(s, squared distance) of :meth:`SegmentGeometry.closest` for every (x, y, s_lo, s_hi).
+
+    The same candidates in the same order (per piece: the window's ends, then the arc's
+    closest point inside it; a line's clamped foot) and the first minimum wins, as in the
+    scalar loop; every piece of the path at once, (N, pieces, 3) candidates.
+    """
+    x, y = np.asarray(x, float)[:, None], np.asarray(y, float)[:, None]
+    lo, hi = np.asarray(s_lo, float)[:, None], np.asarray(s_hi, float)[:, None]
+    seg = np.asarray(geo.segs, dtype=float).reshape(-1, 6)
+    s0, ln, x0, y0, th0, k = (seg[:, j][None, :] for j in range(6))
+    first = np.maximum(np.searchsorted(np.asarray(geo.s0), lo[:, 0], side='right') - 1, 0)
+    a = np.maximum(lo, s0) - s0
+    b = np.minimum(hi, s0 + ln) - s0
+    used = ((np.arange(seg.shape[0])[None, :] >= first[:, None]) & (s0 <= hi) & (b >= a))
+    c, sn = np.cos(th0), np.sin(th0)
+    line = k == 0.0
+    # lines: the clamped foot of the perpendicular
+    foot = (x - x0) * c + (y - y0) * sn
+    foot = np.where(foot < a, a, np.where(foot > b, b, foot))
+    d2_line = (x - (x0 + foot * c)) ** 2 + (y - (y0 + foot * sn)) ** 2
+    # arcs: the window's ends and the point at the robot's angle about the centre
+    k_safe = np.where(line, 1.0, k)
+    r = 1.0 / np.abs(k_safe)
+    sg = np.where(k > 0.0, 1.0, -1.0)
+    cx, cy = x0 - sn / k_safe, y0 + c / k_safe
+    phi0 = np.arctan2(y0 - cy, x0 - cx)
+    phi = np.arctan2(y - cy, x - cx)
+    dphi = np.fmod(np.fmod(sg * (phi - phi0), TWO_PI) + TWO_PI, TWO_PI)
+    inner = dphi * r
+    n_pts, n_seg = foot.shape
+    cand_d = np.stack((np.broadcast_to(a, foot.shape), np.broadcast_to(b, foot.shape), inner),
+                      axis=2)
+    s_cand = s0[:, :, None] + cand_d
+    px, py, _, _ = segments_eval_many(geo, s_cand.reshape(-1))
+    d2_arc = ((x[:, :, None] - px.reshape(s_cand.shape)) ** 2
+              + (y[:, :, None] - py.reshape(s_cand.shape)) ** 2)
+    ok_inner = (a <= inner) & (inner <= b)
+    d2 = np.where(line[:, :, None], np.inf, d2_arc)
+    d2[:, :, 2] = np.where(ok_inner, d2[:, :, 2], np.inf)
+    d2[:, :, 0] = np.where(line, d2_line, d2[:, :, 0])
+    s_cand[:, :, 0] = np.where(line, s0 + foot, s_cand[:, :, 0])
+    d2 = np.where(used[:, :, None], d2, np.inf).reshape(n_pts, n_seg * 3)
+    best = np.argmin(d2, axis=1)
+    rows = np.arange(n_pts)
+    best_d2 = d2[rows, best]
+    best_s = np.where(np.isfinite(best_d2), s_cand.reshape(n_pts, -1)[rows, best], lo[:, 0])
+    return best_s, best_d2
+
+
+def sampled_eval_many(geo: SampledGeometry, s: NDArray[np.float64]
+                      ) -> tuple[NDArray[np.float64], ...]:
+    """x, y, θ, κ of :meth:`SampledGeometry.eval` at every arc length in ``s`` (same sums)."""
+    s = np.clip(np.asarray(s, dtype=float), 0.0, geo.length)
+    i = np.clip(np.searchsorted(geo.s_arr, s, side='right') - 1, 0, geo.n - 2)
+    d = s - geo.s_arr[i]
+    h = geo.h_arr[i]
+    u = d / h
+    u2 = u * u
+    u3 = u2 * u
+    h00, h10 = 2 * u3 - 3 * u2 + 1, (u3 - 2 * u2 + u) * h
+    h01, h11 = -2 * u3 + 3 * u2, (u3 - u2) * h
+    c, sn = np.asarray(geo.c), np.asarray(geo.sn)
+    x = h00 * geo.x_arr[i] + h10 * c[i] + h01 * geo.x_arr[i + 1] + h11 * c[i + 1]
+    y = h00 * geo.y_arr[i] + h10 * sn[i] + h01 * geo.y_arr[i + 1] + h11 * sn[i + 1]
+    k = geo.k_arr[i]
+    return x, y, np.asarray(geo.th)[i] + k * d, k
+
+
+def eval_many(geo: Geometry, s: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...] | None:
+    """x, y, θ, κ at every ``s`` as ``geo.eval`` gives them, or None (not vectorized here)."""
+    if isinstance(geo, SegmentGeometry):
+        return segments_eval_many(geo, s)
+    if isinstance(geo, SampledGeometry):
+        return sampled_eval_many(geo, s)
+    return None
+
+
+def closest_many(geo: Geometry, x: NDArray[np.float64], y: NDArray[np.float64],
+                 s_lo: NDArray[np.float64], s_hi: NDArray[np.float64]
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """``geo.closest`` for every position and window, or None where only the loop does it.
+
+    Vectorized for line/arc paths of up to :data:`MANY_MAX_PIECES` pieces (a generated path,
+    or sampled poses of one); other geometries answer None (the caller loops).
+    """
+    if isinstance(geo, SampledGeometry):
+        runs = geo.line_arc_runs
+        geo = runs if runs is not None else geo
+    if not isinstance(geo, SegmentGeometry) or len(geo.segs) > MANY_MAX_PIECES:
+        return None
+    return segments_closest_many(geo, x, y, s_lo, s_hi)

@@ -14,9 +14,9 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from adp_tracker.core.angles import wrap_angle, wrap_difference
+from adp_tracker.core.angles import TWO_PI, wrap_angle, wrap_difference
 from adp_tracker.path.errors import PathError
-from adp_tracker.path.geometry import CurvaturePiece, Geometry
+from adp_tracker.path.geometry import CurvaturePiece, Geometry, closest_many, eval_many
 from adp_tracker.path.profiles import TimeProfile
 
 __all__ = ['MAX_COORDINATE_M', 'WINDOW_AHEAD_M', 'WINDOW_BACK_M', 'Projection',
@@ -168,6 +168,36 @@ class ReferencePath:
         cross = -sn * (x_m - px) + c * (y_m - py)
         he = math.nan if theta_rad is None else wrap_difference(theta_rad, th)
         return Projection(s, px, py, th, k, cross, he)
+
+    def project_many(self, x_m: NDArray[np.float64], y_m: NDArray[np.float64],
+                     theta_rad: NDArray[np.float64], s_hint_m: NDArray[np.float64]
+                     ) -> tuple[NDArray[np.float64], ...] | None:
+        """:meth:`project` of every position at once, each with its own hint (NaN: none).
+
+        Returns (s, x, y, heading, curvature, cross-track, heading error) arrays, the same
+        numbers as the scalar calls (NaN heading error where θ is NaN), or None for a
+        geometry only the scalar loop projects. Positions must be finite and in range.
+        """
+        x = np.asarray(x_m, dtype=float)
+        y = np.asarray(y_m, dtype=float)
+        if not np.all((np.abs(x) <= MAX_COORDINATE_M) & (np.abs(y) <= MAX_COORDINATE_M)):
+            raise PathError('a position is not finite or out of range')
+        hint = np.asarray(s_hint_m, dtype=float)
+        free = np.isnan(hint)
+        s_lo = np.where(free, 0.0, np.maximum(
+            0.0, np.minimum(hint, self.length_m) - self.window_back_m))
+        s_hi = np.where(free, self.length_m, np.minimum(
+            self.length_m, np.maximum(hint, 0.0) + self.window_ahead_m))
+        found = closest_many(self._geo, x, y, s_lo, s_hi)
+        point = None if found is None else eval_many(self._geo, found[0])
+        if found is None or point is None:
+            return None
+        px, py, th, k = point
+        c, sn = np.cos(th), np.sin(th)
+        cross = -sn * (x - px) + c * (y - py)
+        he = math.pi - np.fmod(np.fmod(math.pi - np.asarray(theta_rad, dtype=float) + th,
+                                       TWO_PI) + TWO_PI, TWO_PI)
+        return found[0], px, py, th, k, cross, he
 
     def to_arrays(self, spacing_m: float = 0.05) -> dict[str, NDArray[np.float64]]:
         """Poses to publish: every piece (segment / interval) split evenly at ≤ ``spacing_m``.
