@@ -16,8 +16,8 @@ from numpy.typing import NDArray
 
 from adp_tracker.core.angles import TWO_PI
 
-__all__ = ['CurvaturePiece', 'Geometry', 'GeometryPoint', 'SampledGeometry', 'Segment',
-           'SegmentGeometry']
+__all__ = ['MANY_MAX_PIECES', 'CurvaturePiece', 'Geometry', 'GeometryPoint', 'SampledGeometry',
+           'Segment', 'SegmentGeometry', 'closest_many', 'eval_many', 'libm']
 
 #: x [m], y [m], θ [rad], κ [1/m], dκ/ds [1/m²] at one arc length
 GeometryPoint = tuple[float, float, float, float, float]
@@ -266,23 +266,34 @@ class SampledGeometry:
 MANY_MAX_PIECES = 64
 
 
+def libm(fn, *args: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``fn`` (a ``math`` function) element-wise: the scalar code's libm, bit for bit.
+
+    numpy's own sin/cos/arctan2 loops may round differently in the last bit (SIMD
+    implementations); the projection must give the scalar loop's numbers exactly.
+    """
+    out = np.frompyfunc(fn, len(args), 1)(*args)
+    return np.asarray(out, dtype=float).reshape(np.shape(args[0]))
+
+
 def segments_eval_many(geo: SegmentGeometry, s: NDArray[np.float64]
                        ) -> tuple[NDArray[np.float64], ...]:
-    """x, y, θ, κ of ``geo.eval`` at every arc length in ``s``: the same arithmetic, per element.
-
-    Bit-identical to the scalar :meth:`SegmentGeometry.eval` where numpy's sin/cos are the
-    platform's libm ones (the test compares them to 1e-9 anyway).
-    """
+    """x, y, θ, κ of :meth:`SegmentGeometry.eval` at every arc length in ``s`` (same sums)."""
     s = np.clip(np.asarray(s, dtype=float), 0.0, geo.length)
     seg = np.asarray(geo.segs, dtype=float).reshape(-1, 6)
     i = np.maximum(np.searchsorted(np.asarray(geo.s0), s, side='right') - 1, 0)
     s0, x0, y0, th0, k = seg[i, 0], seg[i, 2], seg[i, 3], seg[i, 4], seg[i, 5]
+    c0 = libm(math.cos, seg[:, 4])[i]
+    sn0 = libm(math.sin, seg[:, 4])[i]
     d = s - s0
     line = k == 0.0
-    k_safe = np.where(line, 1.0, k)
-    th = np.where(line, th0, th0 + k * d)
-    x = np.where(line, x0 + d * np.cos(th0), x0 + (np.sin(th) - np.sin(th0)) / k_safe)
-    y = np.where(line, y0 + d * np.sin(th0), y0 - (np.cos(th) - np.cos(th0)) / k_safe)
+    x, y, th = x0 + d * c0, y0 + d * sn0, th0.copy()
+    arc = ~line
+    if np.any(arc):
+        ka, tha = k[arc], th0[arc] + k[arc] * d[arc]
+        th[arc] = tha
+        x[arc] = x0[arc] + (libm(math.sin, tha) - sn0[arc]) / ka
+        y[arc] = y0[arc] - (libm(math.cos, tha) - c0[arc]) / ka
     return x, y, th, np.where(line, 0.0, k)
 
 
@@ -291,50 +302,61 @@ def segments_closest_many(geo: SegmentGeometry, x: NDArray[np.float64], y: NDArr
                           ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(s, squared distance) of :meth:`SegmentGeometry.closest` for every (x, y, s_lo, s_hi).
 
-    The same candidates in the same order (per piece: the window's ends, then the arc's
-    closest point inside it; a line's clamped foot) and the first minimum wins, as in the
-    scalar loop; every piece of the path at once, (N, pieces, 3) candidates.
+    The same candidates in the same order (per piece in path order: a line's clamped foot;
+    an arc's window ends, then its closest point inside the window) and the first minimum
+    wins, as in the scalar loop. Only the (state, piece) pairs whose window overlaps the
+    piece are evaluated.
     """
-    x, y = np.asarray(x, float)[:, None], np.asarray(y, float)[:, None]
-    lo, hi = np.asarray(s_lo, float)[:, None], np.asarray(s_hi, float)[:, None]
+    x, y = np.asarray(x, float).reshape(-1), np.asarray(y, float).reshape(-1)
+    lo, hi = np.asarray(s_lo, float).reshape(-1), np.asarray(s_hi, float).reshape(-1)
     seg = np.asarray(geo.segs, dtype=float).reshape(-1, 6)
-    s0, ln, x0, y0, th0, k = (seg[:, j][None, :] for j in range(6))
-    first = np.maximum(np.searchsorted(np.asarray(geo.s0), lo[:, 0], side='right') - 1, 0)
-    a = np.maximum(lo, s0) - s0
-    b = np.minimum(hi, s0 + ln) - s0
-    used = ((np.arange(seg.shape[0])[None, :] >= first[:, None]) & (s0 <= hi) & (b >= a))
-    c, sn = np.cos(th0), np.sin(th0)
+    n_pts, n_seg = x.size, seg.shape[0]
+    first = np.maximum(np.searchsorted(np.asarray(geo.s0), lo, side='right') - 1, 0)
+    a_all = np.maximum(lo[:, None], seg[None, :, 0]) - seg[None, :, 0]
+    b_all = np.minimum(hi[:, None], seg[None, :, 0] + seg[None, :, 1]) - seg[None, :, 0]
+    used = ((np.arange(n_seg)[None, :] >= first[:, None]) & (seg[None, :, 0] <= hi[:, None])
+            & (b_all >= a_all))
+    pt, pc = np.nonzero(used)   # pairs in (state, piece) order
+    a, b = a_all[pt, pc], b_all[pt, pc]
+    s0, x0, y0, k = seg[pc, 0], seg[pc, 2], seg[pc, 3], seg[pc, 5]
+    c = libm(math.cos, seg[:, 4])[pc]
+    sn = libm(math.sin, seg[:, 4])[pc]
+    xp, yp = x[pt], y[pt]
+    d_cand = np.full((pt.size, 3), np.nan)
+    d2 = np.full((pt.size, 3), np.inf)
     line = k == 0.0
-    # lines: the clamped foot of the perpendicular
-    foot = (x - x0) * c + (y - y0) * sn
-    foot = np.where(foot < a, a, np.where(foot > b, b, foot))
-    d2_line = (x - (x0 + foot * c)) ** 2 + (y - (y0 + foot * sn)) ** 2
-    # arcs: the window's ends and the point at the robot's angle about the centre
-    k_safe = np.where(line, 1.0, k)
-    r = 1.0 / np.abs(k_safe)
-    sg = np.where(k > 0.0, 1.0, -1.0)
-    cx, cy = x0 - sn / k_safe, y0 + c / k_safe
-    phi0 = np.arctan2(y0 - cy, x0 - cx)
-    phi = np.arctan2(y - cy, x - cx)
-    dphi = np.fmod(np.fmod(sg * (phi - phi0), TWO_PI) + TWO_PI, TWO_PI)
-    inner = dphi * r
-    n_pts, n_seg = foot.shape
-    cand_d = np.stack((np.broadcast_to(a, foot.shape), np.broadcast_to(b, foot.shape), inner),
-                      axis=2)
-    s_cand = s0[:, :, None] + cand_d
-    px, py, _, _ = segments_eval_many(geo, s_cand.reshape(-1))
-    d2_arc = ((x[:, :, None] - px.reshape(s_cand.shape)) ** 2
-              + (y[:, :, None] - py.reshape(s_cand.shape)) ** 2)
-    ok_inner = (a <= inner) & (inner <= b)
-    d2 = np.where(line[:, :, None], np.inf, d2_arc)
-    d2[:, :, 2] = np.where(ok_inner, d2[:, :, 2], np.inf)
-    d2[:, :, 0] = np.where(line, d2_line, d2[:, :, 0])
-    s_cand[:, :, 0] = np.where(line, s0 + foot, s_cand[:, :, 0])
-    d2 = np.where(used[:, :, None], d2, np.inf).reshape(n_pts, n_seg * 3)
-    best = np.argmin(d2, axis=1)
+    foot = (xp[line] - x0[line]) * c[line] + (yp[line] - y0[line]) * sn[line]
+    foot = np.where(foot < a[line], a[line], np.where(foot > b[line], b[line], foot))
+    d_cand[line, 0] = foot
+    d2[line, 0] = ((xp[line] - (x0[line] + foot * c[line])) ** 2
+                   + (yp[line] - (y0[line] + foot * sn[line])) ** 2)
+    arc = ~line
+    if np.any(arc):
+        ka = k[arc]
+        r = 1.0 / np.abs(ka)
+        sg = np.where(ka > 0.0, 1.0, -1.0)
+        cx, cy = x0[arc] - sn[arc] / ka, y0[arc] + c[arc] / ka
+        phi0 = libm(math.atan2, y0[arc] - cy, x0[arc] - cx)
+        phi = libm(math.atan2, yp[arc] - cy, xp[arc] - cx)
+        dphi = np.fmod(np.fmod(sg * (phi - phi0), TWO_PI) + TWO_PI, TWO_PI)
+        inner = dphi * r
+        inside = (a[arc] <= inner) & (inner <= b[arc])
+        cand = np.column_stack((a[arc], b[arc], np.where(inside, inner, a[arc])))
+        px, py, _, _ = segments_eval_many(geo, (s0[arc][:, None] + cand).reshape(-1))
+        dist = ((xp[arc][:, None] - px.reshape(cand.shape)) ** 2
+                + (yp[arc][:, None] - py.reshape(cand.shape)) ** 2)
+        dist[:, 2] = np.where(inside, dist[:, 2], np.inf)
+        d_cand[arc], d2[arc] = cand, dist
+    # per state: the first strict minimum over its pairs' candidates, in the loop's order
+    flat_d2 = np.full((n_pts, n_seg * 3), np.inf)
+    flat_s = np.full((n_pts, n_seg * 3), np.nan)
+    cols = pc[:, None] * 3 + np.arange(3)[None, :]
+    flat_d2[pt[:, None], cols] = d2
+    flat_s[pt[:, None], cols] = s0[:, None] + d_cand
+    best = np.argmin(flat_d2, axis=1)
     rows = np.arange(n_pts)
-    best_d2 = d2[rows, best]
-    best_s = np.where(np.isfinite(best_d2), s_cand.reshape(n_pts, -1)[rows, best], lo[:, 0])
+    best_d2 = flat_d2[rows, best]
+    best_s = np.where(np.isfinite(best_d2), flat_s[rows, best], lo)
     return best_s, best_d2
 
 

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from adp_tracker.core.angles import TWO_PI, wrap_angle, wrap_difference
 from adp_tracker.path.errors import PathError
-from adp_tracker.path.geometry import CurvaturePiece, Geometry, closest_many, eval_many
+from adp_tracker.path.geometry import CurvaturePiece, Geometry, closest_many, eval_many, libm
 from adp_tracker.path.profiles import TimeProfile
 
 __all__ = ['MAX_COORDINATE_M', 'WINDOW_AHEAD_M', 'WINDOW_BACK_M', 'Projection',
@@ -193,7 +193,7 @@ class ReferencePath:
         if found is None or point is None:
             return None
         px, py, th, k = point
-        c, sn = np.cos(th), np.sin(th)
+        c, sn = libm(math.cos, th), libm(math.sin, th)
         cross = -sn * (x - px) + c * (y - py)
         he = math.pi - np.fmod(np.fmod(math.pi - np.asarray(theta_rad, dtype=float) + th,
                                        TWO_PI) + TWO_PI, TWO_PI)
