@@ -237,6 +237,16 @@ def evaluate(scenario: Scenario, label: Mapping[str, Any] | None = None,
     return RunResult(dict(label or {}), metrics, lost, time.perf_counter() - t0, run)
 
 
+def write_figures(run: RunData, metrics: Mapping[str, Any], out_dir: str | Path) -> list[Path]:
+    """The analysis figures of a run (``analysis.plots.make_figures``) as PNGs in ``out_dir``.
+
+    Only on demand (``batch --figures``): matplotlib is imported here, not by a batch run.
+    """
+    from adp_tracker.analysis import plots  # noqa: PLC0415 (matplotlib only when plotting)
+
+    return plots.make_figures(run, run_errors(run), metrics, out_dir)
+
+
 def sweep(scenario: Scenario, axes: Mapping[str, Sequence[Any]],
           progress: Callable[[str], None] | None = None) -> list[RunResult]:
     """Every combination of ``axes`` (dotted key → values) applied to ``scenario``."""

@@ -13,20 +13,18 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
+from dataclasses import replace
 import json
 from pathlib import Path
 import sys
 import time
+from typing import TYPE_CHECKING
 
-from adp_tracker.runs import sweep as sweeps
-from adp_tracker.runs.batch import RunResult, stability_boundary, write_table
-from adp_tracker.runs.scenario import (
-    ScenarioError,
-    default_scenario_file,
-    load_scenario,
-    parse_set,
-)
-from adp_tracker.runs.scenario_keys import describe_keys
+if TYPE_CHECKING:
+    from adp_tracker.runs.batch import RunResult
+
+# the runs' modules (controllers, scipy; the sweep's pool) are imported by main() when it
+# runs something: --help and --list-keys start in a fraction of the time
 
 __all__ = ['build_parser', 'main']
 
@@ -64,15 +62,30 @@ def build_parser() -> argparse.ArgumentParser:
                              'paper_final): docs/reproduction.md')
     parser.add_argument('--out', default='runs/batch', help='output directory')
     parser.add_argument('--no-plots', action='store_true', help='skip the sweep plot')
+    parser.add_argument('--figures', action='store_true',
+                        help="each run's analysis figures (PNG) into OUT/figures (a sweep: "
+                             'OUT/figures/run_N, rendered by the worker); default none')
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """`ros2 run adp_tracker batch`: run a scenario or a sweep, write results and statistics."""
     args = build_parser().parse_args(argv)
+    from adp_tracker.runs.scenario import (  # noqa: PLC0415
+        ScenarioError,
+        default_scenario_file,
+        load_scenario,
+        parse_set,
+    )
+
     if args.list_keys:
+        from adp_tracker.runs.scenario_keys import describe_keys  # noqa: PLC0415
+
         print(describe_keys())
         return 0
+    from adp_tracker.runs import sweep as sweeps  # noqa: PLC0415
+    from adp_tracker.runs.batch import stability_boundary, write_table  # noqa: PLC0415
+
     try:
         files = args.scenario or [default_scenario_file()]
         scenario = load_scenario(files, parse_set(args.set))
@@ -111,6 +124,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f'result: {out}/boundary.json')
         return 0
     wall0 = time.perf_counter()
+    if args.figures:
+        figures = Path(args.out) / 'figures'
+        specs = [replace(spec, figures_dir=str(figures if len(specs) == 1
+                                               else figures / f'run_{spec.index + 1}'))
+                 for spec in specs]
     try:
         results = sweeps.run_specs(specs, jobs=args.jobs, executor=args.executor,
                                    progress=_progress_printer(say, len(specs) <= 50),
@@ -122,6 +140,8 @@ def main(argv: list[str] | None = None) -> int:
     print(md.read_text())
     print(f'results: {md.parent}/results.{{csv,json,md}} ({len(results)} runs, '
           f'{time.perf_counter() - wall0:.1f} s wall)')
+    if args.figures:
+        print(f'figures: {Path(args.out) / "figures"}')
     if axes:
         stats = sweeps.group_stats(results)
         stats_md = sweeps.write_stats(stats, args.out)

@@ -29,7 +29,7 @@ from typing import Any
 
 import yaml
 
-from adp_tracker.runs.batch import RunResult, evaluate, markdown_table
+from adp_tracker.runs.batch import RunResult, evaluate, markdown_table, write_figures
 from adp_tracker.runs.scenario import Scenario, ScenarioError, parse_set
 
 __all__ = ['SEED_KEY', 'SINGLE_THREAD_ENV', 'RunSpec', 'group_stats', 'parse_axis',
@@ -56,6 +56,8 @@ class RunSpec:
     index: int
     label: Mapping[str, Any]
     scenario: Scenario
+    #: render the run's figures into this directory (in the worker; '' = none)
+    figures_dir: str = ''
 
 
 def parse_axis(text: str) -> tuple[str, list[Any]]:
@@ -119,8 +121,11 @@ def sweep_specs(scenario: Scenario, axes: Mapping[str, Sequence[Any]]) -> list[R
 
 
 def _run_one(spec: RunSpec) -> RunResult:
-    """A worker's job: evaluate one spec; the RunData stays in the worker (large to send)."""
-    return replace(evaluate(spec.scenario, spec.label), run=None)
+    """A worker's job: evaluate one spec (and its figures); the RunData stays in the worker."""
+    result = evaluate(spec.scenario, spec.label)
+    if spec.figures_dir and result.run is not None:
+        write_figures(result.run, result.metrics, spec.figures_dir)
+    return replace(result, run=None)
 
 
 def run_specs(specs: Sequence[RunSpec], *, jobs: int = 1, executor: str = '',
