@@ -115,7 +115,7 @@ def main() -> int:
         walls: dict[str, list[float]] = {k: [] for k in trees}
         helps: dict[str, list[float]] = {k: [] for k in trees}
         rows: dict[str, list[dict[str, Any]]] = {}
-        for label, tree in trees.items():   # warm the file cache, not timed
+        for tree in trees.values():   # warm the file cache, not timed
             run_process(tree, args.scenario)
         for i in range(args.repeat):
             for label, tree in trees.items():
@@ -136,9 +136,10 @@ def main() -> int:
         ratio = statistics.median(walls['this']) / statistics.median(walls['other'])
         same = split['this']['metrics'] == split['other']['metrics']
         same_rows = rows['this'] == rows['other']
+        analysis = {label: split[label]['timing']['errors_s'] + split[label]['timing']['metrics_s']
+                    for label in trees}
         say(f'paired: this / other = {ratio:.3f} (target <= 0.8); analysis (run_errors + '
-            f'compute_metrics) {sum(split["other"]["timing"][k] for k in ("errors_s", "metrics_s")):.3f}'
-            f' -> {sum(split["this"]["timing"][k] for k in ("errors_s", "metrics_s")):.3f} s; '
+            f'compute_metrics) {analysis["other"]:.3f} -> {analysis["this"]:.3f} s; '
             f'metrics equal: {same}; results rows equal (wall_s aside): {same_rows}')
     if args.write_docs:
         machine = (f'{platform.machine()}, {os.cpu_count()} cores, Python '

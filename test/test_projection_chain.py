@@ -12,8 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from adp_tracker.analysis.metrics import NEAR_PATH_M
-from adp_tracker.analysis.track_errors import path_errors, path_errors_loop
+from adp_tracker.analysis.metrics import NEAR_PATH_M, run_errors
+from adp_tracker.analysis.track_errors import path_errors, path_errors_loop, reference_arrays
+from adp_tracker.core.interfaces import TRACKING_ERROR_LABELS
+from adp_tracker.core.rundata import RunData
 from adp_tracker.path import ReferencePath, path_from_arrays
 from adp_tracker.path.geometry import (
     Segment,
@@ -53,7 +55,7 @@ def robot_states(path: ReferencePath, seed: int, noise_m: float, n: int = 1500) 
 def compare(path: ReferencePath, t: np.ndarray, q: np.ndarray) -> None:
     refs = [path.sample(tk) if math.isfinite(q[i, 0]) else None for i, tk in enumerate(t)]
     loop = path_errors_loop(path, q, refs, NEAR_PATH_M)
-    fast = path_errors(path, q, refs, NEAR_PATH_M)
+    fast = path_errors(path, q, *reference_arrays(refs), NEAR_PATH_M)
     assert np.array_equal(np.isnan(loop), np.isnan(fast))
     assert np.nanmax(np.abs(loop - fast)) <= 1e-9
     assert np.isfinite(loop[:, 4]).sum() > 0.9 * len(t)
@@ -108,3 +110,25 @@ def test_vectorized_closest_and_eval_equal_the_scalar_ones():
                     zip(px, py, lo, hi, strict=True)])
     assert np.max(np.abs(s_fast - ref[:, 0])) <= 1e-9
     assert np.max(np.abs(d2_fast - ref[:, 1])) <= 1e-9
+
+
+def test_run_errors_equal_the_loop_with_path_samples(vineyard):
+    """run_errors (q_d from the vectorized geometry) = the old per-state loop, exactly."""
+    t, q = robot_states(vineyard, 11, 0.8)
+    q[50:60, :2] = np.nan
+    run = RunData(t_s=t, q=q, path=vineyard)
+    refs = [vineyard.sample(tk) if math.isfinite(q[i, 0]) else None for i, tk in enumerate(t)]
+    loop = path_errors_loop(vineyard, q, refs, NEAR_PATH_M)
+    fast = run_errors(run)
+    assert list(fast) == list(TRACKING_ERROR_LABELS)
+    got = np.column_stack([fast[name] for name in TRACKING_ERROR_LABELS])
+    assert np.array_equal(np.isnan(loop), np.isnan(got))
+    assert np.nanmax(np.abs(loop - got)) <= 1e-9
+
+
+def test_q_at_many_is_sample_s(vineyard, rebuilt):
+    for path in (vineyard, rebuilt):
+        s = np.linspace(-1.0, path.length_m + 1.0, 777)
+        many = path.q_at_many(s)
+        one = np.array([path.sample_s(v).q for v in s])
+        assert np.max(np.abs(many - one)) <= 1e-9

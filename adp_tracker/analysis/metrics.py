@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from adp_tracker.analysis.following import follows, reference_s, tracking_mode
+from adp_tracker.analysis.following import reference_s, tracking_mode
 from adp_tracker.analysis.smoothness import run_smoothness
 from adp_tracker.analysis.track_errors import path_errors
 from adp_tracker.core.interfaces import TRACKING_ERROR_LABELS
@@ -148,12 +148,13 @@ def run_errors(run: RunData) -> dict[str, np.ndarray]:
     if run.path is None or run.t_s.size == 0:
         return {}
     path = run.path
-    s_ref = reference_s(run) if follows(run) else None
+    # the reference point of each state: q_d(t) at the schedule's s (``path.sample``), or
+    # the recorded point of a path-following run (``path.sample_s``), clamped to the path
+    ref_s = np.clip(reference_s(run), 0.0, path.length_m)
     finite = np.isfinite(run.q[:, 0]) & np.isfinite(run.q[:, 1])
-    refs = [None if not finite[i] else (
-        path.sample(t) if s_ref is None else path.sample_s(s_ref[i]))
-        for i, t in enumerate(run.t_s.tolist())]
-    out = path_errors(path, run.q, refs, NEAR_PATH_M)
+    ref_s = np.where(finite, ref_s, np.nan)
+    ref_q = path.q_at_many(np.where(finite, ref_s, 0.0))
+    out = path_errors(path, run.q, ref_s, ref_q, NEAR_PATH_M)
     return {name: out[:, j] for j, name in enumerate(TRACKING_ERROR_LABELS)}
 
 

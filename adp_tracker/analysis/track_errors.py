@@ -22,7 +22,7 @@ from adp_tracker.core.angles import TWO_PI
 from adp_tracker.path import ReferencePath, ReferenceSample, tracking_errors
 from adp_tracker.path.reference import MAX_COORDINATE_M
 
-__all__ = ['MAX_PASSES', 'path_errors', 'path_errors_loop']
+__all__ = ['MAX_PASSES', 'path_errors', 'path_errors_loop', 'reference_arrays']
 
 #: fixed-point passes before the rest of the chain is projected one state at a time
 MAX_PASSES = 12
@@ -69,28 +69,45 @@ def _wrap_difference(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[
     return math.pi - np.fmod(np.fmod(math.pi - a + b, TWO_PI) + TWO_PI, TWO_PI)
 
 
-def path_errors(path: ReferencePath, q: NDArray[np.float64],
-                refs: list[ReferenceSample | None], rejoin_m: float) -> NDArray[np.float64]:
+def reference_arrays(refs: list[ReferenceSample | None]
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(N,) arc lengths and (N, 4) q_d of reference samples (NaN rows for None)."""
+    s = np.array([math.nan if r is None else r.s_m for r in refs])
+    q = np.array([np.full(4, np.nan) if r is None else r.q for r in refs]).reshape(-1, 4)
+    return s, q
+
+
+def path_errors(path: ReferencePath, q: NDArray[np.float64], ref_s: NDArray[np.float64],
+                ref_q: NDArray[np.float64], rejoin_m: float) -> NDArray[np.float64]:
     """(N, 7) errors in ``TRACKING_ERROR_LABELS`` order: :func:`path_errors_loop`'s numbers.
 
+    ``ref_s`` [m] and ``ref_q`` (N, 4) are each state's reference (NaN ``ref_s``: skipped).
     Vectorized where the path's geometry allows (line/arc paths), the loop otherwise.
     """
     q = np.asarray(q, dtype=float).reshape(-1, 4)
-    n = len(refs)
+    ref_s = np.asarray(ref_s, dtype=float).reshape(-1)
+    ref_q = np.asarray(ref_q, dtype=float).reshape(-1, 4)
+    n = ref_s.size
     finite = np.isfinite(q[:, 0]) & np.isfinite(q[:, 1])
     in_range = np.zeros(n, dtype=bool)
     in_range[finite] = ((np.abs(q[finite, 0]) <= MAX_COORDINATE_M)
                         & (np.abs(q[finite, 1]) <= MAX_COORDINATE_M))
-    has_ref = np.array([r is not None for r in refs], dtype=bool)
+    has_ref = ~np.isnan(ref_s)
     idx = np.flatnonzero(finite & has_ref & in_range)
-    if idx.size != np.count_nonzero(finite & has_ref):   # out-of-range positions: the loop
+
+    def loop() -> NDArray[np.float64]:
+        refs = [None if not has_ref[i] else ReferenceSample(
+            math.nan, float(ref_s[i]), ref_q[i], np.zeros(4), 0.0, 0.0) for i in range(n)]
         return path_errors_loop(path, q, refs, rejoin_m)
+
+    if idx.size != np.count_nonzero(finite & has_ref):   # out-of-range positions: the loop
+        return loop()
     out = np.full((n, 7), np.nan)
     if idx.size == 0:
         return out
     first = _first_projection(path, q[idx[0]], rejoin_m)
     xs, ys, ths = q[idx, 0], q[idx, 1], q[idx, 2]
-    ref_s = np.array([refs[i].s_m for i in idx])
+    ref_s = ref_s[idx]
     # state k's hint is state k-1's s: exact for k = 1, guessed (the reference's s) after
     hints = np.concatenate(([math.nan, first.s_m], ref_s[1:-1]))[:idx.size]
     result = None
@@ -99,7 +116,7 @@ def path_errors(path: ReferencePath, q: NDArray[np.float64],
         with np.errstate(invalid='ignore'):
             part = path.project_many(xs[start:], ys[start:], ths[start:], hints[start:])
         if part is None:
-            return path_errors_loop(path, q, refs, rejoin_m)
+            return loop()
         if result is None:
             result = [np.concatenate(([np.nan], col)) for col in part]
         else:
@@ -113,7 +130,7 @@ def path_errors(path: ReferencePath, q: NDArray[np.float64],
         hints[start:] = s[start - 1:-1]
     else:
         if idx.size > 1:
-            return path_errors_loop(path, q, refs, rejoin_m)
+            return loop()
     if result is None:   # a single state
         result = [np.array([v]) for v in (first.s_m, first.x_m, first.y_m, first.heading_rad,
                                            first.curvature_1_m, first.cross_track_m,
@@ -124,7 +141,7 @@ def path_errors(path: ReferencePath, q: NDArray[np.float64],
                                    first.heading_error_rad), strict=True):
             col[0] = v
     s, _, _, heading, _, cross, he = result
-    qd = np.array([refs[i].q for i in idx])
+    qd = ref_q[idx]
     with np.errstate(invalid='ignore'):
         he = np.where(np.isnan(he), _wrap_difference(ths, heading), he)
         out[idx] = np.column_stack((xs - qd[:, 0], ys - qd[:, 1],

@@ -169,6 +169,18 @@ class ReferencePath:
         he = math.nan if theta_rad is None else wrap_difference(theta_rad, th)
         return Projection(s, px, py, th, k, cross, he)
 
+    def q_at_many(self, s_m: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(N, 4) q_d = [x, y, θ, δ] at arc lengths ``s_m`` (clamped): ``sample_s(s).q`` each.
+
+        The same numbers as the scalar samples (the time profile is not needed for q).
+        """
+        s = np.clip(np.asarray(s_m, dtype=float).reshape(-1), 0.0, self.length_m)
+        point = eval_many(self._geo, s)
+        if point is None:
+            return np.array([self.sample_s(v).q for v in s.tolist()]).reshape(-1, 4)
+        x, y, th, k = point
+        return np.column_stack((x, y, th, libm(math.atan, self.wheelbase_m * k)))
+
     def project_many(self, x_m: NDArray[np.float64], y_m: NDArray[np.float64],
                      theta_rad: NDArray[np.float64], s_hint_m: NDArray[np.float64]
                      ) -> tuple[NDArray[np.float64], ...] | None:
