@@ -130,3 +130,31 @@ def test_results_rows_carry_the_slip_window_smoothness(tmp_path):
     assert 0.0 < row['jerk_robot_rms_m_s3'] < math.inf     # batch states are ground truth
     md = write_table([result], tmp_path).read_text()
     assert 'dv_step_p50_m_s' in md and 'steer_rate_tv_rad_s2' in md
+
+
+def test_cli_figures_only_on_demand(tmp_path):
+    """No figures by default; --figures renders each run's (a sweep: one folder per run)."""
+    plain, single, swept = tmp_path / 'plain', tmp_path / 'single', tmp_path / 'swept'
+    assert main(['--set', 'duration_s=4.0', '--out', str(plain), '--jobs', '1']) == 0
+    assert (plain / 'results.json').exists() and not (plain / 'figures').exists()
+    assert main(['--set', 'duration_s=4.0', '--out', str(single), '--jobs', '1',
+                 '--figures']) == 0
+    assert (single / 'figures' / 'fig4a_trajectory.png').exists()
+    assert main(['--set', 'duration_s=4.0', '--sweep', 'sim.slip_amplitude=0.1,0.2',
+                 '--out', str(swept), '--jobs', '1', '--figures', '--no-plots']) == 0
+    for n in (1, 2):
+        assert (swept / 'figures' / f'run_{n}' / 'fig5_path_errors.png').exists()
+
+
+def test_batch_cli_help_imports_no_controller_or_plotting():
+    """`batch --help` answers without importing the runs' modules (scipy) or matplotlib."""
+    import subprocess
+    import sys
+
+    code = ('import sys\nfrom adp_tracker.runs import batch_cli\n'
+            'try:\n    batch_cli.main(["--help"])\nexcept SystemExit:\n    pass\n'
+            'print(sorted(m for m in ("scipy", "matplotlib", "adp_tracker.controllers") '
+            'if m in sys.modules))')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True, cwd=Path(__file__).resolve().parents[1]).stdout
+    assert out.strip().splitlines()[-1] == '[]'
