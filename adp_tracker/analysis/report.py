@@ -222,8 +222,8 @@ def write_csv(metrics: Mapping[str, Any], path: Path) -> None:
 def analyze_run(run: RunData, out_dir: str | Path,
                 windows: Mapping[str, tuple[float, float]] | None = None, plots: bool = True,
                 compare: Sequence[tuple[str, RunData]] = (), quiet: bool = False,
-                label: str = 'this run', info: Mapping[str, Any] | None = None,
-                figure_pool: Any = None) -> dict[str, Any]:
+                label: str = 'this run', info: Mapping[str, Any] | None = None
+                ) -> dict[str, Any]:
     """Metrics (and figures) of ``run`` into ``out_dir``; returns the metrics dict.
 
     Writes ``metrics.json`` (NaN as null), ``metrics.csv``, ``metrics.md`` and, with
@@ -232,9 +232,7 @@ def analyze_run(run: RunData, out_dir: str | Path,
     table, those of ``windows`` and the command smoothness unless ``quiet``. The dict also
     holds ``warnings``, ``state`` (source, whether it is ground truth), ``notes``,
     ``path_versions`` (with each window's), ``figures`` (file names), ``timing_s`` (errors,
-    figures) and the items of ``info`` (e.g. ``run``). ``figure_pool``
-    (:func:`~adp_tracker.analysis.figure_worker.figure_worker`): the figures are rendered in
-    its worker process, this one does not import matplotlib.
+    figures) and the items of ``info`` (e.g. ``run``).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -250,17 +248,11 @@ def analyze_run(run: RunData, out_dir: str | Path,
     t_metrics = time.perf_counter()
     figures: list[Path] = []
     if plots:
+        from adp_tracker.analysis import plots as plotting
+
         others = [(label, other, path_errors(other)) for label, other in compare]
         overlay = [(label, run, errors), *others] if others else []
-        if figure_pool is not None:
-            from adp_tracker.analysis.figure_worker import submit_figures  # noqa: PLC0415
-
-            job = submit_figures(figure_pool, run, errors, metrics, out / 'figures', overlay)
-            figures = [Path(f) for f in job.result()]
-        else:
-            from adp_tracker.analysis import plots as plotting  # noqa: PLC0415
-
-            figures = plotting.make_figures(run, errors, metrics, out / 'figures', overlay)
+        figures = plotting.make_figures(run, errors, metrics, out / 'figures', overlay)
     t_plots = time.perf_counter()
     metrics['figures'] = [str(f.relative_to(out)) for f in figures]
     metrics['timing_s'] = {'metrics': t_metrics - t_start, 'figures': t_plots - t_metrics}

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-from contextlib import ExitStack
 from datetime import datetime
 import json
 import os
@@ -180,20 +179,13 @@ def run_ros(scenario: Scenario, bag_path: Path, real_time: bool = False,
     return counts
 
 
-#: set to 0, the demo renders its figures in its own process (to measure the worker's gain)
-FIGURE_WORKER_ENV = 'ADP_DEMO_FIGURE_WORKER'
-
-
 def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
              plots: bool = True, context: Any = None, progress: bool = True,
              domain_id: int | None = None, full_rate: bool = False) -> dict[str, Any]:
     """Run, record, analyse. Returns the metrics dict (also written to ``out_dir``).
 
-    ``full_rate``: every monitoring topic at every step, all recorded (a study's bag). The
-    figures are rendered by a worker process started with the ROS run, so its matplotlib
-    imports overlap the run (``ADP_DEMO_FIGURE_WORKER=0``: in this process).
+    ``full_rate``: every monitoring topic at every step, all recorded (a study's bag).
     """
-    from adp_tracker.analysis.figure_worker import figure_worker
     from adp_tracker.analysis.report import analyze_run
     from adp_tracker.bag import read_run
 
@@ -207,20 +199,15 @@ def run_demo(scenario: Scenario, out_dir: str | Path, real_time: bool = False,
         raise DemoError(f'--out {out}: cannot create the directory: {exc.strerror or exc}') \
             from None
     wall0 = time.perf_counter()
-    with ExitStack() as stack:
-        # the figures' worker starts now: its imports overlap the ROS run
-        in_worker = plots and os.environ.get(FIGURE_WORKER_ENV, '1') != '0'
-        pool = stack.enter_context(figure_worker()) if in_worker else None
-        counts = run_ros(scenario, bag, real_time=real_time, context=context,
-                         progress=progress, domain_id=domain_id,
-                         monitor_rate_hz=0.0 if full_rate else None,
-                         record_topics=('all',) if full_rate else None)
-        wall_run = time.perf_counter() - wall0
-        # one run by construction: a diverging robot's jumps are no restarts (split=False)
-        run = read_run(bag, wheelbase_m=scenario.vehicle['wheelbase_m'],
-                       speed_m_s=scenario.path['speed_m_s'], split=False)
-        metrics = analyze_run(run, out, windows=scenario.windows, plots=plots, quiet=True,
-                              label=scenario.name, figure_pool=pool)
+    counts = run_ros(scenario, bag, real_time=real_time, context=context, progress=progress,
+                     domain_id=domain_id, monitor_rate_hz=0.0 if full_rate else None,
+                     record_topics=('all',) if full_rate else None)
+    wall_run = time.perf_counter() - wall0
+    # one run by construction: a diverging robot's jumps are no restarts (split=False)
+    run = read_run(bag, wheelbase_m=scenario.vehicle['wheelbase_m'],
+                   speed_m_s=scenario.path['speed_m_s'], split=False)
+    metrics = analyze_run(run, out, windows=scenario.windows, plots=plots, quiet=True,
+                          label=scenario.name)
     wall = time.perf_counter() - wall0
     diverged = counts.pop('diverged_at_s', None)
     metrics['demo'] = {'scenario': scenario.source, 'wall_s_run': wall_run,
