@@ -43,6 +43,7 @@ MAX_EXCURSION_M = 0.06
 JOIN_HOLD_S = 2.0
 #: statuses a robot must never show once it tracks (what the other robot's clock caused)
 BAD_STATUSES = {'stale_odometry', 'blocked', 'odometry_jump'}
+DRIVING_STATUSES = {'tracking', 'saturated', 'clipped'}
 
 
 def _domain() -> int:
@@ -261,7 +262,10 @@ def _run_and_check(procs: Processes, probe: FleetProbe, timeout_s: float) -> Non
         assert rms_m <= MAX_DISTANCE_M and worst_m <= MAX_EXCURSION_M, \
             (robot, joined_s, rms_m, worst_m)
         statuses = probe.statuses[robot]
-        after = statuses[statuses.index('tracking'):] if 'tracking' in statuses else []
+        # from the first driving status on (the reported status is held 2 s and shows the
+        # most significant of them: a robot may report clipped or saturated, never tracking)
+        first = next((i for i, st in enumerate(statuses) if st in DRIVING_STATUSES), None)
+        after = [] if first is None else statuses[first:]
         assert after and not BAD_STATUSES & set(after), (robot, statuses)
         # the frames carry the prefix; the diagnostics the namespace
         assert probe.frames[robot] == {f'{robot}/odom'}

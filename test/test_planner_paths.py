@@ -283,8 +283,14 @@ def test_planner_path_at_30_s_is_driven_at_its_speed(ros_context, executor, pose
     assert math.sqrt(np.mean(dist ** 2)) <= 0.03 and dist.max() <= 0.12
     assert probe.status[n_status:].count('finished') == 1 and probe.status[-1] == 'finished'
     # joined without a jump: the speed command ramps at arrival_accel_m_s2 (0.25 m/s²)
-    speeds = np.array([c.linear.x for c in probe.cmd[n_cmd:n_cmd + 300]])
-    assert np.max(np.abs(np.diff(speeds))) <= 0.25 * 0.02 + 1e-9
+    # per the stamps the commands answer (a loaded machine's probe may miss one: the change
+    # over a gap is a rate over the gap, not a jump)
+    answered = {ns * 1e-9: c.linear.x for ns, c in zip(probe.stamps[n_cmd:n_cmd + 300],
+                                                     probe.cmd[n_cmd:n_cmd + 300])}
+    t_cmd = np.array(sorted(answered))
+    speeds = np.array([answered[tk] for tk in t_cmd])
+    assert t_cmd.size >= 200, t_cmd.size
+    assert np.max(np.abs(np.diff(speeds)) / np.diff(t_cmd)) <= 0.25 * (1.0 + 1e-6)
     # reported once on /diagnostics
     values = controller._diagnostics()[0].values
     assert values['paths_replans'] == 1 and values['paths_taken'] == 2
