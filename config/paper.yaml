@@ -41,6 +41,9 @@ scenario:
     noise_heading_rad: 0.0
   controller:
     controller: paper_adp
+    estimator:                   # perfect odometry: nothing to filter (paper_adp never does)
+      position_noise_m: 0.0
+      heading_noise_rad: 0.0
     critic:                      # Eq. 29 (Q = I and R = 0.01 I: paper_adp's defaults)
       gamma: 0.5
       eta: 100.0

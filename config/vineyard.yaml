@@ -23,6 +23,7 @@ scenario:
     steer_rate_max_rad_s: 1.0
     speed_min_m_s: 0.0
     speed_max_m_s: 1.0
+    accel_max_m_s2: 1.0        # a field robot's drive: the governor holds every command to it
   sim:
     physics_dt_s: 0.001
     initial_x_m: -0.8

@@ -102,7 +102,7 @@ SIM_PARAMETER_DEFAULTS: dict[str, float | int | str] = {
     'steer_rate_max_rad_s': 1.0,
     'speed_min_m_s': 0.0,
     'speed_max_m_s': 1.0,
-    'accel_max_m_s2': 50.0,
+    'accel_max_m_s2': 1.0,
     'slip_model': 'lateral',
     'slip_amplitude': 0.2,
     'slip_start_s': 20.0,

@@ -41,6 +41,8 @@ from adp_tracker.controllers.api import (
 )
 from adp_tracker.controllers.approach import Approach, ApproachSettings
 from adp_tracker.controllers.config import ControllerConfig
+from adp_tracker.controllers.slip_observer import SlipObserver
+from adp_tracker.controllers.state_estimator import EstimatorSettings, PoseEstimator
 from adp_tracker.path import tracking_errors
 from adp_tracker.path.feasible import feasible_path
 
@@ -61,6 +63,18 @@ def checked_state(q: FloatArray) -> FloatArray:
         if math.isfinite(x) and math.isfinite(y) and math.isfinite(th) and math.isfinite(de):
             return q
     raise ValueError(f'q: need 4 finite values [x, y, theta, delta], got {q!r}')
+
+
+def _pose_estimator(config: ControllerConfig) -> PoseEstimator | None:
+    """The estimator of ``config.estimator`` (None: disabled, or the literal paper_adp)."""
+    settings = getattr(config, 'estimator', None)
+    if (not isinstance(settings, EstimatorSettings) or not settings.enabled
+            or config.controller == 'paper_adp'):
+        return None
+    estimator = PoseEstimator(settings, config.model.wheelbase_m,
+                              slip_max_m_s=config.robust.slip_max_m_s,
+                              steer_max_rad=config.model.limits.steer_max_rad)
+    return None if estimator.passthrough else estimator
 
 
 def approach_settings(config: ControllerConfig) -> ApproachSettings:
@@ -127,6 +141,8 @@ class ControllerBase:
         self._cannot_move = config.model.limits.speed_max_m_s <= 0.0
         self._best_s = -math.inf       # end-of-path watch: furthest arc length, and when
         self._t_best_s = -math.inf
+        #: the odometry filtered for its noise (None: the measurement as it is)
+        self.estimator = _pose_estimator(config)
 
     # --- protocol ---------------------------------------------------------------------
     @property
@@ -163,6 +179,8 @@ class ControllerBase:
         self.n_saturated = 0
         self.n_steps = 0
         self.n_approach_steps = 0
+        if self.estimator is not None:
+            self.estimator.reset()
         self._reset_state()
 
     def _restart_progress(self) -> None:
@@ -177,7 +195,9 @@ class ControllerBase:
         """Freeze (False) or resume (True) online learning; a no-op without a critic."""
 
     def command_applied(self, speed_m_s: float, steer_rate_rad_s: float) -> None:
-        """The command actually sent when it is not the last output; a no-op here."""
+        """The command actually sent when it is not the last output (the estimator's)."""
+        if self.estimator is not None:
+            self.estimator.command_applied(speed_m_s, steer_rate_rad_s)
 
     @property
     def weights(self) -> FloatArray | None:
@@ -195,10 +215,14 @@ class ControllerBase:
         return ''
 
     def step(self, t_s: float, q: FloatArray, dt_s: float) -> ControlOutput:
-        """Command (v, δ̇) for state ``q`` = [x, y, θ, δ] at time ``t_s`` [s], period ``dt_s``."""
-        q = checked_state(q)
+        """Command (v, δ̇) for state ``q`` = [x, y, θ, δ] at time ``t_s`` [s], period ``dt_s``.
+
+        ``q`` is the odometry; the law sees it filtered by ``estimator`` (when there is one).
+        """
+        measured = checked_state(q)
         if not math.isfinite(t_s):
             raise ValueError(f't_s: must be finite, got {t_s!r}')
+        q = self._estimated(measured, dt_s)
         path = self._path
         if path is None:
             return ControlOutput(0.0, 0.0, STATUS_NO_PATH, np.full(7, np.nan),
@@ -230,7 +254,23 @@ class ControllerBase:
             status = STATUS_SATURATED if saturated else STATUS_TRACKING
         if self._watch.update(t_s, x, y, v) or self._cannot_move:
             status = STATUS_BLOCKED
+        if self.estimator is not None:   # until told otherwise, the output is applied
+            self.estimator.command_applied(v, rate)
         return ControlOutput(v, rate, status, errors, saturated, self.weights)
+
+    def _estimated(self, q: FloatArray, dt_s: float) -> FloatArray:
+        """``q`` filtered by the estimator (as it is without one).
+
+        The estimator predicts with the command applied since the last step: a controller's
+        slip observer holds it when the controller keeps one (it is told every command).
+        """
+        estimator = self.estimator
+        if estimator is None:
+            return q
+        observer = getattr(self, 'observer', None)
+        if isinstance(observer, SlipObserver):
+            estimator.command_applied(observer.last_speed_m_s, observer.last_steer_rate_rad_s)
+        return estimator.update(q, dt_s).copy()
 
     def _first_projection(self, path: ReferencePath, x: float, y: float, theta: float
                           ) -> Projection:

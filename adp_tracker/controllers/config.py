@@ -36,6 +36,7 @@ from adp_tracker.controllers.plugins import (
     settings_class,
 )
 from adp_tracker.controllers.slip_observer import OBSERVER_FRAMES
+from adp_tracker.controllers.state_estimator import EstimatorSettings
 from adp_tracker.core.settings import (
     SPEC_KEY,
     CheckedSection,
@@ -229,6 +230,7 @@ class ControllerConfig:
     mpc: MpcSettings = field(default_factory=MpcSettings)
     learning: LearningSettings = field(default_factory=LearningSettings)
     approach: ApproachSettings = field(default_factory=ApproachSettings)
+    estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
     #: a plugin's own settings (``plugin.*``: its ``Settings`` class; none for a built-in)
     plugin: PluginSettings = field(default_factory=PluginSettings)
 

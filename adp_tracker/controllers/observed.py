@@ -109,6 +109,7 @@ class ObservedController(ControllerBase):
 
     def command_applied(self, speed_m_s: float, steer_rate_rad_s: float) -> None:
         """Tell the observer the command actually sent (non-finite values are ignored)."""
+        super().command_applied(speed_m_s, steer_rate_rad_s)
         if self.observer is not None:
             self.observer.command_applied(speed_m_s, steer_rate_rad_s)
 

@@ -101,10 +101,10 @@ class ActuatorLimits:
 
 
 #: the default robot (config/vineyard.yaml): 0.8 m wheelbase, |δ| ≤ 0.6 rad, |δ̇| ≤ 1 rad/s,
-#: 0 ≤ v ≤ 1 m/s, and an acceleration limit its simulator (speed follows the command at once)
-#: never reaches at 50 Hz
+#: 0 ≤ v ≤ 1 m/s, and a field robot's drive: |v| grows by at most 1 m/s² (0.02 m/s per 20 ms
+#: step; 0 → 1 m/s in 1 s), which the governor enforces on every command
 DEFAULT_LIMITS = ActuatorLimits(steer_max_rad=0.6, steer_rate_max_rad_s=1.0,
-                                speed_min_m_s=0.0, speed_max_m_s=1.0, accel_max_m_s2=50.0)
+                                speed_min_m_s=0.0, speed_max_m_s=1.0, accel_max_m_s2=1.0)
 
 
 @dataclass(frozen=True)
