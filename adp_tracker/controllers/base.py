@@ -143,6 +143,7 @@ class ControllerBase:
         self._t_best_s = -math.inf
         #: the odometry filtered for its noise (None: the measurement as it is)
         self.estimator = _pose_estimator(config)
+        self._measured = np.zeros(4)    # this step's measurement, before the estimator
 
     # --- protocol ---------------------------------------------------------------------
     @property
@@ -222,6 +223,7 @@ class ControllerBase:
         measured = checked_state(q)
         if not math.isfinite(t_s):
             raise ValueError(f't_s: must be finite, got {t_s!r}')
+        self._measured = measured
         q = self._estimated(measured, dt_s)
         path = self._path
         if path is None:

@@ -126,8 +126,10 @@ class ObservedController(ControllerBase):
                                  self._turn_tan_max_1_m, self.observer)
 
     def _observe(self, q: FloatArray, dt_s: float) -> None:
+        # the observer is a filter of the odometry itself: it takes the measurement (on the
+        # estimator's pose its own lag would add to the estimator's)
         if self.observer is not None:
-            x, y, theta, delta = q.tolist()
+            x, y, theta, delta = self._measured.tolist()
             self.observer.update(x, y, theta, delta, dt_s)
 
     def _on_finished(self) -> None:
