@@ -79,6 +79,8 @@ class Case:
     name: str
     title: str
     overrides: dict[str, Any] = field(default_factory=dict)
+    #: the case's own scenario file in config/ instead of vineyard.yaml ('' = vineyard.yaml)
+    scenario_file: str = ''
 
 
 def speed_case(speed_m_s: float) -> Case:
@@ -111,6 +113,9 @@ def all_cases(quick: bool) -> list[Case]:
                       'from 20 s (vineyard.yaml otherwise)',
                       {'sim.slip_model': 'sideslip', 'sim.slip_amplitude': 0.2,
                        'sim.slip_ratio': 0.1}))
+    cases.append(Case('realistic', 'realistic.yaml: 0.8 m/s, lateral slip ramping 0 → 0.3 m/s '
+                      'over 10–110 s, 2 cm / 0.4° odometry noise, 0.1 s steering lag',
+                      scenario_file='realistic.yaml'))
     return cases
 
 
@@ -248,8 +253,9 @@ def main() -> int:
     results: dict[str, list[dict[str, Any]]] = {}
     text = []
     for case in all_cases(args.quick):
-        case_seeds = seeds if case.name == 'vineyard' else [0]
-        results[case.name] = run_case(base, case, case_seeds)
+        case_seeds = seeds if case.name in ('vineyard', 'realistic') else [0]
+        case_base = load_scenario([CONFIG / case.scenario_file]) if case.scenario_file else base
+        results[case.name] = run_case(case_base, case, case_seeds)
         text += [f'### {case.name}: {case.title}; noise seeds {case_seeds}\n',
                  table(results[case.name], KEYS), '',
                  f'{case.name}: command smoothness during slip\n',

@@ -1,5 +1,8 @@
-"""The pose estimator the laws see the odometry through, the drive's default limit, and the
-commands' smoothness on the default scenario (issue 23, item 2)."""
+"""The estimator, the drive's default limit, smooth commands (issue 23, item 2).
+
+The pose estimator the laws see the odometry through, the default 1 m/s² the governor
+enforces, and the commands' smoothness on the default scenario.
+"""
 
 from __future__ import annotations
 
