@@ -169,8 +169,9 @@ def test_an_odometry_jump_is_held_and_time_back_restarts():
 
 
 def test_the_governor_acts_in_the_loop_and_the_controller_hears_the_governed_command():
-    # a speed limit tighter than the controller's model: the governor clips
-    loop = _loop(limits=command_limits(speed_max_m_s=0.1))
+    # a speed limit tighter than the controller's model: the governor clips (an acceleration
+    # limit that lets the first step reach it)
+    loop = _loop(limits=command_limits(speed_max_m_s=0.1, accel_max_m_s2=50.0))
     loop.set_path(_path())
     step = loop.step_measured(0.0, np.array([0.05, 0.0, 1.5, 0.0]))
     assert step.status == STATUS_CLIPPED and step.speed_m_s == pytest.approx(0.1)

@@ -129,14 +129,16 @@ def test_odometry_jump_is_rejected_with_a_stop_then_tracking_resumes(ros_context
         return probe.cmd[start:]
 
     before = run(1.0, 0.0)
-    assert all(c.linear.x > 0.3 for c in before[5:])
+    # driving: from rest at the default drive's 1 m/s² (0.25 m/s after 0.25 s); the odometry
+    # here runs at 0.5 m/s whatever the command, which the slip observer reads as slip
+    assert all(c.linear.x > 0.25 for c in before[20:])
     during = run(2.0, 50.0)  # the odometry says +50 m for 2 s
     assert len(during) == 100
     assert all(c.linear.x == 0.0 and c.angular.z == 0.0 for c in during)
     assert spin_until(executor, lambda: probe.status[-1:] == ['odometry_jump'])
     assert controller.gate.n_rejected == 100
     after = run(1.0, 0.0)
-    assert all(c.linear.x > 0.3 for c in after[5:])
+    assert all(c.linear.x > 0.2 for c in after[20:])
     assert spin_until(executor, lambda: probe.status[-1:] in (['tracking'], ['saturated']))
 
 
@@ -174,7 +176,8 @@ def test_a_100k_pose_path_is_built_while_the_old_one_is_tracked(ros_context, exe
         answered_while_building += controller.path is old
     # the control loop answered odometry while the 100 000 poses were decoded and built
     assert answered_while_building >= 3
-    assert probe.cmd[-answered_while_building].linear.x > 0.3
+    # driving (from rest at the default drive's 1 m/s²: 0.02 m/s per step)
+    assert probe.cmd[-answered_while_building].linear.x > 0.0
     assert controller.path is not old and controller.path.length_m == pytest.approx(
         5000.0, rel=0.01)
 

@@ -184,8 +184,11 @@ def test_tight_turns_under_slip_are_tracked():
     run = run_scenario(sc)
     cross = run_errors(run)['cross_track']
     during = run.t_s >= 20.0
-    # the vineyard (140 s): 1.47-1.52 cm over seeds 0-4, was 6.8 cm (turn margin 0.85)
-    assert math.sqrt(np.mean(cross[during] ** 2)) <= 0.02
+    # the vineyard (140 s): 1.47-1.52 cm over seeds 0-4, was 6.8 cm (turn margin 0.85); with
+    # the default drive's 1 m/s² (issue 23) 2.10 cm on seed 0: the turn under slip needs the
+    # robot faster at the turn entry at once (docs/controller.md, "Commands a drive can
+    # follow")
+    assert math.sqrt(np.mean(cross[during] ** 2)) <= 0.0225
 
 
 # ------------------------------------------------------------------------ a true fault

@@ -32,8 +32,9 @@ GOLDEN = {
 @pytest.mark.parametrize('name', ['pure_pursuit', 'stanley'])
 def test_default_is_the_textbook_law_unchanged(name):
     path = vineyard_path(VineyardConfig(n_rows=2), 0.8)
+    # the law on the odometry as it is (the estimator, issue 23, filters it by default)
     for dotted in ({}, {'geometric.slip_compensation': 'none'}):
-        ctl = controller(name, **dotted)
+        ctl = controller(name, **dotted, **{'estimator.enabled': False})
         assert ctl.observer is None
         log = simulate(ctl, path, (0.0, 0.0, math.pi / 2, 0.0), 30.0, slip_m_s=0.2,
                        slip_from_s=5.0)
