@@ -58,8 +58,8 @@ VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
                      'controller.geometric.slip_compensation': _OBS}),
 )
 AMPLITUDES_M_S = (0.1, 0.3, 0.4, 0.45)
-KEYS = ['controller', 'ct_rmse_slip_cm', 'ct_max_slip_cm', 'at_rmse_slip_cm', 'int_v2_slip',
-        'int_steer_rate2_slip', 'lost', 'step_p50_us', 'step_p99_us']
+KEYS = ['controller', 'mode', 'ct_rmse_slip_cm', 'ct_max_slip_cm', 'at_rmse_slip_cm',
+        'int_v2_slip', 'int_steer_rate2_slip', 'lost', 'step_p50_us', 'step_p99_us']
 #: (column, metrics.json smoothness key) of each case's smoothness table (during slip)
 SMOOTH = (('dv_p50_m_s', 'dv_step_p50_m_s'), ('dv_p95_m_s', 'dv_step_p95_m_s'),
           ('v_rate_rms_m_s2', 'speed_rate_rms_m_s2'), ('v_rate_p95_m_s2', 'speed_rate_p95_m_s2'),
@@ -153,6 +153,14 @@ def step_costs_us(scenario: Scenario, result: RunResult) -> tuple[float, float]:
     return float(p50), float(p99)
 
 
+def tracking_mode(scenario: Scenario) -> str:
+    """The scenario's ``tracking_mode`` as the batch runner runs it (time or path).
+
+    ``auto`` is time: the published vineyard reference is stamped.
+    """
+    return 'path' if scenario.tracking_mode == 'path' else 'time'
+
+
 def run_case(base: Scenario, case: Case, seeds: list[int]) -> list[dict[str, Any]]:
     """One row per variant (mean over ``seeds``; ``lost`` counts the lost seeds)."""
     rows = []
@@ -164,7 +172,7 @@ def run_case(base: Scenario, case: Case, seeds: list[int]) -> list[dict[str, Any
             p50, p99 = step_costs_us(scenario, result)
             per_seed.append({**summary(result.metrics), 'lost': int(result.lost),
                              'step_p50_us': p50, 'step_p99_us': p99})
-        row: dict[str, Any] = {'controller': label,
+        row: dict[str, Any] = {'controller': label, 'mode': tracking_mode(scenario),
                                'lost': sum(r['lost'] for r in per_seed)}
         for key in per_seed[0]:
             if key != 'lost':
