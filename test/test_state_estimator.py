@@ -120,3 +120,16 @@ def test_commands_on_the_default_scenario_are_smooth(controller: str, dv_p50_max
     assert smooth['steer_rate_sign_changes_per_s'] < flips_max
     assert smooth['steer_rate_tv_rad_s2'] < tv_max
     assert slip['errors']['cross_track']['rmse'] < 0.05
+
+
+def test_the_realistic_case_file_is_the_issue_s_case() -> None:
+    sc = load_scenario([ROOT / 'config' / 'realistic.yaml'])
+    assert (sc.path['speed_m_s'], sc.path['turn_speed_m_s'], sc.duration_s) == (0.8, 0.8, 115.0)
+    assert (sc.sim['noise_position_m'], sc.sim['noise_heading_rad']) == (0.02, 0.00698)
+    assert sc.sim['steer_lag_s'] == 0.1
+    config = sc.controller_config()
+    # the controller is told the odometry's noise
+    assert config.estimator.position_noise_m == sc.sim['noise_position_m']
+    assert config.estimator.heading_noise_rad == sc.sim['noise_heading_rad']
+    slip = sc.sim_config().slip
+    assert slip.active(50.0) and not slip.active(5.0)
