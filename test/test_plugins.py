@@ -59,8 +59,12 @@ def test_a_plugin_runs_in_the_controller_node(executor, ros_context):
     from adp_tracker.ros.msgconv import yaw_to_quaternion
     from adp_tracker.ros.qos import LATCHED_QOS, RELIABLE_QOS
 
+    # a drive that follows a speed jump (the default one ramps at 1 m/s²): the law's first
+    # command is published as it is
     node = ControllerNode(context=ros_context, parameter_overrides=[
-        Parameter('controller', value=PLUGIN), Parameter('control_trigger', value='odometry')])
+        Parameter('controller', value=PLUGIN), Parameter('control_trigger', value='odometry'),
+        Parameter('robot.accel_max_m_s2', value=50.0),
+        Parameter('model.limits.accel_max_m_s2', value=50.0)])
     executor.add_node(node)
     assert type(node.controller).__name__ == 'HeadingPursuit'
     probe = __import__('rclpy').create_node('probe', context=ros_context)

@@ -24,7 +24,10 @@ from sim_node.sim import PARAMS, SimNode
 
 TF2 = optional_import('tf2_msgs.msg')
 
-PERFECT = [Parameter('noise_position_m', value=0.0), Parameter('noise_heading_rad', value=0.0)]
+#: perfect odometry, and a drive that follows a speed step at once (the default one ramps at
+#: 1 m/s²): these tests check the node's plumbing with command steps
+PERFECT = [Parameter('noise_position_m', value=0.0), Parameter('noise_heading_rad', value=0.0),
+           Parameter('accel_max_m_s2', value=50.0)]
 
 
 def make_sim(ros_context, executor, **params):
