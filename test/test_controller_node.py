@@ -182,9 +182,10 @@ def test_stale_odometry_commands_zero_with_a_warning(ros_context, executor):
     odom.header.stamp = stamp
     odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = yaw_to_quaternion(math.pi / 2)[2:]
     odom_pub.publish(odom)
-    # fresh odometry: the controller tracks (the robot sits at the path start, 0.5 m/s ahead)
+    # fresh odometry: the controller tracks (the robot sits at the path start, 0.5 m/s ahead;
+    # from rest the default drive's 1 m/s² ramps the speed: 'clipped')
     assert spin_until(executor, lambda: any(c.linear.x > 0.0 for c in probe.cmd)
-                      and probe.status[-1:] in (['tracking'], ['saturated']), 5.0)
+                      and probe.status[-1:] in (['tracking'], ['saturated'], ['clipped']), 5.0)
     # then nothing more arrives: after 0.2 s of node-clock time the command is zero
     assert spin_until(executor, lambda: probe.status[-1:] == ['stale_odometry'], 5.0)
     n = len(probe.cmd)

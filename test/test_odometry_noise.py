@@ -122,8 +122,10 @@ def test_bad_noise_configuration_is_refused(kwargs, match):
 
 
 def test_simulator_drift_from_parameters():
+    # a drive that follows the speed step at once (the default one ramps at 1 m/s²)
     values = dict(SIM_PARAMETER_DEFAULTS, noise_model='drift', slip_model='none',
-                  initial_x_m=0.0, initial_y_m=0.0, initial_heading_rad=0.0, noise_seed=3)
+                  initial_x_m=0.0, initial_y_m=0.0, initial_heading_rad=0.0, noise_seed=3,
+                  accel_max_m_s2=50.0)
     cfg = sim_config_from_params(values)
     assert cfg.noise_model == 'drift'
     assert cfg.odometry_noise.position_sigma == SIM_PARAMETER_DEFAULTS[
