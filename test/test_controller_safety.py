@@ -140,7 +140,9 @@ def test_odometry_jump_is_rejected_with_a_stop_then_tracking_resumes(ros_context
     assert controller.gate.n_rejected == 100
     after = run(1.0, 0.0)
     assert all(c.linear.x > 0.2 for c in after[20:])
-    assert spin_until(executor, lambda: probe.status[-1:] in (['tracking'], ['saturated']))
+    # driving again (the restart from the stop ramps at 1 m/s²: clipped, held 2 s)
+    assert spin_until(executor, lambda: probe.status[-1:] in (['tracking'], ['saturated'],
+                                                             ['clipped']))
 
 
 def big_path_msg(n_poses, t0_s):

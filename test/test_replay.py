@@ -74,7 +74,9 @@ def test_other_controllers_and_settings_command_otherwise(recorded: Path, scenar
         other = replay.replay_run(run, ControllerConfig.from_mapping({**base, **change}))
         m = other.summary()
         assert m['n_compared'] == 1501
-        assert m['steer_rate_rad_s']['rmse'] > 1e-3, change   # it really is another law
+        # it really is another law (the same one replays to 1e-9; the estimator's smooth
+        # commands make a critic.xi change show as 0.7 mrad/s)
+        assert m['steer_rate_rad_s']['rmse'] > 1e-4, change
         assert np.all(np.isfinite(other.commanded))
 
 
