@@ -95,8 +95,11 @@ def test_the_paper_scenario_gives_the_same_states_in_the_demo_and_in_batch(
 
 def test_a_path_following_demo_is_analysed_against_the_point_the_controller_tracked(
         ros_context, tmp_path):
-    """tracking_mode path: the bag's tracking_error carries reference_s_m (at monitor_rate_hz);
-    its along-track error equals the batch run's, which records the point at every step."""
+    """A path-following demo's bag is measured against the point the controller tracked.
+
+    tracking_error carries reference_s_m (at monitor_rate_hz); the along-track error equals
+    the batch run's, which records the point at every step.
+    """
     scenario = build_scenario({**SHORT, 'tracking_mode': 'path'})
     metrics = run_demo(scenario, tmp_path / 'out', plots=False, context=ros_context,
                        progress=False)

@@ -285,8 +285,8 @@ def test_planner_path_at_30_s_is_driven_at_its_speed(ros_context, executor, pose
     # joined without a jump: the speed command ramps at arrival_accel_m_s2 (0.25 m/s²)
     # per the stamps the commands answer (a loaded machine's probe may miss one: the change
     # over a gap is a rate over the gap, not a jump)
-    answered = {ns * 1e-9: c.linear.x for ns, c in zip(probe.stamps[n_cmd:n_cmd + 300],
-                                                     probe.cmd[n_cmd:n_cmd + 300])}
+    window = zip(probe.stamps[n_cmd:n_cmd + 300], probe.cmd[n_cmd:n_cmd + 300], strict=True)
+    answered = {ns * 1e-9: c.linear.x for ns, c in window}
     t_cmd = np.array(sorted(answered))
     speeds = np.array([answered[tk] for tk in t_cmd])
     assert t_cmd.size >= 200, t_cmd.size

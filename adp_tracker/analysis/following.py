@@ -32,8 +32,8 @@ def reference_s(run: RunData, t_s: np.ndarray | None = None) -> np.ndarray:
 
     The recorded reference (path following) interpolated linearly between its samples (at
     the samples themselves, a batch run's every step, exactly the recorded point), held
-    after the last, clamped to [0, path length]; before the first step, and for runs without the record, the path's
-    clock schedule (``path.schedule_s``). NaN without a path.
+    after the last, clamped to [0, path length]; before the first step, and for runs
+    without the record, the path's clock schedule (``path.schedule_s``). NaN without a path.
     """
     t = run.t_s if t_s is None else np.asarray(t_s, dtype=float).reshape(-1)
     path = run.path
