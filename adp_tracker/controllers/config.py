@@ -37,6 +37,7 @@ from adp_tracker.controllers.plugins import (
 )
 from adp_tracker.controllers.preview import PreviewSettings
 from adp_tracker.controllers.slip_observer import OBSERVER_FRAMES
+from adp_tracker.controllers.state_estimator import EstimatorSettings
 from adp_tracker.core.settings import (
     SPEC_KEY,
     CheckedSection,
@@ -231,6 +232,7 @@ class ControllerConfig:
     learning: LearningSettings = field(default_factory=LearningSettings)
     preview: PreviewSettings = field(default_factory=PreviewSettings)
     approach: ApproachSettings = field(default_factory=ApproachSettings)
+    estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
     #: a plugin's own settings (``plugin.*``: its ``Settings`` class; none for a built-in)
     plugin: PluginSettings = field(default_factory=PluginSettings)
 
