@@ -29,6 +29,7 @@ SCRIPTS = {  # block name -> command (relative to the repo)
     'compare': ['bench/compare_controllers.py', '--write-docs'],  # → docs/comparison.md
     'sweep': ['bench/bench_sweep.py'],
     'analyze': ['bench/bench_analyze.py'],
+    'batch_process': ['bench/bench_batch.py', '--repeat', '5'],
     'envelope': ['bench/envelope.py'],
     'large_path': ['bench/bench_large_path.py'],
     'learning': ['bench/learning_suite.py'],
