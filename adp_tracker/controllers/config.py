@@ -28,6 +28,7 @@ from adp_tracker.controllers.baseline_settings import (
 )
 from adp_tracker.controllers.critic import BOUND_MODES, NORMALIZATIONS
 from adp_tracker.controllers.learning import LearningSettings
+from adp_tracker.controllers.learning_guard import LearningGuardSettings
 from adp_tracker.controllers.plugins import (
     PLUGIN_PATTERN,
     PluginSettings,
@@ -53,7 +54,7 @@ from adp_tracker.core.settings import (
 )
 from adp_tracker.core.vehicle import VehicleConfig
 
-__all__ = ['ADP_CONTROLLERS', 'CONTROLLERS', 'FILTER_INITS', 'PARAMETER_SPECS',
+__all__ = ['ADP_CONTROLLERS', 'CONTROLLERS', 'FILTER_INITS', 'PARAMETER_SPECS', 'WARM_STARTS',
            'POLICY_INPUT_MATRICES', 'SETTING_DEFAULTS', 'SLIP_COMPENSATIONS', 'ControllerConfig',
            'CriticSettings', 'FinishSettings', 'GeometricSettings', 'LqrISettings',
            'MpcSettings', 'PaperSettings', 'ParameterSpec', 'ParameterValue', 'PluginSettings',
@@ -64,6 +65,10 @@ CONTROLLERS = ('robust_adp', 'paper_adp', 'frozen_adp', 'pure_pursuit', 'stanley
                'lqr_i', 'rpp')
 ADP_CONTROLLERS = ('robust_adp', 'paper_adp', 'frozen_adp')
 FILTER_INITS = ('default', 'paper', 'zero')
+#: robust_adp's critic warm starts (docs/controller.md, "Learning guard"): the Riccati solution,
+#: it scaled by critic.warm_start_scale, the Riccati solution of a wrong model (design speed
+#: and wheelbase critic.warm_start_*), all zero, the identity (diagonal weights 1)
+WARM_STARTS = ('riccati', 'scaled', 'wrong_model', 'zero', 'identity')
 POLICY_INPUT_MATRICES = ('crab', 'exact')
 
 #: a setting as a ROS parameter value (lists of numbers instead of tuples)
@@ -113,11 +118,26 @@ class CriticSettings(CheckedSection):
                                  choices=NORMALIZATIONS)
     normalization_floor_m: float = setting(0.01, 'floor of the error normalization', 'm',
                                            min_value=0.0, min_exclusive=True)
+    warm_start: str = setting(
+        'riccati', 'robust: the critic warm start when w0 is [] (riccati, scaled = riccati x '
+        'warm_start_scale, wrong_model = riccati of warm_start_design_speed_m_s and '
+        'warm_start_wheelbase_m, zero, identity)', choices=WARM_STARTS)
+    warm_start_scale: float = setting(1.0, 'robust: factor of the scaled warm start', '-',
+                                      min_value=0.0, min_exclusive=True, finite=True)
+    warm_start_design_speed_m_s: float = setting(
+        1.0, 'robust: design speed of the wrong_model warm start', 'm/s', min_value=0.0,
+        min_exclusive=True, finite=True)
+    warm_start_wheelbase_m: float = setting(
+        1.2, 'robust: wheelbase of the wrong_model warm start', 'm', min_value=0.0,
+        min_exclusive=True, finite=True)
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.w0 and np.linalg.norm(self.w0) > self.weight_norm_max:
             raise ValueError('w0: norm is above weight_norm_max')
+        if self.w0 and self.warm_start != 'riccati':
+            raise ValueError(f'warm_start: {self.warm_start!r} and an explicit w0 both name '
+                             'the warm start; give one')
 
 
 @dataclass(frozen=True)
@@ -229,6 +249,7 @@ class ControllerConfig:
     lqr_i: LqrISettings = field(default_factory=LqrISettings)
     mpc: MpcSettings = field(default_factory=MpcSettings)
     learning: LearningSettings = field(default_factory=LearningSettings)
+    learning_guard: LearningGuardSettings = field(default_factory=LearningGuardSettings)
     preview: PreviewSettings = field(default_factory=PreviewSettings)
     approach: ApproachSettings = field(default_factory=ApproachSettings)
     #: a plugin's own settings (``plugin.*``: its ``Settings`` class; none for a built-in)

@@ -35,17 +35,21 @@ import numpy as np
 
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.critic import Critic
+from adp_tracker.controllers.learning_guard import GUARD_LABELS
 from adp_tracker.core.settings import CheckedSection, setting
 
-__all__ = ['CONVERGENCE_LABELS', 'LEARNING_MODES', 'LearningSettings', 'MeasuredLearner',
-           'convergence_summary', 'learning_settings']
+__all__ = ['CONVERGENCE_LABELS', 'LEARNER_LABELS', 'LEARNING_MODES', 'LearningSettings',
+           'MeasuredLearner', 'convergence_summary', 'learning_settings']
 
 #: 'measured': the residual from the observed error increment; 'model': the paper's law with
 #: the nominal model's ė (the formulation before issue 10)
 LEARNING_MODES = ('measured', 'model')
-#: labels of :meth:`MeasuredLearner.convergence` (the ``critic_convergence`` topic)
-CONVERGENCE_LABELS = ('dw_norm_window', 'dw_rel_window', 'residual_rms', 'n_accepted',
-                      'n_rejected', 'n_resets', 'n_breaks')
+#: labels of :meth:`MeasuredLearner.convergence`
+LEARNER_LABELS = ('dw_norm_window', 'dw_rel_window', 'residual_rms', 'n_accepted',
+                  'n_rejected', 'n_resets', 'n_breaks')
+#: labels of ``robust_adp``'s convergence (the ``critic_convergence`` topic): the learner's
+#: and the learning guard's (:mod:`~adp_tracker.controllers.learning_guard`)
+CONVERGENCE_LABELS = LEARNER_LABELS + GUARD_LABELS
 _DT_TOLERANCE = 0.01      # a control period this much (relative) off the window's restarts it
 _SNAPSHOT_S = 0.5         # weights are recorded this often for ‖ΔW‖ over the window [s]
 
@@ -273,7 +277,7 @@ class MeasuredLearner:
             self._next_snapshot_s += _SNAPSHOT_S
 
     def convergence(self) -> tuple[tuple[str, ...], tuple[float, ...]]:
-        """(labels, values) of :data:`CONVERGENCE_LABELS`.
+        """(labels, values) of :data:`LEARNER_LABELS`.
 
         ‖ΔW‖ over the convergence window, the same relative to ‖Ŵ₀‖, the residual RMS
         (normalized units), updates accepted, rejected (positive-definite guard), weight
@@ -282,7 +286,7 @@ class MeasuredLearner:
         dw = (float(np.linalg.norm(self._snapshots[-1] - self._snapshots[0]))
               if self._snapshots else 0.0)
         w0 = float(np.linalg.norm(self.critic.warm_start))
-        return CONVERGENCE_LABELS, (
+        return LEARNER_LABELS, (
             dw, dw / w0 if w0 > 0.0 else math.nan, math.sqrt(self._res_sq),
             float(self.n_accepted), float(self.critic.n_rejected),
             float(self.critic.n_resets), float(self.n_breaks))

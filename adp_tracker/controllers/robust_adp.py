@@ -17,7 +17,6 @@ import math
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
-import scipy.linalg
 
 from adp_tracker.controllers.adp_base import (
     N_ERRORS,
@@ -27,12 +26,13 @@ from adp_tracker.controllers.adp_base import (
 )
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.config import ControllerConfig
-from adp_tracker.controllers.critic import Critic, weights_from_quadratic_form
+from adp_tracker.controllers.critic import Critic
 from adp_tracker.controllers.learning import (
     CONVERGENCE_LABELS,
     MeasuredLearner,
     learning_settings,
 )
+from adp_tracker.controllers.learning_guard import LearningGuard, guard_settings
 from adp_tracker.controllers.preview import (
     PathPreview,
     linearized_error_model,
@@ -44,6 +44,7 @@ from adp_tracker.controllers.turn_margin import (
     speed_floor_m_s,
     turn_tan_max_1_m,
 )
+from adp_tracker.controllers.warm_start import riccati_weights, warm_start_weights
 from adp_tracker.core.angles import wrap_angle
 
 if TYPE_CHECKING:
@@ -69,13 +70,9 @@ def riccati_warm_start(config: ControllerConfig) -> FloatArray:
     Straight path at ``robust.design_speed_m_s``: ė_s = u₁, ė_c = v·e_ψ, ė_ψ = v/L·e_δ,
     ė_δ = u₂. Discount γ enters as A − γ/2·I; P maps to W by W_ii = P_ii, W_ij = 2P_ij.
     """
-    a_mat, b_mat = linearized_error_model(config.robust.design_speed_m_s,
-                                          config.model.wheelbase_m)
-    q = np.diag(config.critic.q_diag or ROBUST_Q_DIAG)
-    r = np.diag(config.critic.r_diag or ROBUST_R_DIAG)
-    shifted = a_mat - 0.5 * config.critic.gamma * np.eye(N_ERRORS)
-    p = np.asarray(scipy.linalg.solve_continuous_are(shifted, b_mat, q, r), dtype=float)
-    return weights_from_quadratic_form(0.5 * (p + p.T))
+    return riccati_weights(config.robust.design_speed_m_s, config.model.wheelbase_m,
+                           config.critic.q_diag or ROBUST_Q_DIAG,
+                           config.critic.r_diag or ROBUST_R_DIAG, config.critic.gamma)
 
 
 class RobustAdpController(AdpController):
@@ -91,7 +88,7 @@ class RobustAdpController(AdpController):
         config = config or ControllerConfig()
         settings = config.critic
         e0, o0 = initial_filters(settings.filter_init, paper_by_default=False)
-        w0 = np.array(settings.w0) if settings.w0 else riccati_warm_start(config)
+        w0 = warm_start_weights(config, ROBUST_Q_DIAG, ROBUST_R_DIAG)
         critic = Critic(critic_config(settings, ROBUST_Q_DIAG, ROBUST_R_DIAG,
                                       require_positive_definite=settings.require_positive_definite),
                         w0, e0, o0)
@@ -100,6 +97,8 @@ class RobustAdpController(AdpController):
         #: the measured-residual law (learning.mode = 'measured'); None: the model's ė
         self.learner = (MeasuredLearner(learning, critic) if learning.mode == 'measured'
                         else None)
+        #: judges the learned weights against the warm start (docs/controller.md)
+        self.guard = LearningGuard(guard_settings(config), critic)
         model, robust = config.model, config.robust
         self._limits = model.limits
         self._wheelbase_m = model.wheelbase_m
@@ -159,6 +158,7 @@ class RobustAdpController(AdpController):
     def _reset_state(self) -> None:
         super()._reset_state()
         self.observer.reset()
+        self.guard.reset()
         self._du_preview.fill(0.0)
         self._crab_rad = math.nan
         self._crab_rate_rad_s = 0.0
@@ -198,6 +198,8 @@ class RobustAdpController(AdpController):
                 and self._error_within_adaptation_set()):
             self._learn(v - v_ff, rate - rate_ff, v + d_fwd, d_left, cos_psi, sin_psi, denom,
                         tan_delta, kappa, ref.speed_m_s, dt_s)
+        else:
+            self.guard.interrupt()
         return v, rate, saturated
 
     def _feed_forward(self, ref: ReferenceSample, kappa: float, d_fwd: float, d_left: float,
@@ -328,13 +330,20 @@ class RobustAdpController(AdpController):
         ahead is as here (the observed increment holds the anticipation's effect).
         ``vx`` is the forward speed over ground (command + forward slip) [m/s].
         """
+        guard = self.guard
         if self.preview.path_active and self.learner is not None:
             self.learner.interrupt()
+            guard.interrupt()
             return
         du_rate -= self._du_preview.item(1)
         u = self._u
         u[0] = du_speed
         u[1] = du_rate
+        guard.sample(self._e, u, dt_s)
+        if not guard.allows:
+            if self.learner is not None:
+                self.learner.interrupt()
+            return
         if self.learner is not None:
             self.learner.sample(self._e, u, dt_s, self.n_steps, kappa)
             return
@@ -350,11 +359,14 @@ class RobustAdpController(AdpController):
     def convergence(self) -> tuple[tuple[str, ...], tuple[float, ...]]:
         """(labels, values) of the learning's convergence (``critic_convergence`` topic).
 
-        See :meth:`MeasuredLearner.convergence`; with learning.mode 'model' only the
-        counters are meaningful (the rest nan).
+        See :meth:`MeasuredLearner.convergence` (with learning.mode 'model' only its counters
+        are meaningful, the rest nan), then the learning guard's
+        (:meth:`LearningGuard.convergence`).
         """
         if self.learner is not None:
-            return self.learner.convergence()
-        nan = float('nan')
-        return CONVERGENCE_LABELS, (nan, nan, nan, nan, float(self.critic.n_rejected),
-                                    float(self.critic.n_resets), nan)
+            values = self.learner.convergence()[1]
+        else:
+            nan = float('nan')
+            values = (nan, nan, nan, nan, float(self.critic.n_rejected),
+                      float(self.critic.n_resets), nan)
+        return CONVERGENCE_LABELS, values + self.guard.convergence()
