@@ -65,9 +65,12 @@ def main() -> None:
     parser.add_argument('--guard', choices=('on', 'off'), default='on')
     parser.add_argument('--mode', choices=('model', 'measured'), default='model')
     parser.add_argument('--part', choices=('1', '2', 'both'), default='both')
+    parser.add_argument('--criterion', choices=('residual', 'cost'), default='residual',
+                        help="the learning guard's verdict (learning_guard.criterion)")
     args = parser.parse_args()
     common = {'controller.learning.mode': args.mode,
               'controller.learning_guard.enabled': args.guard == 'on',
+              'controller.learning_guard.criterion': args.criterion,
               'analysis.windows.late': list(LATE_WINDOW_S)}
     base = load_scenario([ROOT / 'config' / 'vineyard.yaml'], common)
     w0 = [float(w) for w in riccati_warm_start(base.controller_config())]
@@ -98,7 +101,8 @@ def main() -> None:
     for label, entry in results:
         key = (str(label['group']), str(label['case']), str(label['controller']))
         table.setdefault(key, []).append(entry)
-    print(f'{len(results)} runs ({args.seeds} seeds each, guard {args.guard}, law {args.mode}) '
+    print(f'{len(results)} runs ({args.seeds} seeds each, guard {args.guard} '
+          f'{args.criterion}, law {args.mode}) '
           f'in {time.perf_counter() - t0:.0f} s')
 
     def mean(key: tuple[str, str, str], field: str) -> float:
@@ -128,7 +132,8 @@ def main() -> None:
         for name in part2:
             r_l = mean(('start', name, 'robust_adp'), 'late')
             r_f = mean(('start', name, 'frozen_adp'), 'late')
-            print(f'| {name} | {100 * r_l:.2f} | {100 * r_f:.2f} | {100 * (r_l - ref) / ref:+.0f} % |')
+            print(f'| {name} | {100 * r_l:.2f} | {100 * r_f:.2f} | '
+                  f'{100 * (r_l - ref) / ref:+.0f} % |')
 
 
 if __name__ == '__main__':

@@ -17,7 +17,7 @@ from adp_tracker.controllers.critic import (
     weights_from_quadratic_form,
 )
 from adp_tracker.controllers.learning import (
-    CONVERGENCE_LABELS,
+    LEARNER_LABELS,
     LearningSettings,
     MeasuredLearner,
     convergence_summary,
@@ -138,7 +138,7 @@ def test_guards_hold_against_a_nonsense_target():
     p = quadratic_form_from_weights(w, 2)
     assert np.all(np.linalg.eigvalsh(p) > 0.0)
     _, values = learner.convergence()
-    assert values[CONVERGENCE_LABELS.index('n_resets')] >= 1 or learner.critic.n_rejected >= 0
+    assert values[LEARNER_LABELS.index('n_resets')] >= 1 or learner.critic.n_rejected >= 0
     assert np.linalg.norm(w) <= learner.critic.config.weight_norm_max
 
 
@@ -147,7 +147,7 @@ def test_convergence_figures_and_summary():
     learner = MeasuredLearner(LearningSettings(window_s=0.1, smoothing_s=0.0,
                                                min_error_m=0.0), _critic(w0))
     labels, values = learner.convergence()
-    assert labels == CONVERGENCE_LABELS and len(values) == len(labels)
+    assert labels == LEARNER_LABELS and len(values) == len(labels)
     assert values[0] == 0.0
     rng = np.random.default_rng(1)
     for step in range(1000):

@@ -35,11 +35,13 @@ from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.critic import Critic
 from adp_tracker.core.settings import CheckedSection, setting
 
-__all__ = ['GUARD_LABELS', 'LearningGuard', 'LearningGuardSettings', 'guard_settings']
+__all__ = ['CRITERIA', 'GUARD_LABELS', 'LearningGuard', 'LearningGuardSettings', 'guard_settings']
 
 #: labels the guard adds to the ``critic_convergence`` topic
 GUARD_LABELS = ('guard_verified', 'guard_reverts', 'guard_unverified', 'guard_holding',
-                'guard_residual_ratio')
+                'guard_ratio')
+#: 'cost': realized Q/R cost, learned vs checkpoint windows; 'residual': measured Bellman residual
+CRITERIA = ('cost', 'residual')
 _DT_TOLERANCE = 0.01      # a period this much (relative) off the interval's restarts it
 
 
@@ -47,15 +49,19 @@ _DT_TOLERANCE = 0.01      # a period this much (relative) off the interval's res
 class LearningGuardSettings(CheckedSection):
     """The learning guard of ``robust_adp`` (``learning_guard.*``; docs/controller.md)."""
 
-    enabled: bool = setting(True, 'judge learned weights against the warm start on the '
-                            'measured Bellman residual; hold or revert learning that is worse')
+    enabled: bool = setting(True, 'judge learned weights against the warm start on what '
+                            'happened; hold or revert learning that is worse')
+    criterion: str = setting(
+        'residual', 'the verdict: realized stage cost of a learning window against the next '
+        'window on the checkpoint (cost) or the measured Bellman residual (residual)',
+        choices=CRITERIA)
     interval_s: float = setting(1.0, 'interval T of the measured Bellman residual', 's',
                                 min_value=0.0, min_exclusive=True, finite=True)
-    window_s: float = setting(10.0, 'learnable time over which the residuals are compared', 's',
+    window_s: float = setting(10.0, 'learnable time of one compared window', 's',
                               min_value=0.0, min_exclusive=True, finite=True)
-    tolerance: float = setting(0.05, "relative excess of the learned weights' residual over "
-                               "the warm start's that reverts them", '-', min_value=0.0,
-                               finite=True)
+    tolerance: float = setting(0.05, "relative excess of the learned weights' cost (residual) "
+                               "over the checkpoint's (warm start's) that reverts them", '-',
+                               min_value=0.0, finite=True)
     hold_s: float = setting(20.0, 'learning held after a revert', 's', min_value=0.0,
                             finite=True)
     min_error_m: float = setting(0.03, 'an interval is excited when its RMS ‖e‖ is above '
@@ -111,6 +117,11 @@ class LearningGuard:
         self._filled = 0
         self._hold_left_s = 0.0
         self._unverified = False
+        self._probing = False              # cost: a window on the checkpoint is running
+        self._t_phase_s = 0.0
+        self._cost_s = 0.0                 # ∫ stage cost over the running window
+        self._learn_cost = math.nan        # mean stage cost of the last learning window
+        self._learned = self.critic.weights.copy()
         self.checkpoint = self.critic.warm_start
         self.n_verified = 0
         self.n_reverts = 0
@@ -120,7 +131,8 @@ class LearningGuard:
     @property
     def allows(self) -> bool:
         """Learning may update the weights now."""
-        return not self.settings.enabled or (self._hold_left_s <= 0.0 and not self._unverified)
+        return not self.settings.enabled or (self._hold_left_s <= 0.0 and not self._unverified
+                                             and not self._probing)
 
     def interrupt(self) -> None:
         """The current period is not learnable: the Bellman interval starts afresh."""
@@ -142,9 +154,12 @@ class LearningGuard:
         """Errors ``e`` now and the input deviation ``u`` applied over the next ``dt_s`` [s]."""
         if not self.settings.enabled or not (dt_s > 0.0 and math.isfinite(dt_s)):
             return
+        self._hold_left_s -= dt_s
+        if self.settings.criterion == 'cost':
+            self._sample_cost(e, u, dt_s)
+            return
         if abs(dt_s - self._dt_s) > _DT_TOLERANCE * dt_s:
             self._resize(dt_s)
-        self._hold_left_s -= dt_s
         n, size = self._n, self._n + 1
         head = self._head                  # the ring's oldest entry (once full)
         slot = (head + self._filled) % size
@@ -171,6 +186,33 @@ class LearningGuard:
             self._t_excited_s += dt_s
         if self._t_window_s >= self.settings.window_s:
             self._verdict()
+
+    def _sample_cost(self, e: FloatArray, u: FloatArray, dt_s: float) -> None:
+        """Criterion 'cost': learning windows and checkpoint windows in turn."""
+        if self._hold_left_s > 0.0:
+            return                         # held on the checkpoint after a revert
+        self._cost_s += self.critic.target(e, u) * dt_s
+        self._t_phase_s += dt_s
+        if self._t_phase_s < self.settings.window_s:
+            return
+        critic = self.critic
+        mean_cost = self._cost_s / self._t_phase_s
+        self._cost_s = self._t_phase_s = 0.0
+        if not self._probing:              # a learning window ended: now the checkpoint's
+            self._learn_cost = mean_cost
+            self._learned = critic.weights.copy()
+            critic.set_weights(self.checkpoint)
+            self._probing = True
+            return
+        self._probing = False
+        self.residual_ratio = self._learn_cost / mean_cost if mean_cost > 0.0 else math.nan
+        if self._learn_cost > (1.0 + self.settings.tolerance) * mean_cost:
+            self.n_reverts += 1            # stay on the checkpoint, learning held
+            self._hold_left_s = self.settings.hold_s
+        else:
+            self.checkpoint = self._learned
+            critic.set_weights(self._learned)
+            self.n_verified += 1
 
     def mean_square_residual(self, w: FloatArray) -> float:
         """The current window's time-mean squared residual of weights ``w`` (k,)."""
@@ -206,8 +248,8 @@ class LearningGuard:
     def convergence(self) -> tuple[float, ...]:
         """Values of :data:`GUARD_LABELS`.
 
-        Verified windows, reverts, unverified windows, holding (1/0), the last residual
-        ratio learned / warm start.
+        Verified windows, reverts, unverified windows, holding (1/0), the last verdict's
+        ratio learned / checkpoint (cost) or learned / warm start (residual).
         """
         return (float(self.n_verified), float(self.n_reverts), float(self.n_unverified),
                 0.0 if self.allows else 1.0, self.residual_ratio)
