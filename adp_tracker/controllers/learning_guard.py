@@ -43,6 +43,8 @@ GUARD_LABELS = ('guard_verified', 'guard_reverts', 'guard_unverified', 'guard_ho
 #: 'cost': realized Q/R cost, learned vs checkpoint windows; 'residual': measured Bellman residual
 CRITERIA = ('cost', 'residual')
 _DT_TOLERANCE = 0.01      # a period this much (relative) off the interval's restarts it
+_EVAL_S = 0.1             # the residual is sampled this often (a Riemann sum in time) [s]
+_BATCH = 64               # regressor rows summed into Σaaᵀ, Σab in one product
 
 
 @dataclass(frozen=True)
@@ -97,6 +99,9 @@ class LearningGuard:
         self._min_error_sq = settings.min_error_m ** 2
         self._s_aa = np.zeros((k, k))
         self._s_ab = np.zeros(k)
+        self._rows = np.zeros((_BATCH, k))     # √Δt·a of the samples not yet summed
+        self._row_b = np.zeros(_BATCH)         # √Δt·b
+        self._n_rows = 0
         self._dt_s = 0.0
         self._n = 0
         self._phi = np.zeros((1, k))
@@ -104,6 +109,7 @@ class LearningGuard:
         self._cost = np.zeros(1)
         self._disc = np.zeros(1)
         self._end_disc = 1.0
+        self._every = self._countdown = 1
         self.reset()
 
     def reset(self) -> None:
@@ -111,6 +117,7 @@ class LearningGuard:
         self._s_aa.fill(0.0)
         self._s_ab.fill(0.0)
         self._s_bb = 0.0
+        self._n_rows = 0
         self._t_window_s = 0.0
         self._t_excited_s = 0.0
         self._head = 0
@@ -146,9 +153,11 @@ class LearningGuard:
         self._end_disc = math.exp(-self._gamma * t_int)
         self._phi = np.zeros((n + 1, self._k))
         self._nrm = np.zeros(n + 1)
-        self._cost = np.zeros(n + 1)
+        self._cost = np.zeros(2 * (n + 1))    # written twice: a contiguous window at any head
         self._filled = 0
         self._head = 0
+        self._every = max(1, int(round(_EVAL_S / dt_s)))
+        self._countdown = 1
 
     def sample(self, e: FloatArray, u: FloatArray, dt_s: float) -> None:
         """Errors ``e`` now and the input deviation ``u`` applied over the next ``dt_s`` [s]."""
@@ -166,20 +175,29 @@ class LearningGuard:
         critic = self.critic
         self._phi[slot] = critic.phi(e)
         self._nrm[slot] = float(np.dot(e, e))
-        self._cost[slot] = critic.target(e, u)
+        self._cost[slot] = self._cost[slot + size] = critic.target(e, u)
         if self._filled < n:
             self._filled += 1
             return
+        self._head = (head + 1) % size     # slide by one period
+        self._countdown -= 1
+        if self._countdown > 0:
+            return                         # the residual is sampled every _EVAL_S
+        self._countdown = self._every
         # a whole interval: [head … slot]; the costs of the n periods from head
-        idx = (head + np.arange(n)) % size
         start_nrm, end_nrm = self._nrm[head], self._nrm[slot]
         mean_sq = 0.5 * (start_nrm + end_nrm)
         scale = 1.0 / (mean_sq + self._floor_sq)
         a = (self._end_disc * self._phi[slot] - self._phi[head]) * (scale / (n * self._dt_s))
-        b = float(self._disc @ self._cost[idx]) * scale
-        self._head = (head + 1) % size     # slide by one period
-        self._s_aa += np.multiply.outer(a * dt_s, a)
-        self._s_ab += (b * dt_s) * a
+        b = float(self._disc @ self._cost[head:head + n]) * scale
+        dt_s *= self._every                # the time this sample stands for
+        root_dt = math.sqrt(dt_s)
+        j = self._n_rows
+        np.multiply(a, root_dt, out=self._rows[j])
+        self._row_b[j] = b * root_dt
+        self._n_rows = j + 1
+        if j + 1 == _BATCH:
+            self._flush()
         self._s_bb += b * b * dt_s
         self._t_window_s += dt_s
         if mean_sq >= self._min_error_sq:
@@ -214,8 +232,15 @@ class LearningGuard:
             critic.set_weights(self._learned)
             self.n_verified += 1
 
+    def _flush(self) -> None:
+        rows = self._rows[:self._n_rows]
+        self._s_aa += rows.T @ rows
+        self._s_ab += rows.T @ self._row_b[:self._n_rows]
+        self._n_rows = 0
+
     def mean_square_residual(self, w: FloatArray) -> float:
         """The current window's time-mean squared residual of weights ``w`` (k,)."""
+        self._flush()
         t = self._t_window_s
         if t <= 0.0:
             return math.nan
@@ -242,6 +267,7 @@ class LearningGuard:
         self._s_aa.fill(0.0)
         self._s_ab.fill(0.0)
         self._s_bb = 0.0
+        self._n_rows = 0
         self._t_window_s = 0.0
         self._t_excited_s = 0.0
 
