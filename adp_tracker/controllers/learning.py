@@ -156,6 +156,12 @@ class MeasuredLearner:
         self.n_accepted = 0
         self.n_breaks = 0
 
+    def forget(self) -> None:
+        """Clear the regressor memory E, O (the weights were set back, e.g. by the guard)."""
+        self._e_mem.fill(0.0)
+        self._o_mem.fill(0.0)
+        self.interrupt()
+
     def interrupt(self) -> None:
         """The current period is not learnable: the next window starts afresh."""
         if self._filled or self._raw_filled:

@@ -339,7 +339,10 @@ class RobustAdpController(AdpController):
         u = self._u
         u[0] = du_speed
         u[1] = du_rate
+        reverts = guard.n_reverts
         guard.sample(self._e, u, dt_s)
+        if self.learner is not None and guard.n_reverts != reverts:
+            self.learner.forget()          # its memory would pull the weights back
         if not guard.allows:
             if self.learner is not None:
                 self.learner.interrupt()
