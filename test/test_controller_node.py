@@ -199,7 +199,10 @@ def test_stale_odometry_commands_zero_with_a_warning(ros_context, executor):
 def test_reset_critic_service_restores_the_warm_start(ros_context, executor):
     from std_srvs.srv import Trigger
     probe = Probe(ros_context, executor, n_rows=1)
-    sim, controller = make_loop(ros_context, executor, initial=(0.3, 0.0, math.pi / 2, 0.0))
+    # the learning guard off: it would hold (or revert) learning on this unexcited straight
+    # row, and the service is what is tested here
+    sim, controller = make_loop(ros_context, executor, initial=(0.3, 0.0, math.pi / 2, 0.0),
+                                controller_params={'learning_guard.enabled': False})
     assert spin_until(executor, lambda: len(probe.weights) >= 200, timeout_s=30.0)
     warm = np.array(probe.weights[0])
     assert not np.allclose(controller.controller.weights, warm)  # learning moved them

@@ -263,6 +263,10 @@ def test_planner_path_at_30_s_is_driven_at_its_speed(ros_context, executor, pose
     pub.publish(message(arrays, stamp_s=sim.sim.t_s, pose_stamps=pose_stamps))
     t_plan = sim.sim.t_s
     assert spin_until(executor, lambda: controller.path_counts['replans'] == 1, 20.0)
+    # a planner-sized path is taken at the step it arrives (built in its callback): timed from
+    # the publish, whatever the machine's load (a worker thread let lockstep run 6 s on)
+    assert controller.loop.path.t_start_s - t_plan <= 0.1, (controller.loop.path.t_start_s,
+                                                            t_plan)
     assert spin_until(executor, lambda: 'finished' in probe.status[n_status:] or
                       sim.sim.t_s > t_plan + 90.0, timeout_s=300.0)
     t_done = sim.sim.t_s

@@ -55,6 +55,11 @@ TF_CHECK_PERIOD_S = 0.5
 #: the transform moved when it did by more than this [m] / [rad]
 _MOVED_M, _MOVED_RAD = 0.005, 0.001
 _SEEN = 8   # digests of the last paths remembered
+#: a path message up to this size [bytes] (about 2000 poses, ~5 ms to build) is built in its
+#: callback, so it is taken at the next control step (deterministic in lockstep, where the
+#: simulator would otherwise run on while a worker thread waits for the GIL); bigger ones are
+#: built off the control callback
+INLINE_PATH_BYTES = 200_000
 
 
 class PathFrameError(ValueError):
@@ -113,6 +118,13 @@ class PathIntake:
                 return
             self._seen.append(digest)
             self.received[itf.TOPIC_REFERENCE_PATH] += 1
+        if len(data) <= INLINE_PATH_BYTES and self.path_worker.idle:   # (a big one in work:
+            try:                                                       # the newer after it)
+                self._build_path(bytes(data))
+            except Exception as exc:  # noqa: BLE001 (as the worker: the last path kept)
+                node: Any = self
+                node.get_logger().error(f'reference path refused, keeping the last one: {exc}')
+            return
         self.path_worker.submit(data)
 
     # -- frames -----------------------------------------------------------------------------

@@ -8,6 +8,7 @@ position within an s window.
 from __future__ import annotations
 
 import bisect
+from collections.abc import Callable
 import math
 from typing import NamedTuple, Protocol
 
@@ -266,7 +267,7 @@ class SampledGeometry:
 MANY_MAX_PIECES = 64
 
 
-def libm(fn, *args: NDArray[np.float64]) -> NDArray[np.float64]:
+def libm(fn: Callable[..., float], *args: NDArray[np.float64]) -> NDArray[np.float64]:
     """``fn`` (a ``math`` function) element-wise: the scalar code's libm, bit for bit.
 
     numpy's own sin/cos/arctan2 loops may round differently in the last bit (SIMD
