@@ -72,6 +72,21 @@ def test_plans_satisfy_the_limits_as_hard_constraints():
     assert np.all(np.abs(steer) <= 0.6 + tol) and np.max(np.abs(steer)) > 0.59
 
 
+def test_plans_know_the_drives_acceleration_limit():
+    """From rest the planned speeds stay in what a 1 m/s² drive can reach.
+
+    The QP used to plan 0.5 m/s from its second input on, which the governor then cut.
+    """
+    ctl = controller('mpc', **{'model.limits.accel_max_m_s2': 1.0})
+    ctl.set_path(straight())
+    ctl.command_applied(0.0, 0.0)
+    ctl.step(0.0, Q_ON_LINE, DT)
+    assert ctl.last_solver_status == 'solved'
+    reach = 1.0 * (DT + ctl.step_s * np.arange(ctl.n_horizon))
+    assert np.all(ctl.plan_u[:, 0] <= reach + 1e-3), (ctl.plan_u[:, 0], reach)
+    assert ctl.plan_u[-1, 0] > 0.4   # and it does plan to reach the path's 0.5 m/s
+
+
 def test_solver_failure_gives_the_previous_plans_command_and_a_status():
     config = ControllerConfig(controller='mpc')
     qp = FlakyQp(config)

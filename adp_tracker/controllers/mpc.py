@@ -77,6 +77,8 @@ class MpcController(ObservedController):
         self.last_solver_status = ''
         self.last_iterations = 0
         self._fallback = False
+        #: the speed last sent [m/s] (None before the first): the drive's speed-up funnel
+        self._last_speed_m_s: float | None = None
         n = self.n_horizon
         self._x_bar = np.zeros((n + 1, N_STATES))
         self._x_ref = np.zeros((n + 1, N_STATES))
@@ -91,6 +93,7 @@ class MpcController(ObservedController):
     def _reset_state(self) -> None:
         super()._reset_state()
         self.plan_t_s = None
+        self._last_speed_m_s = None
         self.n_solver_failures = 0
         self.last_solver_status = ''
 
@@ -121,7 +124,7 @@ class MpcController(ObservedController):
         u_bar = self._nominal_inputs(t_s)
         self._rollout(path, x0, u_bar, s_ref, v_ref, [float(r.q_dot[3]) for r in refs])
         u_nom = self._u_ref.copy() if u_bar is None else u_bar
-        result = self._solve(u_nom)
+        result = self._solve(u_nom, dt_s)
         if result.ok:
             u = u_nom + result.du
             self.plan_u, self.plan_t_s = u, t_s
@@ -132,7 +135,14 @@ class MpcController(ObservedController):
             v_cmd, rate_cmd = self._plan_command(t_s)
         v, rate, saturated = self._limits.clip_command(v_cmd, rate_cmd, delta, dt_s)
         self._applied(v, rate)
+        self._last_speed_m_s = v
         return v, rate, saturated
+
+    def command_applied(self, speed_m_s: float, steer_rate_rad_s: float) -> None:
+        """The command actually sent (the governor's): where the speed funnel starts."""
+        super().command_applied(speed_m_s, steer_rate_rad_s)
+        if math.isfinite(speed_m_s):
+            self._last_speed_m_s = float(speed_m_s)
 
     def _nominal_inputs(self, t_s: float) -> FloatArray | None:
         """The previous plan's inputs at t + k·h (linear in time, held at its end)."""
@@ -191,12 +201,25 @@ class MpcController(ObservedController):
             delta += h * (rate + d_rate)
             x_bar[k + 1] = e_s, e_c, psi, delta
 
-    def _solve(self, u_nom: FloatArray) -> QpResult:
-        """Linearize along the nominal trajectory (inputs ``u_nom``) and solve the QP."""
+    def _solve(self, u_nom: FloatArray, dt_s: float = 0.0) -> QpResult:
+        """Linearize along the nominal trajectory (inputs ``u_nom``) and solve the QP.
+
+        The drive's acceleration limit as a funnel on the planned speeds: input k (applied
+        from dt_s + k·h [s] on) at most a·(dt_s + k·h) faster than the speed last sent, in
+        |v| (braking toward zero is never limited, as in the governor).
+        """
         a_blocks, b_blocks = self._jacobians(u_nom)
         lim, n, h = self._limits, self.n_horizon, self.step_s
-        u_lo = np.array([lim.speed_min_m_s, -lim.steer_rate_max_rad_s]) - u_nom
-        u_hi = np.array([lim.speed_max_m_s, lim.steer_rate_max_rad_s]) - u_nom
+        v_lo = np.full(n, lim.speed_min_m_s)
+        v_hi = np.full(n, lim.speed_max_m_s)
+        v_last = self._last_speed_m_s
+        if v_last is not None and math.isfinite(lim.accel_max_m_s2):
+            reach = lim.accel_max_m_s2 * (max(dt_s, 0.0) + h * np.arange(n))
+            v_hi = np.minimum(v_hi, np.maximum(v_last, 0.0) + reach)
+            v_lo = np.maximum(v_lo, np.minimum(v_last, 0.0) - reach)
+            v_hi = np.maximum(v_hi, v_lo)
+        u_lo = np.column_stack([v_lo, np.full(n, -lim.steer_rate_max_rad_s)]) - u_nom
+        u_hi = np.column_stack([v_hi, np.full(n, lim.steer_rate_max_rad_s)]) - u_nom
         # steering bounds, widened where a start beyond the limit cannot be undone sooner
         steer_hi = np.full(n, lim.steer_max_rad)
         if math.isfinite(lim.steer_rate_max_rad_s):
