@@ -42,7 +42,6 @@ sys.path.insert(0, str(ROOT / 'bench'))
 
 from compare_controllers import CONFIG, all_cases, step_costs_us, summary  # noqa: E402
 
-from adp_tracker.controllers import make_controller  # noqa: E402
 from adp_tracker.runs.batch import evaluate  # noqa: E402
 from adp_tracker.runs.scenario import Scenario, load_scenario  # noqa: E402
 
@@ -102,20 +101,7 @@ def _waypoint_scenario(xy: np.ndarray, folder: Path, name: str, extra: dict[str,
 
 def cpu_step_costs_us(scenario: Scenario, result: Any) -> tuple[float, float]:
     """p50, p99 of the control step in thread CPU time [µs], replaying the run's states."""
-    run = result.run
-    if run is None or len(run.t_s) == 0:
-        return math.nan, math.nan
-    ctl = make_controller(scenario.controller_config())
-    ctl.set_path(run.path)
-    period = scenario.period_s
-    times = np.empty(len(run.t_s))
-    for k in range(len(run.t_s)):
-        t0 = time.thread_time_ns()
-        ctl.step(float(run.t_s[k]), run.q[k], period)
-        times[k] = time.thread_time_ns() - t0
-        ctl.command_applied(float(run.cmd[k, 0]), float(run.cmd[k, 1]))
-    p50, p99 = np.percentile(times, [50.0, 99.0]) * 1e-3
-    return float(p50), float(p99)
+    return step_costs_us(scenario, result, clock_ns=time.thread_time_ns)
 
 
 def _slip_stats(result: Any) -> tuple[float, float]:

@@ -24,27 +24,14 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / 'bench'))
+
+import compare_controllers  # noqa: E402
 
 from adp_tracker.runs.batch import evaluate  # noqa: E402
 from adp_tracker.runs.scenario import load_scenario  # noqa: E402
 
-_OBS = 'observer'
-#: (label, controller overrides): every controller, the baselines also with the observer
-VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
-    ('robust_adp', {'controller.controller': 'robust_adp'}),
-    ('frozen_adp', {'controller.controller': 'frozen_adp'}),
-    ('mpc', {'controller.controller': 'mpc'}),
-    ('lqr_i', {'controller.controller': 'lqr_i'}),
-    ('lqr_i+obs', {'controller.controller': 'lqr_i', 'controller.lqr_i.slip_compensation': _OBS}),
-    ('rpp', {'controller.controller': 'rpp'}),
-    ('rpp+obs', {'controller.controller': 'rpp', 'controller.geometric.slip_compensation': _OBS}),
-    ('pure_pursuit', {'controller.controller': 'pure_pursuit'}),
-    ('pure_pursuit+obs', {'controller.controller': 'pure_pursuit',
-                          'controller.geometric.slip_compensation': _OBS}),
-    ('stanley', {'controller.controller': 'stanley'}),
-    ('stanley+obs', {'controller.controller': 'stanley',
-                     'controller.geometric.slip_compensation': _OBS}),
-)
+VARIANTS = compare_controllers.VARIANTS   # every controller, the baselines with the observer
 #: (column, metrics key) of the smoothness figures; smaller is smoother for each
 SMOOTH = (('dv_p50_m_s', 'dv_step_p50_m_s'), ('dv_p95_m_s', 'dv_step_p95_m_s'),
           ('flips_per_s', 'steer_rate_sign_changes_per_s'),

@@ -18,6 +18,7 @@ total variation per second, the commanded and the robot's jerk.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from dataclasses import dataclass, field
 import json
 import math
@@ -135,8 +136,12 @@ def summary(metrics: dict[str, Any]) -> dict[str, float]:
     }
 
 
-def step_costs_us(scenario: Scenario, result: RunResult) -> tuple[float, float]:
-    """p50, p99 of the control step [µs], replaying the run's states (see the docstring)."""
+def step_costs_us(scenario: Scenario, result: RunResult,
+                  clock_ns: Callable[[], int] = time.perf_counter_ns) -> tuple[float, float]:
+    """p50, p99 of the control step [µs], replaying the run's states (see the docstring).
+
+    ``clock_ns``: wall time by default; ``time.thread_time_ns`` for CPU time (a loaded machine).
+    """
     run = result.run
     if run is None or len(run.t_s) == 0:
         return math.nan, math.nan
@@ -145,11 +150,11 @@ def step_costs_us(scenario: Scenario, result: RunResult) -> tuple[float, float]:
     period = scenario.period_s
     times = np.empty(len(run.t_s))
     for k in range(len(run.t_s)):
-        t0 = time.perf_counter()
+        t0 = clock_ns()
         ctl.step(float(run.t_s[k]), run.q[k], period)
-        times[k] = time.perf_counter() - t0
+        times[k] = clock_ns() - t0
         ctl.command_applied(float(run.cmd[k, 0]), float(run.cmd[k, 1]))
-    p50, p99 = np.percentile(times, [50.0, 99.0]) * 1e6
+    p50, p99 = np.percentile(times, [50.0, 99.0]) * 1e-3
     return float(p50), float(p99)
 
 
