@@ -197,3 +197,20 @@ def __getattr__(name: str) -> object:
         import ros_loop
         return getattr(ros_loop, name)
     raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+
+
+def record_loop_statuses(monkeypatch: pytest.MonkeyPatch) -> list[tuple[float, str]]:
+    """(t [s], reported status) of every measured step of every ControlLoop from now on."""
+    from adp_tracker.core.loop import ControlLoop
+
+    statuses: list[tuple[float, str]] = []
+    step = ControlLoop.step_measured
+
+    def recorded(self, t_s, q, **kwargs):
+        out = step(self, t_s, q, **kwargs)
+        if out is not None:
+            statuses.append((float(t_s), out.status))
+        return out
+
+    monkeypatch.setattr(ControlLoop, 'step_measured', recorded)
+    return statuses

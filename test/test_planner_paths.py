@@ -8,7 +8,7 @@ a 15 m line, a 90° turn of 3 m radius, a 5 m line, to be driven at 0.5 m/s.
 
 import math
 
-from conftest import Probe, make_loop, spin_until
+from conftest import Probe, make_loop, record_loop_statuses, spin_until
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 import numpy as np
@@ -308,16 +308,7 @@ def test_vineyard_scenario_completes_and_finished_is_stable(monkeypatch):
     from adp_tracker.runs.batch import run_scenario
     from adp_tracker.runs.scenario import load_scenario
 
-    statuses = []
-    step = ControlLoop.step_measured
-
-    def recorded(self, t_s, q, **kwargs):
-        out = step(self, t_s, q, **kwargs)
-        if out is not None:
-            statuses.append((float(t_s), out.status))
-        return out
-
-    monkeypatch.setattr(ControlLoop, 'step_measured', recorded)
+    statuses = record_loop_statuses(monkeypatch)
     scenario = load_scenario(['config/vineyard.yaml'])
     run = run_scenario(scenario)
     done = completion_metrics(run)

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import replace
 import math
 
+from conftest import record_loop_statuses
 import numpy as np
 import pytest
 
@@ -83,26 +84,12 @@ def test_time_going_back_starts_afresh():
 
 
 # -- the loop, batch ----------------------------------------------------------------------------
-def _recording(monkeypatch):
-    statuses = []
-    step = ControlLoop.step_measured
-
-    def recorded(self, t_s, q, **kwargs):
-        out = step(self, t_s, q, **kwargs)
-        if out is not None:
-            statuses.append((float(t_s), out.status))
-        return out
-
-    monkeypatch.setattr(ControlLoop, 'step_measured', recorded)
-    return statuses
-
-
 def test_default_vineyard_batch_run_reports_no_flapping_status(monkeypatch):
     """Was: 23 changes, 14 of them back and forth within 2 s (saturated / tracking)."""
     from adp_tracker.runs.batch import run_scenario
     from adp_tracker.runs.scenario import load_scenario
 
-    statuses = _recording(monkeypatch)
+    statuses = record_loop_statuses(monkeypatch)
     run_scenario(load_scenario(['config/vineyard.yaml']))
     changes = _changes(statuses)
     print(f'default vineyard: {len(changes) - 1} status changes: {changes}')
