@@ -66,7 +66,8 @@ print(json.dumps({'timing': best, 'metrics': safe(metrics), 'states': int(run.t_
 
 def _env(tree: Path) -> dict[str, str]:
     return dict(os.environ, PYTHONPATH=str(tree), MPLBACKEND='Agg',
-                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+                ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '74'))
 
 
 def run_process(tree: Path, scenario: str, args: list[str] | None = None

@@ -114,12 +114,7 @@ class LearningGuard:
 
     def reset(self) -> None:
         """Forget the window, the checkpoint and the counters (a controller reset)."""
-        self._s_aa.fill(0.0)
-        self._s_ab.fill(0.0)
-        self._s_bb = 0.0
-        self._n_rows = 0
-        self._t_window_s = 0.0
-        self._t_excited_s = 0.0
+        self._clear_window()
         self._head = 0
         self._filled = 0
         self._hold_left_s = 0.0
@@ -264,6 +259,10 @@ class LearningGuard:
         else:
             self._unverified = True
             self.n_unverified += 1
+        self._clear_window()
+
+    def _clear_window(self) -> None:
+        """Start a new compared window: its sums and times at zero."""
         self._s_aa.fill(0.0)
         self._s_ab.fill(0.0)
         self._s_bb = 0.0
