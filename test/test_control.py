@@ -529,6 +529,18 @@ def test_approach_settings_are_validated_and_paper_adp_stays_literal():
     assert robust.step(1.0, far, DT).status == 'approaching'
 
 
+def test_driving_up_to_the_start_from_behind_is_progress_not_a_stall():
+    # behind the path's start the projection stays at s = 0: the stall watch must still see
+    # the robot closing in (it handed a robot 2 m behind to the slow joining manoeuvre)
+    limits = ActuatorLimits(steer_max_rad=0.6, steer_rate_max_rad_s=1.0, speed_min_m_s=0.0,
+                            speed_max_m_s=1.0)
+    config = ControllerConfig(model=VehicleConfig(limits=limits))
+    _, _, outputs, ctrl = _closed_loop(config, 1, 6.0, q0=(-0.3, -2.0, math.pi / 2, 0.0))
+    assert ctrl.n_approach_steps == 0
+    assert all(out.status != 'approaching' for out in outputs)
+    assert abs(outputs[-1].errors[4]) < 0.1     # cross-track [m]: joined by the law
+
+
 def test_no_forward_speed_at_all_is_reported_blocked_at_once():
     limits = ActuatorLimits(steer_max_rad=0.6, steer_rate_max_rad_s=1.0, speed_min_m_s=0.0,
                             speed_max_m_s=0.0)

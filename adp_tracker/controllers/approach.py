@@ -15,9 +15,10 @@ them, and the arc of curvature κ over ground needs tan δ = L·κ·|V| / v_x.
 
 It starts when the robot is more than ``leave_distance_m`` off the path or heading more than
 ``leave_heading_rad`` off it, and when the tracking law keeps less than half the schedule's
-pace for ``stall_s`` while the schedule is ahead of the robot (a stall). The joining point
-is the one of a few candidates 0.5 … 6 turning radii ahead whose plan is shortest: the robot
-joins as soon as its turning radius lets it. ``ControllerBase`` runs it for every controller
+pace for ``stall_s`` while the schedule is ahead of the robot (a stall; beyond the path's
+ends progress counts along its tangent, so driving up to the start is progress). The joining
+point is the one of a few candidates 0.5 … 6 turning radii ahead whose plan is shortest: the
+robot joins as soon as its turning radius lets it. ``ControllerBase`` runs it for every controller
 that sets ``uses_approach`` (all but ``paper_adp``, which stays literal).
 """
 
@@ -155,8 +156,10 @@ class Approach:
                 self._start(q, path, proj.s_m)
             return self.active
         # the stall watch: less than half the schedule's pace for stall_s while it is ahead;
-        # it restarts when the robot is level with (or ahead of) the schedule or has kept up
-        s_m = proj.s_m
+        # it restarts when the robot is level with (or ahead of) the schedule or has kept up.
+        # Progress is along the path's tangent line beyond its ends too: a robot driving up
+        # to the start from behind makes progress while its projection stays at s = 0.
+        s_m = proj.s_m + self._beyond_ends_m(q, proj, path)
         gained = s_m - self._best_s
         if (ref_s_m <= s_m + _PROGRESS_M or t_s < self._t_best_s
                 or (gained >= _PROGRESS_M and gained >= 0.5 * (ref_s_m - self._ref_s_m))):
@@ -171,6 +174,16 @@ class Approach:
             self.observer.update(float(q[0]), float(q[1]), float(q[2]), float(q[3]), dt_s)
             self._start(q, path, proj.s_m + (self._radius_m if stalled else 0.0))
         return self.active
+
+    @staticmethod
+    def _beyond_ends_m(q: FloatArray, proj: Projection, path: ReferencePath) -> float:
+        """The robot's offset along the tangent at the path's start or end [m] (0 between)."""
+        if 0.0 < proj.s_m < path.length_m:
+            return 0.0
+        hp = proj.heading_rad
+        along = (math.cos(hp) * (float(q[0]) - proj.x_m)
+                 + math.sin(hp) * (float(q[1]) - proj.y_m))
+        return min(along, 0.0) if proj.s_m <= 0.0 else max(along, 0.0)
 
     def _crab_rad(self) -> float:
         """Direction of the velocity over ground relative to the heading, χ [rad]."""
