@@ -35,6 +35,7 @@ SCRIPTS = {  # block name -> command (relative to the repo)
     'learning': ['bench/learning_suite.py'],
     'learning_measured': ['bench/learning_suite.py', '--mode', 'measured'],
     'learning_paper': ['bench/learning_paper_slip.py'],
+    'onset_floor': ['bench/slip_onset_floor.py'],
 }
 
 
@@ -61,7 +62,8 @@ def main() -> int:
             print(proc.stderr[-3000:], file=sys.stderr)
             return proc.returncode
         if not args.no_docs and name != 'compare':  # compare writes docs/comparison.md
-            markdown = name in ('compare', 'learning', 'learning_measured', 'learning_paper')
+            markdown = name in ('compare', 'learning', 'learning_measured', 'learning_paper',
+                                'onset_floor')
             body = text if markdown else f'```\n{text}\n```'
             replace_block(doc, name, f'`{" ".join(SCRIPTS[name])}` ({machine}, {wall:.0f} s)'
                           f'\n\n{body}')
