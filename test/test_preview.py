@@ -187,13 +187,15 @@ def _square_run(horizon_s: float, tmp_path: Path) -> float:
 def test_square_corners_under_slip_in_a_batch_run(tmp_path: Path) -> None:
     """10 m square, 90° corners, lateral slip 0.2 m/s from 20 s: the preview keeps the corners.
 
-    Without the preview (the code before issue 25) the largest distance from the polyline
-    was 40 cm; the steering limit's geometric floor is 18 cm.
+    Without the preview and the corners rounded for the slip (the code before issue 25) the
+    largest distance from the polyline was 40 cm, with the preview alone 30 cm, with both
+    22.5 cm (issue 25: ≤ 25 cm); without the preview 27 cm. The steering limit's geometric
+    floor is 18 cm.
     """
     with_preview = _square_run(1.0, tmp_path)
-    assert with_preview < 0.32
+    assert with_preview < 0.25
     without = _square_run(0.0, tmp_path)
-    assert without > with_preview + 0.05
+    assert without > with_preview + 0.03
 
 
 def _vineyard_run(controller: str, mode: str, duration_s: float = 40.0):

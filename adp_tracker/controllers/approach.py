@@ -91,6 +91,9 @@ class ApproachSettings(CheckedSection):
     corner_steer_margin: float = setting(
         0.9, 'share of the steering limit the rounded corners use', '-', min_value=0.0,
         max_value=1.0, min_exclusive=True)
+    corners_for_slip: bool = setting(
+        True, 'robust: round the corners for the lateral slip the observer estimates (a crab '
+        'needs V/v_x more steering in a curve), switched where the roundings coincide')
 
     def __post_init__(self) -> None:
         super().__post_init__()

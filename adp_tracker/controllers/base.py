@@ -9,7 +9,9 @@ protocol.
 
 Corners of the path beyond the steering limit are rounded at the turning radius
 (:func:`~adp_tracker.path.feasible.feasible_path`): the controller tracks the rounded path
-(``path``; the given one is ``given_path``), and its errors are against it.
+(``path``; the given one is ``given_path``), and its errors are against it. Under a lateral
+slip the controller's observer estimates, the corners are rounded for the steering the crab
+leaves (:mod:`~adp_tracker.controllers.corner_rounding`).
 
 Progress on a new path starts where the robot is when it is on the path (within
 ``approach.leave_distance_m`` and ``approach.leave_heading_rad``), else at the path's start:
@@ -41,10 +43,10 @@ from adp_tracker.controllers.api import (
 )
 from adp_tracker.controllers.approach import Approach, ApproachSettings
 from adp_tracker.controllers.config import ControllerConfig
+from adp_tracker.controllers.corner_rounding import CornerRounding
 from adp_tracker.controllers.slip_observer import SlipObserver
 from adp_tracker.controllers.state_estimator import EstimatorSettings, PoseEstimator
 from adp_tracker.path import tracking_errors
-from adp_tracker.path.feasible import feasible_path
 
 if TYPE_CHECKING:
     from adp_tracker.path import Projection, ReferencePath, ReferenceSample
@@ -123,6 +125,10 @@ class ControllerBase:
     finish_latches: ClassVar[bool] = False
     #: the approach and recovery manoeuvre may take over from this controller
     uses_approach: ClassVar[bool] = True
+    #: the corners are rounded for the slip estimate (``approach.corners_for_slip``): for
+    #: the laws that follow the rounded curve by its error (the geometric laws cut it by
+    #: their look-ahead, mpc plans within the limits: a wider rounding only costs them)
+    rounds_corners_for_slip: ClassVar[bool] = False
 
     def __init__(self, config: ControllerConfig) -> None:
         self.config = config
@@ -137,6 +143,10 @@ class ControllerBase:
         self.approach = (Approach(settings, config.model, config.robust)
                          if settings.enabled and self.uses_approach else None)
         self._watch = MotionWatch(settings.blocked_s)
+        #: the roundings of the path's corners (None: tracked as given)
+        self._rounding = (CornerRounding(settings, config.model.limits,
+                                         for_slip=self.rounds_corners_for_slip)
+                          if self.approach is not None and settings.round_corners else None)
         #: the limits allow no forward motion: the path cannot be followed at all
         self._cannot_move = config.model.limits.speed_max_m_s <= 0.0
         self._best_s = -math.inf       # end-of-path watch: furthest arc length, and when
@@ -163,16 +173,12 @@ class ControllerBase:
     def set_path(self, path: ReferencePath) -> None:
         """Track ``path`` from now on (progress search restarts at its beginning)."""
         self._given_path = path
-        settings = approach_settings(self.config)
-        if self.approach is not None and settings.round_corners:
-            limits = self.config.model.limits
-            try:
-                path = feasible_path(path, limits.steer_max_rad, limits.steer_rate_max_rad_s,
-                                     settings.corner_steer_margin)
-            except (ValueError, ArithmeticError):   # a geometry it cannot round: as given
-                path = self._given_path
-        self._path = path
+        rounding = self._rounding
+        self._path = rounding.set_path(path) if rounding is not None else path
         self._restart_progress()
+
+    def _path_swapped(self) -> None:
+        """The tracked rounding of the same given path changed (``path``); a no-op here."""
 
     def reset(self) -> None:
         """Back to the initial state: progress, counters and the controller's own state."""
@@ -234,6 +240,15 @@ class ControllerBase:
         hint = self._s_hint
         proj = (path.project(x, y, theta, hint) if hint is not None
                 else self._first_projection(path, x, y, theta))
+        rounding = self._rounding
+        if rounding is not None and rounding.follows_slip:
+            swapped = rounding.follow_slip(proj, x, y, theta, ref.speed_m_s,
+                                           self._slip_left_m_s())
+            if swapped is not None:
+                path, proj = swapped
+                self._path = path
+                ref = path.sample(t_s)
+                self._path_swapped()
         self._s_hint = proj.s_m
         errors = tracking_errors(q, ref, proj)
         self.n_steps += 1
@@ -273,6 +288,11 @@ class ControllerBase:
         if isinstance(observer, SlipObserver):
             estimator.command_applied(observer.last_speed_m_s, observer.last_steer_rate_rad_s)
         return estimator.update(q, dt_s).copy()
+
+    def _slip_left_m_s(self) -> float:
+        """The lateral slip the controller's observer estimates [m/s] (0 without one)."""
+        observer = getattr(self, 'observer', None)
+        return observer.slip_left_m_s if isinstance(observer, SlipObserver) else 0.0
 
     def _first_projection(self, path: ReferencePath, x: float, y: float, theta: float
                           ) -> Projection:

@@ -83,6 +83,7 @@ class RobustAdpController(AdpController):
     """
 
     uses_approach: ClassVar[bool] = True
+    rounds_corners_for_slip: ClassVar[bool] = True
 
     def __init__(self, config: ControllerConfig | None = None) -> None:
         config = config or ControllerConfig()
@@ -166,6 +167,9 @@ class RobustAdpController(AdpController):
     def set_path(self, path: ReferencePath) -> None:
         """Track ``path`` from now on; the preview reads the path the controller tracks."""
         super().set_path(path)
+        self.preview.set_path(self._path)
+
+    def _path_swapped(self) -> None:
         self.preview.set_path(self._path)
 
     def _observe(self, q: FloatArray, dt_s: float) -> None:
