@@ -18,7 +18,7 @@ computed once, when first needed). It switches only where the two roundings coin
 robot's projection on both within :data:`SAME_POINT_M`), so never in the middle of a corner.
 Only for the laws that follow the rounded curve by its error (``robust_adp``,
 ``frozen_adp``): the geometric laws cut the curve by their look-ahead and mpc plans within
-the limits, and on the same square a wider rounding cost them 2–22 cm.
+the limits: on the same squares a wider rounding cost them up to 4 cm (mpc) to 63 cm.
 """
 
 from __future__ import annotations
