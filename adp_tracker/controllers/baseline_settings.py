@@ -42,7 +42,7 @@ class RppSettings(CheckedSection):
 
 @dataclass(frozen=True)
 class LqrISettings(CheckedSection):
-    """LQR with integral action: x = [∫e_c, e_c, e_ψ, e_δ], u = δ̇ − δ̇_ff, gains per speed."""
+    """LQR with integral action: x = [∫e_c, e_c, e_ψ, e_δ(, r − δ̇_ff)], u = δ̇_c − δ̇_ff."""
 
     q_diag: tuple[float, ...] = setting(
         (400.0, 400.0, 10.0, 1.0), 'state weights Q: ∫cross-track [1/(m·s)²], cross-track [1/m²], '
@@ -62,6 +62,10 @@ class LqrISettings(CheckedSection):
     slip_compensation: str = setting(
         'none', "the slip observer's crab feed-forward (observer) or the integral alone (none)",
         choices=SLIP_COMPENSATIONS)
+    steer_lag_s: float = setting(
+        0.0, "time constant of the steering actuator the design models (the wheel follows the "
+        "integrated rate command as a first-order lag; 0 = ideal steering, the 4-state design)",
+        's', min_value=0.0, max_value=2.0)
 
 
 @dataclass(frozen=True)

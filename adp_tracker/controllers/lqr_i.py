@@ -14,6 +14,16 @@ the speed limit) and is interpolated at the commanded speed, clamped to the grid
 ±``lqr_i.integral_max_m_s``. Feed-forward δ_ff = atan(L·κ), δ̇_ff = δ̇_d, or with
 ``lqr_i.slip_compensation='observer'`` the slip observer's crab feed-forward (then e_ψ is
 measured from the crab heading). Speed: v = v_d − k_v·e_along within the limits.
+
+Lag-aware design (``lqr_i.steer_lag_s`` τ > 0): the steering actuator is a first-order lag
+behind the integrated rate command u_c (the wheel's rate r = (δ_set − δ)/τ, ṙ = (u_c − r)/τ),
+so the state gains the wheel's steering-rate error x₅ = r − δ̇_ff and the model reads
+ė_δ = x₅, ẋ₅ = (u − x₅)/τ with u = u_c − δ̇_ff (Q₅ = 0: the rate is no performance variable).
+r is not measured: it is predicted from the rate commands actually applied (the exact
+discretization of the lag over each period, r ← a·r + (1 − a)·u_c, a = exp(−T/τ)), an
+actuator-state estimate in the spirit of a Smith predictor. A design on the ideal steering
+(τ = 0, the default) against a lagging actuator loses its lower gain margin, which the rate
+limit's saturation uses up (docs/comparison.md, "Why lqr_i was lost in the realistic case").
 """
 
 from __future__ import annotations
@@ -39,17 +49,27 @@ _UNLIMITED_SCHEDULE_TOP_M_S = 5.0
 
 
 def lqr_gain(speed_m_s: float, wheelbase_m: float, q_diag: tuple[float, ...],
-             r_steer_rate: float) -> FloatArray:
-    """K (1×4 as shape (4,)) of the continuous LQR of the integral-augmented model at v."""
-    a_mat = np.zeros((4, 4))
+             r_steer_rate: float, steer_lag_s: float = 0.0) -> FloatArray:
+    """K of the continuous LQR of the integral-augmented model at v.
+
+    Shape (4,) for an ideal steering (``steer_lag_s`` 0), (5,) with the steering actuator's
+    lag τ [s] (the wheel's steering-rate error as the fifth state, see the module docstring).
+    """
+    n = 5 if steer_lag_s > 0.0 else 4
+    a_mat = np.zeros((n, n))
     a_mat[0, 1] = 1.0
     a_mat[1, 2] = speed_m_s
     a_mat[2, 3] = speed_m_s / wheelbase_m
-    b_mat = np.zeros((4, 1))
-    b_mat[3, 0] = 1.0
+    b_mat = np.zeros((n, 1))
+    if n == 5:
+        a_mat[3, 4] = 1.0
+        a_mat[4, 4] = -1.0 / steer_lag_s
+        b_mat[4, 0] = 1.0 / steer_lag_s
+    else:
+        b_mat[3, 0] = 1.0
+    q_mat = np.diag([*q_diag, 0.0][:n])
     r = np.array([[r_steer_rate]])
-    p = np.asarray(scipy.linalg.solve_continuous_are(a_mat, b_mat, np.diag(q_diag), r),
-                   dtype=float)
+    p = np.asarray(scipy.linalg.solve_continuous_are(a_mat, b_mat, q_mat, r), dtype=float)
     return np.asarray((b_mat.T @ p)[0] / r_steer_rate, dtype=float)
 
 
@@ -57,7 +77,8 @@ class LqrIController(ObservedController):
     """Speed-scheduled LQR with integral action and anti-windup (see the module docstring).
 
     ``integral_m_s`` is the cross-track integral [m·s]; ``schedule_m_s`` the speeds of the
-    gain table and ``gains`` its rows.
+    gain table and ``gains`` its rows; ``steer_rate_rad_s`` the wheel's predicted steering
+    rate [rad/s] (0 without a modelled steering lag).
     """
 
     def __init__(self, config: ControllerConfig | None = None) -> None:
@@ -70,11 +91,15 @@ class LqrIController(ObservedController):
         step = settings.schedule_step_m_s
         n = max(2, math.ceil(top / step - 1e-9))
         self.schedule_m_s = step * np.arange(1, n + 1, dtype=float)
+        self._lag_s = settings.steer_lag_s
         self.gains = np.array([lqr_gain(float(v), config.model.wheelbase_m, settings.q_diag,
-                                        settings.r_steer_rate) for v in self.schedule_m_s])
+                                        settings.r_steer_rate, self._lag_s)
+                               for v in self.schedule_m_s])
         self.integral_m_s = 0.0
+        self.steer_rate_rad_s = 0.0
+        self._rate_sent = 0.0     # the steering rate applied over the last period [rad/s]
         self._last_saturated = False
-        self._x = np.zeros(4)
+        self._x = np.zeros(self.gains.shape[1])
 
     def set_path(self, path: ReferencePath) -> None:
         """Track ``path`` from now on (the integral restarts at zero)."""
@@ -86,6 +111,23 @@ class LqrIController(ObservedController):
         super()._reset_state()
         self.integral_m_s = 0.0
         self._last_saturated = False
+        self.steer_rate_rad_s = self._rate_sent = 0.0
+
+    def command_applied(self, speed_m_s: float, steer_rate_rad_s: float) -> None:
+        """The command actually sent: the steering-rate prediction integrates it."""
+        super().command_applied(speed_m_s, steer_rate_rad_s)
+        if math.isfinite(steer_rate_rad_s):
+            self._rate_sent = steer_rate_rad_s
+
+    def _observe(self, q: FloatArray, dt_s: float) -> None:
+        super()._observe(q, dt_s)
+        if self._lag_s > 0.0 and dt_s > 0.0:   # the lag over the period just ended
+            a = math.exp(-dt_s / self._lag_s)
+            self.steer_rate_rad_s = a * self.steer_rate_rad_s + (1.0 - a) * self._rate_sent
+
+    def _on_finished(self) -> None:
+        super()._on_finished()
+        self._rate_sent = 0.0
 
     def gain(self, speed_m_s: float) -> FloatArray:
         """K at ``speed_m_s``, interpolated in the schedule (clamped to its ends)."""
@@ -114,10 +156,13 @@ class LqrIController(ObservedController):
         x[1] = e_c
         x[2] = wrap_angle(wrap_angle(float(q[2]) - proj.heading_rad) - crab.crab_rad)
         x[3] = delta - crab.steer_rad
+        if len(x) == 5:
+            x[4] = self.steer_rate_rad_s - crab.steer_rate_rad_s
         rate_des = crab.steer_rate_rad_s - float(np.dot(self.gain(v_des), x))
         if not math.isfinite(rate_des):
             rate_des = 0.0
         v, rate, saturated = lim.clip_command(v_des, rate_des, delta, dt_s)
         self._last_saturated = rate != rate_des   # the steering (not the speed) was clipped
         self._applied(v, rate)
+        self._rate_sent = rate
         return v, rate, saturated
