@@ -42,7 +42,7 @@ scenario:
       position_noise_m: 0.02
       heading_noise_rad: 0.00698
     lqr_i:                       # the steering actuator's lag, as sim.steer_lag_s above
-      steer_lag_s: 0.1           # (lqr_i designs its LQR on the lag; 0 = an ideal steering)
+      steer_lag_s: 0.1           # (lqr_i's lag-aware design; 0 = an ideal steering)
   analysis:
     windows:
       tracking: [10.0, 110.0]    # after the initial convergence from q0

@@ -64,7 +64,8 @@ class LqrISettings(CheckedSection):
         choices=SLIP_COMPENSATIONS)
     steer_lag_s: float = setting(
         0.0, "time constant of the steering actuator the design models (the wheel follows the "
-        "integrated rate command as a first-order lag; 0 = ideal steering, the 4-state design)",
+        "integrated rate command as a first-order lag; > 0: the 5-state design and its "
+        "low-gain schedule for the rate limit; 0 = ideal steering, the 4-state design)",
         's', min_value=0.0, max_value=2.0)
 
 

@@ -23,7 +23,16 @@ r is not measured: it is predicted from the rate commands actually applied (the 
 discretization of the lag over each period, r ← a·r + (1 − a)·u_c, a = exp(−T/τ)), an
 actuator-state estimate in the spirit of a Smith predictor. A design on the ideal steering
 (τ = 0, the default) against a lagging actuator loses its lower gain margin, which the rate
-limit's saturation uses up (docs/comparison.md, "Why lqr_i was lost in the realistic case").
+limit's saturation uses up.
+
+Low-gain schedule (``lqr_i.low_gain_demand_max`` m > 0, default 4): the linear law on a chain
+of integrators is only locally stable once the rate limit saturates it; far from the path
+(a start 0.8 m off at 0.8 m/s) it falls into a growing steering oscillation. Each step then
+uses the highest-gain design of a family with Q scaled down whose Lyapunov level set holds
+the state and keeps |K·x| ≤ m·δ̇_max on it (``controllers/lqr_design.py``); the state it
+judges is the deviation from the equilibrium the integral holds (e_ψ + K₀/K₂·z for the
+heading, z itself left out), so a held slip is not "far". Near the path it is the nominal
+design. See docs/comparison.md, "Why lqr_i was lost in the realistic case".
 """
 
 from __future__ import annotations
@@ -32,10 +41,10 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.linalg
 
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.config import ControllerConfig
+from adp_tracker.controllers.lqr_design import LowGainSchedule, lqr_design
 from adp_tracker.controllers.observed import ObservedController
 from adp_tracker.core.angles import wrap_angle
 
@@ -55,22 +64,7 @@ def lqr_gain(speed_m_s: float, wheelbase_m: float, q_diag: tuple[float, ...],
     Shape (4,) for an ideal steering (``steer_lag_s`` 0), (5,) with the steering actuator's
     lag τ [s] (the wheel's steering-rate error as the fifth state, see the module docstring).
     """
-    n = 5 if steer_lag_s > 0.0 else 4
-    a_mat = np.zeros((n, n))
-    a_mat[0, 1] = 1.0
-    a_mat[1, 2] = speed_m_s
-    a_mat[2, 3] = speed_m_s / wheelbase_m
-    b_mat = np.zeros((n, 1))
-    if n == 5:
-        a_mat[3, 4] = 1.0
-        a_mat[4, 4] = -1.0 / steer_lag_s
-        b_mat[4, 0] = 1.0 / steer_lag_s
-    else:
-        b_mat[3, 0] = 1.0
-    q_mat = np.diag([*q_diag, 0.0][:n])
-    r = np.array([[r_steer_rate]])
-    p = np.asarray(scipy.linalg.solve_continuous_are(a_mat, b_mat, q_mat, r), dtype=float)
-    return np.asarray((b_mat.T @ p)[0] / r_steer_rate, dtype=float)
+    return lqr_design(speed_m_s, wheelbase_m, q_diag, r_steer_rate, steer_lag_s)[0]
 
 
 class LqrIController(ObservedController):
@@ -95,11 +89,17 @@ class LqrIController(ObservedController):
         self.gains = np.array([lqr_gain(float(v), config.model.wheelbase_m, settings.q_diag,
                                         settings.r_steer_rate, self._lag_s)
                                for v in self.schedule_m_s])
+        rate_max = config.model.limits.steer_rate_max_rad_s
+        self.low_gain = (LowGainSchedule(self.schedule_m_s, config.model.wheelbase_m,
+                                         settings.q_diag, settings.r_steer_rate, self._lag_s,
+                                         rate_max)
+                         if self._lag_s > 0.0 and 0.0 < rate_max < math.inf else None)
         self.integral_m_s = 0.0
         self.steer_rate_rad_s = 0.0
         self._rate_sent = 0.0     # the steering rate applied over the last period [rad/s]
         self._last_saturated = False
         self._x = np.zeros(self.gains.shape[1])
+        self._xt = np.zeros(self.gains.shape[1])
 
     def set_path(self, path: ReferencePath) -> None:
         """Track ``path`` from now on (the integral restarts at zero)."""
@@ -158,7 +158,16 @@ class LqrIController(ObservedController):
         x[3] = delta - crab.steer_rad
         if len(x) == 5:
             x[4] = self.steer_rate_rad_s - crab.steer_rate_rad_s
-        rate_des = crab.steer_rate_rad_s - float(np.dot(self.gain(v_des), x))
+        k = self.gain(v_des)
+        if self.low_gain is not None:
+            # the deviation from the equilibrium the integral holds (the heading offset
+            # K₀·z/K₂ that balances a slip) decides the design; K·x̃ = K·x at ε = 1
+            xt = self._xt
+            xt[:] = x
+            xt[2] += k[0] / k[2] * x[0]
+            xt[0] = 0.0
+            k, x = self.low_gain.gain(v_des, xt), xt
+        rate_des = crab.steer_rate_rad_s - float(np.dot(k, x))
         if not math.isfinite(rate_des):
             rate_des = 0.0
         v, rate, saturated = lim.clip_command(v_des, rate_des, delta, dt_s)
