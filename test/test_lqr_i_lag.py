@@ -1,9 +1,10 @@
 """``lqr_i`` against a lagging steering actuator (issue 25 item 3): the lag-aware design.
 
 config/realistic.yaml (0.8 m/s, lateral slip ramping to 0.3 m/s, 2 cm / 0.4° odometry noise,
-a 0.1 s steering lag): the LQR designed on an ideal steering falls into a rate-saturated
-steering oscillation at the first U-turn's exit and is lost on seed 0 (with and without the
-observer); designed on the lag (``lqr_i.steer_lag_s``, as the scenario tells it) it tracks.
+a 0.1 s steering lag, the robot starting 0.8 m off the path): the fixed-gain LQR designed on
+an ideal steering saturates its rate limit and falls into a steering oscillation (with the
+observer lost on every seed); designed on the lag (``lqr_i.steer_lag_s``, as the scenario
+tells it) with the low-gain schedule for the rate limit it tracks.
 """
 
 from __future__ import annotations
@@ -16,6 +17,13 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from adp_tracker.controllers.lqr_design import (
+    LowGainSchedule,
+    lower_gain_margin,
+    lqr_design,
+    lqr_model,
+    saturation_depth,
+)
 from adp_tracker.controllers.lqr_i import lqr_gain
 from adp_tracker.runs.batch import evaluate
 from adp_tracker.runs.scenario import load_scenario
@@ -41,9 +49,10 @@ def test_lqr_i_tracks_the_realistic_case_with_its_lag_modelled(slip_compensation
     over = {'controller.lqr_i.slip_compensation': slip_compensation}
     result = _realistic(**over)
     assert not result.lost
-    assert _max_slip_cm(result) < 12.0      # 8.1 / 8.5 cm; the ideal design 100 cm (lost)
-    # the scenario tells lqr_i its 0.1 s lag; designed on an ideal steering it is lost
-    assert _realistic(**over, **{'controller.lqr_i.steer_lag_s': 0.0}).lost
+    assert _max_slip_cm(result) < 12.0      # 3.6 / 4.8 cm
+    # designed on an ideal steering (the old law): 59 cm, with the observer lost
+    ideal = _realistic(**over, **{'controller.lqr_i.steer_lag_s': 0.0})
+    assert ideal.lost or _max_slip_cm(ideal) > 30.0
 
 
 def test_no_lag_is_the_four_state_design():
@@ -117,3 +126,45 @@ def test_the_steering_rate_is_predicted_from_the_applied_commands():
     assert ctl.steer_rate_rad_s == pytest.approx(0.4 * (1.0 - math.exp(-0.2)))
     ctl.reset()
     assert ctl.steer_rate_rad_s == 0.0
+
+
+def test_the_low_gain_schedule_is_the_nominal_design_near_the_path():
+    speeds = 0.05 * np.arange(1, 21)
+    schedule = LowGainSchedule(speeds, WB, Q, R, 0.1, 1.0)
+    nominal = lqr_gain(0.8, WB, Q, R, 0.1)
+    near = np.array([0.0, 0.01, 0.005, 0.01, 0.0])
+    assert np.array_equal(schedule.gain(0.8, near), nominal)
+    assert schedule.q_scale == 1.0
+
+
+def test_far_from_the_path_a_lower_gain_keeps_the_demand_within_the_tolerated_depth():
+    speeds = 0.05 * np.arange(1, 21)
+    schedule = LowGainSchedule(speeds, WB, Q, R, 0.1, 1.0)
+    far = np.array([0.0, 0.8, 0.2, 0.0, 0.0])         # 0.8 m off, as realistic.yaml's start
+    k = schedule.gain(0.8, far)
+    assert schedule.q_scale < 0.1
+    a_mat, b_mat = lqr_model(0.8, WB, 0.1)
+    depth = saturation_depth(lower_gain_margin(a_mat, b_mat, lqr_gain(0.8, WB, Q, R, 0.1)))
+    nominal_demand = abs(float(lqr_gain(0.8, WB, Q, R, 0.1) @ far))
+    assert nominal_demand > 5.0 * depth               # the fixed gain asks 35 rad/s
+    assert abs(float(k @ far)) <= depth * 1.0 * 1.05  # within the level set's bound
+    # the level set of the chosen design holds the state and bounds |K·x| on all of it
+    k_lo, p_lo = lqr_design(0.8, WB, Q, R, 0.1, schedule.q_scale)
+    level = depth ** 2 / float(k_lo @ np.linalg.solve(p_lo, k_lo))
+    assert float(far @ p_lo @ far) <= level * 1.05
+
+
+def test_the_saturation_depth_inverts_the_describing_function():
+    for a in (1.5, 3.0, 10.0):
+        n = (2.0 / math.pi) * (math.asin(1.0 / a) + math.sqrt(1.0 - 1.0 / a ** 2) / a)
+        assert saturation_depth(n) == pytest.approx(a, rel=1e-4)
+    assert saturation_depth(1.0) == 1.0
+    # the lag-aware loop tolerates its gain cut to ~0.32 (a demand ~3.9× the limit)
+    a_mat, b_mat = lqr_model(0.8, WB, 0.1)
+    margin = lower_gain_margin(a_mat, b_mat, lqr_gain(0.8, WB, Q, R, 0.1))
+    assert 0.25 < margin < 0.4
+
+
+def test_no_schedule_without_a_modelled_lag():
+    assert controller('lqr_i').low_gain is None
+    assert controller('lqr_i', **{'lqr_i.steer_lag_s': 0.1}).low_gain is not None
