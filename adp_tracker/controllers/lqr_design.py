@@ -138,10 +138,12 @@ class LowGainSchedule:
         self._rate_max_sq = rate_max_rad_s ** 2
         self._rows: dict[int, tuple[FloatArray, FloatArray]] = {}
         self._eps = np.asarray(Q_SCALES)
+        for i in range(len(self.speeds_m_s)):   # all now: no design inside a control step
+            self._row(i)
         self.q_scale = 1.0
 
     def _row(self, i: int) -> tuple[FloatArray, FloatArray]:
-        """The family at grid speed i: K (E, n) and P/c (E, n, n), designed on first use."""
+        """The family at grid speed i: K (E, n) and P/c (E, n, n) (designed once)."""
         row = self._rows.get(i)
         if row is None:
             wheelbase_m, q_diag, r, lag_s = self._design
