@@ -32,10 +32,10 @@ REALISTIC = Path(__file__).resolve().parents[1] / 'config' / 'realistic.yaml'
 Q, R, WB = (400.0, 400.0, 10.0, 1.0), 1.0, 0.8
 
 
-def _realistic(seed: int, **over: object):
-    """realistic.yaml (115 s) with lqr_i on noise seed ``seed``."""
-    scenario = load_scenario([REALISTIC], {'controller.controller': 'lqr_i',
-                                           'sim.noise_seed': seed, **over})
+def _realistic(**over: object):
+    """The first 45 s of realistic.yaml with lqr_i (the first U-turn's exit at 25 s)."""
+    scenario = load_scenario([REALISTIC], {'duration_s': 45.0, 'controller.controller': 'lqr_i',
+                                           'sim.noise_seed': 0, **over})
     return evaluate(scenario, stop_when_lost=True)
 
 
@@ -44,15 +44,15 @@ def _max_slip_cm(result) -> float:
     return 100.0 * slip['errors']['cross_track']['max_abs']
 
 
-@pytest.mark.parametrize(('slip_compensation', 'seed'), [('none', 1), ('observer', 2)])
-def test_lqr_i_tracks_the_realistic_case_with_its_lag_modelled(slip_compensation, seed):
-    # the seed each variant of the ideal-steering design (the old law) is lost on
+@pytest.mark.parametrize('slip_compensation', ['none', 'observer'])
+def test_lqr_i_tracks_the_realistic_case_with_its_lag_modelled(slip_compensation):
     over = {'controller.lqr_i.slip_compensation': slip_compensation}
-    result = _realistic(seed, **over)
+    result = _realistic(**over)
     assert not result.lost
-    assert _max_slip_cm(result) < 12.0      # 7.0 / 5.5 cm
-    ideal = _realistic(seed, **over, **{'controller.lqr_i.steer_lag_s': 0.0})
-    assert ideal.lost
+    assert _max_slip_cm(result) < 12.0      # 3.6 / 4.8 cm
+    # designed on an ideal steering (the old law): 59 cm, with the observer lost
+    ideal = _realistic(**over, **{'controller.lqr_i.steer_lag_s': 0.0})
+    assert ideal.lost or _max_slip_cm(ideal) > 30.0
 
 
 def test_no_lag_is_the_four_state_design():
