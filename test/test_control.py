@@ -531,25 +531,14 @@ def test_approach_settings_are_validated_and_paper_adp_stays_literal():
 
 def test_driving_up_to_the_start_from_behind_is_progress_not_a_stall():
     # behind the path's start the projection stays at s = 0: the stall watch must still see
-    # the robot closing in (a robot 0.9 m behind, slower than the schedule but keeping more
-    # than half its pace, was handed to the joining manoeuvre after stall_s)
+    # the robot closing in (it handed a robot 2 m behind to the slow joining manoeuvre)
     limits = ActuatorLimits(steer_max_rad=0.6, steer_rate_max_rad_s=1.0, speed_min_m_s=0.0,
-                            speed_max_m_s=0.3)
+                            speed_max_m_s=1.0)
     config = ControllerConfig(model=VehicleConfig(limits=limits))
-    _, _, outputs, ctrl = _closed_loop(config, 1, 6.0, q0=(-0.2, -0.9, math.pi / 2, 0.0))
+    _, _, outputs, ctrl = _closed_loop(config, 1, 6.0, q0=(-0.3, -2.0, math.pi / 2, 0.0))
     assert ctrl.n_approach_steps == 0
     assert all(out.status != 'approaching' for out in outputs)
-
-
-def test_behind_the_start_the_distance_to_the_path_is_to_its_start():
-    # 0.8 m beside the start's tangent and 1.2 m behind it is 1.44 m from the path: beyond
-    # approach.leave_distance_m (1 m), though the cross-track to the clamped projection is 0.8
-    ctrl = make_controller(ControllerConfig())
-    ctrl.set_path(_straight_path())
-    assert ctrl.step(0.0, np.array([-0.8, -1.2, math.pi / 2, 0.0]), DT).status == 'approaching'
-    near = make_controller(ControllerConfig())
-    near.set_path(_straight_path())
-    assert near.step(0.0, np.array([-0.5, -0.5, math.pi / 2, 0.0]), DT).status != 'approaching'
+    assert abs(outputs[-1].errors[4]) < 0.1     # cross-track [m]: joined by the law
 
 
 def test_no_forward_speed_at_all_is_reported_blocked_at_once():

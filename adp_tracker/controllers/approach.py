@@ -13,13 +13,12 @@ ground, not the heading: its own :class:`~adp_tracker.controllers.slip_observer.
 (configured by ``robust.*``, restarted with each manoeuvre) gives the crab angle χ between
 them, and the arc of curvature κ over ground needs tan δ = L·κ·|V| / v_x.
 
-It starts when the robot is more than ``leave_distance_m`` off the path (behind its start or
-past its end: from that end point) or heading more than ``leave_heading_rad`` off it, and
-when the tracking law keeps less than half the schedule's pace for ``stall_s`` while the
-schedule is ahead of the robot (a stall; beyond the path's ends progress counts along its
-tangent, so driving up to the start is progress). The joining point is the one of a few
-candidates 0.5 … 6 turning radii ahead whose plan is shortest: the robot joins as soon as its
-turning radius lets it. ``ControllerBase`` runs it for every controller
+It starts when the robot is more than ``leave_distance_m`` off the path or heading more than
+``leave_heading_rad`` off it, and when the tracking law keeps less than half the schedule's
+pace for ``stall_s`` while the schedule is ahead of the robot (a stall; beyond the path's
+ends progress counts along its tangent, so driving up to the start is progress). The joining
+point is the one of a few candidates 0.5 … 6 turning radii ahead whose plan is shortest: the
+robot joins as soon as its turning radius lets it. ``ControllerBase`` runs it for every controller
 that sets ``uses_approach`` (all but ``paper_adp``, which stays literal).
 """
 
@@ -148,8 +147,7 @@ class Approach:
         ``path``; ``ref_s_m``: the schedule's arc length now [m].
         """
         st = self.settings
-        beyond_m = self._beyond_ends_m(q, proj, path)
-        off = math.hypot(proj.cross_track_m, beyond_m)   # the distance to the path [m]
+        off = abs(proj.cross_track_m)
         if self.active:
             x, y, theta, delta = (float(v) for v in q)
             self.observer.update(x, y, theta, delta, dt_s)
@@ -164,7 +162,7 @@ class Approach:
         # it restarts when the robot is level with (or ahead of) the schedule or has kept up.
         # Progress is along the path's tangent line beyond its ends too: a robot driving up
         # to the start from behind makes progress while its projection stays at s = 0.
-        s_m = proj.s_m + beyond_m
+        s_m = proj.s_m + self._beyond_ends_m(q, proj, path)
         gained = s_m - self._best_s
         if (ref_s_m <= s_m + _PROGRESS_M or t_s < self._t_best_s
                 or (gained >= _PROGRESS_M and gained >= 0.5 * (ref_s_m - self._ref_s_m))):
