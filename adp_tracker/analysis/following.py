@@ -39,7 +39,7 @@ def reference_s(run: RunData, t_s: np.ndarray | None = None) -> np.ndarray:
     path = run.path
     if path is None:
         return np.full(t.size, np.nan)
-    clock = np.array([path.schedule_s(tk) for tk in t.tolist()])
+    clock = path.schedule_many(t)
     if not follows(run):
         return clock
     idx = np.searchsorted(run.reference_t_s, t, side='right') - 1

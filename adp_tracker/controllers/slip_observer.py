@@ -23,6 +23,7 @@ import math
 from typing import TYPE_CHECKING
 
 from adp_tracker.core.angles import wrap_angle_exact
+from adp_tracker.core.scalar import clamp
 
 if TYPE_CHECKING:
     from adp_tracker.controllers.config import RobustSettings
@@ -110,22 +111,22 @@ class SlipObserver:
             self._restart(x_m, y_m, theta_rad, steer_rad)
             return
         w = self._bandwidth_rad_s
-        k1 = min(2.0 * w * dt_s, 1.0)
+        k1 = 2.0 * w * dt_s
+        k1 = 1.0 if 1.0 < k1 else k1   # min(k1, 1) without the builtin's cost
         k2 = w * w * dt_s
         self._x_m += k1 * rx
         self._y_m += k1 * ry
         c, s = math.cos(theta_rad), math.sin(theta_rad)
         lim = self._slip_max_m_s
         if self._world:
-            self._wx_m_s = min(max(self._wx_m_s + k2 * rx, -lim), lim)
-            self._wy_m_s = min(max(self._wy_m_s + k2 * ry, -lim), lim)
+            self._wx_m_s = clamp(self._wx_m_s + k2 * rx, -lim, lim)
+            self._wy_m_s = clamp(self._wy_m_s + k2 * ry, -lim, lim)
             self.slip_forward_m_s = c * self._wx_m_s + s * self._wy_m_s
             self.slip_left_m_s = -s * self._wx_m_s + c * self._wy_m_s
         else:
-            self.slip_forward_m_s = min(max(self.slip_forward_m_s + k2 * (c * rx + s * ry),
-                                            -lim), lim)
-            self.slip_left_m_s = min(max(self.slip_left_m_s + k2 * (-s * rx + c * ry), -lim),
-                                     lim)
+            self.slip_forward_m_s = clamp(self.slip_forward_m_s + k2 * (c * rx + s * ry),
+                                          -lim, lim)
+            self.slip_left_m_s = clamp(self.slip_left_m_s + k2 * (-s * rx + c * ry), -lim, lim)
         wheelbase = self._wheelbase_m
         if wheelbase is not None:   # yaw: θ̇ = v_x·(tan δ / L + c), c learnt while rolling
             self._theta_rad += dt_s * vf * (math.tan(self._last_steer_rad) / wheelbase
@@ -134,15 +135,15 @@ class SlipObserver:
             self._theta_rad += k1 * r
             if abs(vf) > _YAW_MIN_SPEED_M_S:
                 lim = self._curvature_max_1_m
-                self.slip_curvature_1_m = min(max(self.slip_curvature_1_m + k2 * r / vf,
-                                                  -lim), lim)
+                self.slip_curvature_1_m = clamp(self.slip_curvature_1_m + k2 * r / vf, -lim, lim)
         self._last_theta_rad = theta_rad
         self._last_steer_rad = steer_rad
         # steering: δ̇ = u₂ + d_δ
         ws = self._steer_bandwidth_rad_s
         self._steer_rad += dt_s * (self.last_steer_rate_rad_s + self.slip_steer_rate_rad_s)
         rd = steer_rad - self._steer_rad
-        self._steer_rad += min(2.0 * ws * dt_s, 1.0) * rd
+        k1_steer = 2.0 * ws * dt_s
+        self._steer_rad += (1.0 if 1.0 < k1_steer else k1_steer) * rd
         lim_rate = self._steer_slip_max_rad_s
-        self.slip_steer_rate_rad_s = min(max(self.slip_steer_rate_rad_s + ws * ws * dt_s * rd,
-                                             -lim_rate), lim_rate)
+        self.slip_steer_rate_rad_s = clamp(self.slip_steer_rate_rad_s + ws * ws * dt_s * rd,
+                                           -lim_rate, lim_rate)

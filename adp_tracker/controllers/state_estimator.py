@@ -30,6 +30,7 @@ import numpy as np
 
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.core.angles import wrap_angle_exact
+from adp_tracker.core.scalar import clamp
 from adp_tracker.core.settings import CheckedSection, setting
 
 __all__ = ['DETECT_RATIO', 'JUMP_M', 'EstimatorSettings', 'PoseEstimator', 'kalman_gains']
@@ -148,8 +149,9 @@ class PoseEstimator:
                                     st.yaw_slip_change_rad_s_per_sqrt_s * root_h)
             # discrete: the share of the innovation taken per step at most 1, the bias gain
             # at most what settles it in one step
-            self._gains = (min(k1p * dt_s, 1.0), min(k2p * dt_s, 1.0 / dt_s),
-                           min(k1h * dt_s, 1.0), min(k2h * dt_s, 1.0 / dt_s))
+            top = 1.0 / dt_s
+            self._gains = (clamp(k1p * dt_s, -math.inf, 1.0), clamp(k2p * dt_s, -math.inf, top),
+                           clamp(k1h * dt_s, -math.inf, 1.0), clamp(k2h * dt_s, -math.inf, top))
             self._gains_key = key
         return self._gains
 
@@ -164,7 +166,8 @@ class PoseEstimator:
         st = self.settings
         if st.adaptive_scale_max <= 1.0:
             return
-        a = min(dt_s / st.innovation_window_s, 1.0)
+        a = dt_s / st.innovation_window_s
+        a = 1.0 if 1.0 < a else a      # min(a, 1) without the builtin's cost
         self._mean_x_m += a * (rx - self._mean_x_m)
         self._mean_y_m += a * (ry - self._mean_y_m)
         self._mean_theta_rad += a * (r_th - self._mean_theta_rad)
@@ -174,10 +177,10 @@ class PoseEstimator:
         top = st.adaptive_scale_max
         if var_p > 0.0:
             rho = 0.5 * (self._mean_x_m ** 2 + self._mean_y_m ** 2) / var_p
-            self.scale_position = min(max(rho / DETECT_RATIO, 1.0), top)
+            self.scale_position = clamp(rho / DETECT_RATIO, 1.0, top)
         if var_h > 0.0:
             rho = self._mean_theta_rad ** 2 / var_h
-            self.scale_heading = min(max(rho / DETECT_RATIO, 1.0), top)
+            self.scale_heading = clamp(rho / DETECT_RATIO, 1.0, top)
 
     def _restart(self, q: FloatArray) -> FloatArray:
         self._x_m, self._y_m, self._theta_rad = float(q[0]), float(q[1]), float(q[2])
@@ -211,14 +214,12 @@ class PoseEstimator:
         self._x_m = x + k1p * rx
         self._y_m = y + k1p * ry
         lim = self._slip_max_m_s
-        self.slip_forward_m_s = min(max(self.slip_forward_m_s + k2p * (c * rx + s * ry),
-                                        -lim), lim)
-        self.slip_left_m_s = min(max(self.slip_left_m_s + k2p * (-s * rx + c * ry), -lim), lim)
+        self.slip_forward_m_s = clamp(self.slip_forward_m_s + k2p * (c * rx + s * ry), -lim, lim)
+        self.slip_left_m_s = clamp(self.slip_left_m_s + k2p * (-s * rx + c * ry), -lim, lim)
         self._theta_rad = wrap_angle_exact(theta + k1h * r_th)
         if abs(vf) > _YAW_MIN_SPEED_M_S:
             lim = self._curvature_max_1_m
-            self.slip_curvature_1_m = min(max(self.slip_curvature_1_m + k2h * r_th / vf,
-                                              -lim), lim)
+            self.slip_curvature_1_m = clamp(self.slip_curvature_1_m + k2h * r_th / vf, -lim, lim)
         self._last_steer_rad = float(q[3])
         out = self._q
         theta_meas = float(q[2])   # the heading on the measurement's branch of the angle

@@ -30,6 +30,7 @@ from types import MappingProxyType
 
 from adp_tracker.core.angles import wrap_angle_exact
 from adp_tracker.core.interfaces import ODOM_FRAME
+from adp_tracker.core.scalar import clamp
 from adp_tracker.core.statuses import STATUS_CLIPPED, STATUS_ODOMETRY_JUMP
 from adp_tracker.core.vehicle import DEFAULT_LIMITS, ActuatorLimits
 
@@ -198,7 +199,7 @@ class CommandGovernor:
 
     @staticmethod
     def _clip(value: float, lo: float, hi: float, name: str, clipped: list[str]) -> float:
-        out = min(max(value, lo), hi)
+        out = clamp(value, lo, hi)
         if out != value:
             clipped.append(name)
         return out
@@ -230,7 +231,8 @@ class JumpCheck:
         """Why ``pose`` cannot follow ``last`` under ``limits``; '' when it can (or no limits)."""
         if limits is None:
             return ''
-        dt_s = max(pose[0] - last[0], 0.0)
+        dt_s = pose[0] - last[0]
+        dt_s = 0.0 if 0.0 > dt_s else dt_s       # max(dt, 0) without the builtin's cost
         speed = self.speed_factor * limits.max_abs_speed_m_s
         dist_m = math.hypot(pose[1] - last[1], pose[2] - last[2])
         allowed_m = speed * dt_s + self.tolerance_m

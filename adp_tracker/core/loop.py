@@ -48,6 +48,7 @@ import numpy as np
 from adp_tracker.controllers.api import FloatArray, TrackingController
 from adp_tracker.core import governor as gov
 from adp_tracker.core.loop_step import LoopHealth, LoopStep, limited_message, output_problem
+from adp_tracker.core.scalar import clamp
 from adp_tracker.core.status_hold import StatusHold
 from adp_tracker.core.statuses import (
     STATUS_APPROACHING,
@@ -292,7 +293,7 @@ class ControlLoop:
         if joining:   # a replan: no jump in the speed command (a stop is never delayed)
             step_m_s = self.timing.accel_m_s2 * hold_s
             last = self.governor.last_speed_m_s
-            joined = min(max(speed, last - step_m_s), last + step_m_s)
+            joined = clamp(speed, last - step_m_s, last + step_m_s)
             joining, speed = joined != speed, joined
         cmd = self.governor.govern(speed, out.steer_rate_rad_s, float(q[3]), hold_s)
         if capped or joining:

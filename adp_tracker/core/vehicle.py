@@ -13,6 +13,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 import math
 
+from adp_tracker.core.scalar import clamp
+
 __all__ = ['ActuatorLimits', 'VehicleConfig']
 
 
@@ -53,7 +55,8 @@ class ActuatorLimits:
     @property
     def max_abs_speed_m_s(self) -> float:
         """The largest speed magnitude allowed [m/s]."""
-        return max(-self.speed_min_m_s, self.speed_max_m_s)
+        low, high = -self.speed_min_m_s, self.speed_max_m_s
+        return high if high > low else low     # max(low, high), without the builtin's cost
 
     def as_dict(self) -> dict[str, float]:
         """Field name → value."""
@@ -83,8 +86,10 @@ class ActuatorLimits:
         At most ``accel_max_m_s2``·``period_s``; braking toward zero is never limited.
         """
         step = self.accel_max_m_s2 * period_s
-        return min(max(speed_m_s, min(last_speed_m_s, 0.0) - step),
-                   max(last_speed_m_s, 0.0) + step)
+        # min(last, 0) and max(last, 0) in comparisons (as the builtins: the first unless ...)
+        below = 0.0 if 0.0 < last_speed_m_s else last_speed_m_s
+        above = 0.0 if 0.0 > last_speed_m_s else last_speed_m_s
+        return clamp(speed_m_s, below - step, above + step)
 
     def clip_command(self, speed_m_s: float, steer_rate_rad_s: float, steer_rad: float,
                      dt_s: float = 0.0) -> tuple[float, float, bool]:
@@ -92,11 +97,11 @@ class ActuatorLimits:
 
         Returns the clipped speed [m/s], steering rate [rad/s] and whether anything was clipped.
         """
-        v = min(max(speed_m_s, self.speed_min_m_s), self.speed_max_m_s)
-        rate = min(max(steer_rate_rad_s, -self.steer_rate_max_rad_s), self.steer_rate_max_rad_s)
+        v = clamp(speed_m_s, self.speed_min_m_s, self.speed_max_m_s)
+        rate = clamp(steer_rate_rad_s, -self.steer_rate_max_rad_s, self.steer_rate_max_rad_s)
         if dt_s > 0.0 and self.steer_max_rad != math.inf:
-            rate = min(max(rate, (-self.steer_max_rad - steer_rad) / dt_s),
-                       (self.steer_max_rad - steer_rad) / dt_s)
+            rate = clamp(rate, (-self.steer_max_rad - steer_rad) / dt_s,
+                         (self.steer_max_rad - steer_rad) / dt_s)
         return v, rate, (v != speed_m_s or rate != steer_rate_rad_s)
 
 

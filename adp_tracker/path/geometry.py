@@ -99,8 +99,9 @@ class SegmentGeometry:
             s0, ln, x0, y0, th0, k = self.segs[i]
             if s0 > s_hi:
                 break
-            a = max(s_lo, s0) - s0
-            b = min(s_hi, s0 + ln) - s0
+            end = s0 + ln    # max(s_lo, s0) and min(s_hi, end) in comparisons (cheaper)
+            a = (s0 if s0 > s_lo else s_lo) - s0
+            b = (end if end < s_hi else s_hi) - s0
             if b >= a:
                 c, sn = math.cos(th0), math.sin(th0)
                 if k == 0.0:

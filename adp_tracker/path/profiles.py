@@ -91,6 +91,13 @@ class SpeedProfile(_KnotProfile):
         v, a = self.v[k], self.a[k]
         return self.s[k] + v * tau + 0.5 * a * tau * tau, v + a * tau
 
+    def s_many(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Arc lengths at times ``t`` (each in [t_start, t_end)): ``at(t)[0]`` each, exactly."""
+        k = np.searchsorted(np.asarray(self.t), t, side='right') - 1
+        tau = t - np.asarray(self.t)[k]
+        v, a = np.asarray(self.v)[k], np.asarray(self.a)[k]
+        return np.asarray(self.s)[k] + v * tau + 0.5 * a * tau * tau
+
     def _time_in(self, k: int, s: float) -> tuple[float, float]:
         ds = s - self.s[k]
         v, a = self.v[k], self.a[k]
@@ -140,6 +147,21 @@ class StampProfile(_KnotProfile):
         k = bisect.bisect_right(self.t, t) - 1
         k = len(self.t) - 2 if k > len(self.t) - 2 else k
         return self._eval(k, t - self.t[k])
+
+    def s_many(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Arc lengths at the times ``t`` (each in [t_start, t_end)): ``at(t)[0]`` each, exactly.
+
+        The Hermite form of :meth:`_eval`, term by term in the same order.
+        """
+        knots = np.asarray(self.t)
+        k = np.minimum(np.searchsorted(knots, t, side='right') - 1, len(self.t) - 2)
+        s_k, v_k = np.asarray(self.s), np.asarray(self.v)
+        h = knots[k + 1] - knots[k]
+        u = (t - knots[k]) / h
+        u2, u3 = u * u, u * u * u
+        s0, s1, v0, v1 = s_k[k], s_k[k + 1], v_k[k], v_k[k + 1]
+        return ((2 * u3 - 3 * u2 + 1) * s0 + (u3 - 2 * u2 + u) * h * v0
+                + (-2 * u3 + 3 * u2) * s1 + (u3 - u2) * h * v1)
 
     def _time_in(self, k: int, s: float) -> tuple[float, float]:
         h = self.t[k + 1] - self.t[k]

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from adp_tracker.core.angles import TWO_PI, wrap_angle, wrap_difference
+from adp_tracker.core.scalar import clamp
 from adp_tracker.path.errors import PathError
 from adp_tracker.path.geometry import CurvaturePiece, Geometry, closest_many, eval_many, libm
 from adp_tracker.path.profiles import TimeProfile
@@ -123,7 +124,7 @@ class ReferencePath:
         if t_s >= self.t_end_s:
             return self._make(t_s, self.length_m, 0.0)
         s, v = self._prof.at(t_s)
-        return self._make(t_s, min(max(s, 0.0), self.length_m), v)
+        return self._make(t_s, clamp(s, 0.0, self.length_m), v)
 
     def schedule_s(self, t_s: float) -> float:
         """The schedule's arc length at time ``t_s`` [m]: ``sample(t_s).s_m`` without the pose."""
@@ -133,13 +134,31 @@ class ReferencePath:
             return 0.0
         if t_s >= self.t_end_s:
             return self.length_m
-        return min(max(self._prof.at(t_s)[0], 0.0), self.length_m)
+        return clamp(self._prof.at(t_s)[0], 0.0, self.length_m)
+
+    def schedule_many(self, t_s: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(N,) :meth:`schedule_s` at each of the times ``t_s`` [s]: the same floats, vectorized.
+
+        Vectorized where the profile evaluates many times at once (``s_many``: pose stamps,
+        speed knots), one by one otherwise; a non-finite time raises ValueError as there.
+        """
+        t = np.asarray(t_s, dtype=float).reshape(-1)
+        many = getattr(self._prof, 's_many', None)
+        if many is None or not np.isfinite(t).all():
+            return np.array([self.schedule_s(tk) for tk in t.tolist()], dtype=float)
+        length = self.length_m
+        out = np.where(t < self.t_start_s, 0.0, length)
+        inside = (t >= self.t_start_s) & (t < self.t_end_s)
+        s = many(t[inside])
+        s = np.where(0.0 > s, 0.0, s)             # clamp(s, 0, length), exactly as the scalar
+        out[inside] = np.where(length < s, length, s)
+        return out
 
     def sample_s(self, s_m: float) -> ReferenceSample:
         """The reference at arc length ``s_m`` (clamped); ``t_s`` is its arrival time."""
         if not math.isfinite(s_m):
             raise ValueError(f's_m: must be finite, got {s_m}')
-        s = min(max(s_m, 0.0), self.length_m)
+        s = clamp(s_m, 0.0, self.length_m)
         t, v = self._prof.time_of(s)
         return self._make(t, s, v if s < self.length_m else 0.0)
 
@@ -160,8 +179,12 @@ class ReferencePath:
         if s_hint_m is None:
             s_lo, s_hi = 0.0, self.length_m
         else:
-            s_lo = max(0.0, min(s_hint_m, self.length_m) - self.window_back_m)
-            s_hi = min(self.length_m, max(s_hint_m, 0.0) + self.window_ahead_m)
+            # max(0, min(hint, L) − back) and min(L, max(hint, 0) + ahead) in comparisons
+            length = self.length_m
+            s_lo = (length if length < s_hint_m else s_hint_m) - self.window_back_m
+            s_lo = s_lo if s_lo > 0.0 else 0.0
+            s_hi = (0.0 if 0.0 > s_hint_m else s_hint_m) + self.window_ahead_m
+            s_hi = s_hi if s_hi < length else length
         s, _ = self._geo.closest(x_m, y_m, s_lo, s_hi)
         px, py, th, k, _ = self._geo.eval(s)
         c, sn = math.cos(th), math.sin(th)
