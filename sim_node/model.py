@@ -242,7 +242,7 @@ class Simulator:
         its σ is non-zero, so perfect odometry consumes no random numbers and the noise stream
         depends only on the seed and the call count.
         """
-        return self._noise.measure(np.array(self._x[:4]), self._config.odometry_noise)
+        return self._noise.measure(self._x[:4], self._config.odometry_noise)
 
     def odometry_variances(self) -> tuple[float, float]:
         """(var x = var y [m²], var θ [rad²]) of the last measurement's error."""

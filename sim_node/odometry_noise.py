@@ -26,6 +26,7 @@ before the drift model existed.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 import math
 
@@ -87,10 +88,18 @@ class OdometryNoise:
         self._heading_error_rad = 0.0
         self._distance_m = 0.0
 
-    def measure(self, q: NDArray[np.float64], config: OdometryNoiseConfig) -> NDArray[np.float64]:
+    def measure(self, q: Sequence[float] | NDArray[np.float64],
+                config: OdometryNoiseConfig) -> NDArray[np.float64]:
         """The odometry [x, y, θ, δ] for the true state ``q`` (a new array)."""
-        out = np.array(q, dtype=float)
         sigma_p, sigma_h = config.position_sigma, config.heading_sigma
+        if config.model == 'white' and sigma_p > 0.0 and sigma_h > 0.0:
+            # one call for the three draws (~2 µs less a step): the same stream, and normal()'s
+            # own floats, loc + σ·z with loc = 0
+            zx, zy, zh = self._rng.standard_normal(3).tolist()
+            x, y, th, de = q
+            return np.array((x + (0.0 + sigma_p * zx), y + (0.0 + sigma_p * zy),
+                             th + (0.0 + sigma_h * zh), de), dtype=float)
+        out = np.array(q, dtype=float)
         if config.model == 'white':
             if sigma_p > 0.0:
                 out[:2] += self._rng.normal(0.0, sigma_p, size=2)

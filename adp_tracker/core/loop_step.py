@@ -73,16 +73,18 @@ def output_problem(out: object, n_weights: int) -> str:
     if not isinstance(status, str) or status not in _STATUS_SET:
         return f'status {status!r} is not one of {", ".join(STATUSES)}'
     try:
-        errors = np.asarray(getattr(out, 'errors'), dtype=np.float64)  # noqa: B009
+        errors = getattr(out, 'errors')  # noqa: B009
+        if not (isinstance(errors, np.ndarray) and errors.dtype == np.float64):
+            errors = np.asarray(errors, dtype=np.float64)   # (a float array needs no copy)
     except (AttributeError, TypeError, ValueError):
         return 'errors: expected 7 numbers'
     if errors.shape != (_N_ERRORS,):
         return f'errors: expected {_N_ERRORS} entries ({", ".join(TRACKING_ERROR_LABELS)}), ' \
                f'got shape {errors.shape}'
     weights = getattr(out, 'weights', None)
-    if weights is not None and np.shape(weights) != (n_weights,):
-        return f'weights: expected {n_weights} entries (weight_labels), got shape ' \
-               f'{np.shape(weights)}'
+    shape = weights.shape if isinstance(weights, np.ndarray) else np.shape(weights)
+    if weights is not None and shape != (n_weights,):
+        return f'weights: expected {n_weights} entries (weight_labels), got shape {shape}'
     return ''
 
 
