@@ -33,6 +33,21 @@ def test_white_is_the_stream_of_the_simulator_before_the_drift_model():
         assert np.array_equal(noise.measure(q, config), expected)
 
 
+@pytest.mark.parametrize('sigma_p, sigma_h', [(0.01, 0.0), (0.0, 0.003), (0.01, 0.003)])
+def test_white_stream_with_either_sigma_zero_and_a_list_state(sigma_p, sigma_h):
+    # only the σ that are non-zero draw, in the order x, y, θ (one call or two: same floats)
+    config = OdometryNoiseConfig(model='white', position_m=sigma_p, heading_rad=sigma_h)
+    noise, rng = OdometryNoise(seed=3), np.random.default_rng(3)
+    for q in straight_line(40):
+        expected = q.copy()
+        if sigma_p > 0.0:
+            expected[:2] += rng.normal(0.0, sigma_p, size=2)
+        if sigma_h > 0.0:
+            expected[2] += rng.normal(0.0, sigma_h)
+        got = noise.measure(q.tolist(), config)
+        assert got.dtype == np.float64 and np.array_equal(got, expected)
+
+
 def test_white_simulator_measurements_unchanged_by_default():
     # SimConfig's default model is white: the batch runner and the node draw what they drew
     cfg = SimConfig(noise_position_m=0.01, noise_heading_rad=0.003, noise_seed=7)

@@ -133,3 +133,26 @@ def test_schedule_s_is_the_samples_arc_length(vineyard, rebuilt):
             [path.sample(t).s_m for t in times.tolist()]
     with pytest.raises(ValueError, match='finite'):
         vineyard.schedule_s(math.nan)
+
+
+# ----------------------------------------------------------------------------- schedule
+
+
+@pytest.mark.parametrize('which', ['vineyard', 'rebuilt'])
+def test_schedule_many_is_the_scalar_schedule_bit_for_bit(which, request):
+    # speed knots (analytic) and pose stamps (rebuilt): before, inside, at the knots, after
+    path = request.getfixturevalue(which)
+    knots = np.asarray(getattr(path.profile, 't', []), dtype=float)
+    t = np.concatenate([np.linspace(path.t_start_s - 3.0, path.t_end_s + 3.0, 4001), knots,
+                        [path.t_start_s, path.t_end_s, np.nextafter(path.t_end_s, 0.0)]])
+    many = path.schedule_many(t)
+    one_by_one = np.array([path.schedule_s(tk) for tk in t.tolist()])
+    assert many.shape == t.shape
+    assert np.array_equal(many, one_by_one)
+    assert np.array_equal(np.signbit(many), np.signbit(one_by_one))
+    assert many[0] == 0.0 and many[-2] == path.length_m
+
+
+def test_schedule_many_refuses_a_non_finite_time_as_the_scalar_does(vineyard):
+    with pytest.raises(ValueError, match='finite'):
+        vineyard.schedule_many(np.array([1.0, math.nan]))
