@@ -11,7 +11,14 @@ one alternately, ``--repeat`` times each, prints the medians, the ratio this / o
 26: one batch run as a process <= 0.8 x today's tree) and whether the metrics and the
 results rows (wall time aside) of both trees are equal.
 
-    .venv/bin/python bench/bench_batch.py [--repeat 5] [--against main] [--write-docs]
+Bytecode: the processes inherit the environment. Where it sets PYTHONDONTWRITEBYTECODE (this
+sandbox does), every process compiles each module it imports from source (~75 of the
+package's, ~0.15-0.25 s here); ``--bytecode-cache`` gives the children a cache of their own
+(PYTHONPYCACHEPREFIX in a temporary directory, written by the untimed warm-up run), as a user's
+installed or source tree has.
+
+    .venv/bin/python bench/bench_batch.py [--repeat 5] [--against main] [--bytecode-cache]
+                                          [--write-docs]
 """
 
 from __future__ import annotations
@@ -64,20 +71,25 @@ print(json.dumps({'timing': best, 'metrics': safe(metrics), 'states': int(run.t_
 '''
 
 
-def _env(tree: Path) -> dict[str, str]:
-    return dict(os.environ, PYTHONPATH=str(tree), MPLBACKEND='Agg',
-                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-                ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '74'))
+def _env(tree: Path, pycache: str | None = None) -> dict[str, str]:
+    """The child's environment; ``pycache``: its bytecode cache directory (None: as inherited)."""
+    env = dict(os.environ, PYTHONPATH=str(tree), MPLBACKEND='Agg',
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '74'))
+    if pycache is not None:
+        env.pop('PYTHONDONTWRITEBYTECODE', None)
+        env['PYTHONPYCACHEPREFIX'] = pycache
+    return env
 
 
-def run_process(tree: Path, scenario: str, args: list[str] | None = None
-                ) -> tuple[float, list[dict[str, Any]]]:
+def run_process(tree: Path, scenario: str, args: list[str] | None = None,
+                pycache: str | None = None) -> tuple[float, list[dict[str, Any]]]:
     """Wall time [s] of one batch CLI process from ``tree`` and its results rows."""
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, '-m', 'adp_tracker.runs.batch_cli', *(args or [
             '--scenario', scenario, '--out', tmp + '/out', '--jobs', '1'])]
         t0 = time.perf_counter()
-        subprocess.run(cmd, env=_env(tree), check=True, capture_output=True, cwd=tmp)
+        subprocess.run(cmd, env=_env(tree, pycache), check=True, capture_output=True, cwd=tmp)
         wall = time.perf_counter() - t0
         rows_file = Path(tmp, 'out', 'results.json')
         rows = json.loads(rows_file.read_text()) if rows_file.exists() else []
@@ -86,9 +98,9 @@ def run_process(tree: Path, scenario: str, args: list[str] | None = None
     return wall, rows
 
 
-def metrics_of(tree: Path, scenario: str) -> dict[str, Any]:
+def metrics_of(tree: Path, scenario: str, pycache: str | None = None) -> dict[str, Any]:
     """The full metrics and the in-process time split of ``tree``'s batch run."""
-    proc = subprocess.run([sys.executable, '-c', _METRICS, scenario], env=_env(tree),
+    proc = subprocess.run([sys.executable, '-c', _METRICS, scenario], env=_env(tree, pycache),
                           check=True, capture_output=True, text=True, cwd=tempfile.gettempdir())
     return json.loads(proc.stdout)
 
@@ -99,6 +111,8 @@ def main() -> int:
     parser.add_argument('--scenario', default=str(ROOT / 'config' / 'vineyard.yaml'))
     parser.add_argument('--against', metavar='REV_OR_PATH',
                         help='another tree (git revision or source directory), run alternately')
+    parser.add_argument('--bytecode-cache', action='store_true',
+                        help='give the children a bytecode cache (see the module docstring)')
     parser.add_argument('--write-docs', action='store_true',
                         help='put the output into docs/benchmarks.md (block batch_process)')
     args = parser.parse_args()
@@ -109,6 +123,10 @@ def main() -> int:
         print(text, flush=True)
 
     with tempfile.TemporaryDirectory() as tmp:
+        pycache = str(Path(tmp, 'pycache')) if args.bytecode_cache else None
+        say('bytecode: ' + ('cached (PYTHONPYCACHEPREFIX, written by the warm-up run)' if pycache
+                            else 'compiled in every process' if os.environ.get(
+                                'PYTHONDONTWRITEBYTECODE') else 'as the environment has it'))
         trees = {'this': ROOT}
         if args.against:
             trees = {'other': _tree(args.against, Path(tmp)), 'this': ROOT}
@@ -116,17 +134,18 @@ def main() -> int:
         walls: dict[str, list[float]] = {k: [] for k in trees}
         helps: dict[str, list[float]] = {k: [] for k in trees}
         rows: dict[str, list[dict[str, Any]]] = {}
-        for tree in trees.values():   # warm the file cache, not timed
-            run_process(tree, args.scenario)
+        for tree in trees.values():   # warm the file cache (and the bytecode's), not timed
+            run_process(tree, args.scenario, pycache=pycache)
         for i in range(args.repeat):
             for label, tree in trees.items():
                 load = os.getloadavg()[0]
-                wall, rows[label] = run_process(tree, args.scenario)
+                wall, rows[label] = run_process(tree, args.scenario, pycache=pycache)
                 walls[label].append(wall)
-                helps[label].append(run_process(tree, args.scenario, ['--help'])[0])
+                helps[label].append(run_process(tree, args.scenario, ['--help'], pycache)[0])
                 say(f'run {i + 1} {label}: batch process {wall:.3f} s, --help '
                     f'{helps[label][-1]:.3f} s; load {load:.1f}')
-        split = {label: metrics_of(tree, args.scenario) for label, tree in trees.items()}
+        split = {label: metrics_of(tree, args.scenario, pycache)
+                 for label, tree in trees.items()}
     for label in trees:
         t = split[label]['timing']
         say(f'{label} ({names[label]}): batch process median {statistics.median(walls[label]):.3f}'

@@ -3,16 +3,28 @@
     .venv/bin/python bench/bench_controller.py              # step cost + 1 h memory run
     .venv/bin/python bench/bench_controller.py --scenarios  # + default-scenario comparison,
                                                             #   slip sweep, paper reproduction
+    .venv/bin/python bench/bench_controller.py --against REV [--repeat 5]
+                                    # robust_adp's step cost, this tree vs another, paired
+
 Prints numbers only (no assertions). The scenarios use sim_node.model.Simulator (RK4, 1 ms).
+``--against REV_OR_PATH`` (a git revision or another source tree) replays the step-cost run
+of robust_adp in one process per tree, alternately, ``--repeat`` times each, timing every
+step with the wall clock and with the thread's CPU time (a shared machine's load shows in the
+first far more than in the second); it prints each run's p50/p99, the medians and the ratios
+this / other (issue 24: control step p50 <= 60 us).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 from pathlib import Path
+import statistics
+import subprocess
 import sys
+import tempfile
 import time
 import tracemalloc
 
@@ -67,6 +79,73 @@ def step_cost(name: str, n_steps: int = 20000, dt: float = 0.02) -> None:
     cost = cost[100:]
     print(f'{name:13s} step: p50 {np.percentile(cost, 50):6.1f} us  p99 '
           f'{np.percentile(cost, 99):6.1f} us  max {cost.max():7.1f} us  ({cost.size} steps)')
+
+
+#: run in the child, from the tree on PYTHONPATH: robust_adp's step cost, wall and CPU [us]
+_STEP_CHILD = r'''
+import json, math, time
+import numpy as np
+from adp_tracker.controllers import ControllerConfig, make_controller
+from adp_tracker.controllers.config import PaperSettings
+from adp_tracker.path import VineyardConfig, vineyard_path
+ctrl = make_controller(ControllerConfig(controller='robust_adp',
+                                        paper=PaperSettings(apply_limits=True)))
+path = vineyard_path(VineyardConfig())
+ctrl.set_path(path)
+q = np.array([0.0, 0.0, math.pi / 2, 0.0])
+rng = np.random.default_rng(0)
+n, dt = 20000, 0.02
+wall, cpu = np.empty(n), np.empty(n)
+for k in range(n):
+    t = (k * dt) % (path.t_end_s - 1.0)
+    if k and t < dt:
+        ctrl.set_path(path)
+        q[:] = (0.0, 0.0, math.pi / 2, 0.0)
+    qm = q + rng.normal(0.0, 0.01, 4) * (1, 1, 0.3, 0)
+    c0, w0 = time.thread_time_ns(), time.perf_counter_ns()
+    out = ctrl.step(t, qm, dt)
+    w1, c1 = time.perf_counter_ns(), time.thread_time_ns()
+    wall[k], cpu[k] = (w1 - w0) * 1e-3, (c1 - c0) * 1e-3
+    v, rate = out.speed_m_s, out.steer_rate_rad_s
+    c, s = math.cos(q[2]), math.sin(q[2])
+    slip_left = -0.2 if t > 20 else 0.0
+    q[0] += dt * (v * c - slip_left * s)
+    q[1] += dt * (v * s + slip_left * c)
+    q[2] += dt * v * math.tan(q[3]) / 0.8
+    q[3] = min(max(q[3] + dt * rate, -0.6), 0.6)
+print(json.dumps({key: [float(np.percentile(x[100:], 50)), float(np.percentile(x[100:], 99))]
+                  for key, x in (('wall', wall), ('cpu', cpu))}))
+'''
+
+
+def paired_step_cost(against: str, repeat: int) -> None:
+    """robust_adp's step cost from this tree and ``against``, alternately (medians, ratios)."""
+    from bench_demo import _tree  # (bench/ is on sys.path when run as a script)
+    root = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory() as tmp:
+        trees = {'other': _tree(against, Path(tmp)), 'this': root}
+        runs: dict[str, list[dict[str, list[float]]]] = {label: [] for label in trees}
+        for i in range(repeat):
+            for label, tree in trees.items():
+                load = os.getloadavg()[0]
+                env = dict(os.environ, PYTHONPATH=str(tree), OPENBLAS_NUM_THREADS='1')
+                proc = subprocess.run([sys.executable, '-c', _STEP_CHILD], env=env, check=True,
+                                      capture_output=True, text=True, cwd=tmp)
+                runs[label].append(json.loads(proc.stdout))
+                r = runs[label][-1]
+                print(f'run {i + 1} {label}: robust_adp step p50 {r["wall"][0]:.1f} us wall, '
+                      f'{r["cpu"][0]:.1f} us CPU; p99 {r["wall"][1]:.1f} / {r["cpu"][1]:.1f} '
+                      f'us; load {load:.1f}', flush=True)
+    med = {label: {key: [statistics.median(r[key][j] for r in rs) for j in (0, 1)]
+                   for key in ('wall', 'cpu')} for label, rs in runs.items()}
+    names = {'other': against, 'this': 'this tree'}
+    for label, m in med.items():
+        print(f'{label} ({names[label]}): robust_adp step median p50 {m["wall"][0]:.1f} us wall,'
+              f' {m["cpu"][0]:.1f} us CPU; p99 {m["wall"][1]:.1f} / {m["cpu"][1]:.1f} us '
+              f'({repeat} runs of 19900 steps)')
+    ratio = {key: med['this'][key][0] / med['other'][key][0] for key in ('wall', 'cpu')}
+    print(f'paired: this / other p50 = {ratio["wall"]:.3f} wall, {ratio["cpu"]:.3f} CPU '
+          f'(target: p50 <= 60 us)')
 
 
 def critic_cost(n: int = 20000) -> None:
@@ -242,7 +321,13 @@ def main() -> None:
     parser.add_argument('--paper-dt', type=float, nargs='+', default=[1e-3, 2e-4, 1e-4],
                         help='control periods [s] for the paper reproduction')
     parser.add_argument('--paper-t-end', type=float, default=140.0)
+    parser.add_argument('--against', metavar='REV_OR_PATH',
+                        help='only the paired step cost of robust_adp vs another tree')
+    parser.add_argument('--repeat', type=int, default=5, help='runs per tree with --against')
     args = parser.parse_args()
+    if args.against:
+        paired_step_cost(args.against, args.repeat)
+        return
     print('control step cost (vineyard, 50 Hz, noisy odometry, cheap Euler plant):')
     for name in ('robust_adp', 'frozen_adp', 'paper_adp', 'pure_pursuit', 'stanley'):
         step_cost(name)
