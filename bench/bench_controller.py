@@ -21,6 +21,7 @@ import json
 import math
 import os
 from pathlib import Path
+import platform
 import statistics
 import subprocess
 import sys
@@ -118,10 +119,17 @@ print(json.dumps({key: [float(np.percentile(x[100:], 50)), float(np.percentile(x
 '''
 
 
-def paired_step_cost(against: str, repeat: int) -> None:
+def paired_step_cost(against: str, repeat: int, write_docs: bool = False) -> None:
     """robust_adp's step cost from this tree and ``against``, alternately (medians, ratios)."""
     from bench_demo import _tree  # (bench/ is on sys.path when run as a script)
+    from docblock import replace_block
     root = Path(__file__).resolve().parents[1]
+    lines: list[str] = []
+
+    def say(text: str) -> None:
+        lines.append(text)
+        print(text, flush=True)
+
     with tempfile.TemporaryDirectory() as tmp:
         trees = {'other': _tree(against, Path(tmp)), 'this': root}
         runs: dict[str, list[dict[str, list[float]]]] = {label: [] for label in trees}
@@ -133,19 +141,26 @@ def paired_step_cost(against: str, repeat: int) -> None:
                                       capture_output=True, text=True, cwd=tmp)
                 runs[label].append(json.loads(proc.stdout))
                 r = runs[label][-1]
-                print(f'run {i + 1} {label}: robust_adp step p50 {r["wall"][0]:.1f} us wall, '
-                      f'{r["cpu"][0]:.1f} us CPU; p99 {r["wall"][1]:.1f} / {r["cpu"][1]:.1f} '
-                      f'us; load {load:.1f}', flush=True)
+                say(f'run {i + 1} {label}: robust_adp step p50 {r["wall"][0]:.1f} us wall, '
+                    f'{r["cpu"][0]:.1f} us CPU; p99 {r["wall"][1]:.1f} / {r["cpu"][1]:.1f} us; '
+                    f'load {load:.1f}')
     med = {label: {key: [statistics.median(r[key][j] for r in rs) for j in (0, 1)]
                    for key in ('wall', 'cpu')} for label, rs in runs.items()}
     names = {'other': against, 'this': 'this tree'}
     for label, m in med.items():
-        print(f'{label} ({names[label]}): robust_adp step median p50 {m["wall"][0]:.1f} us wall,'
-              f' {m["cpu"][0]:.1f} us CPU; p99 {m["wall"][1]:.1f} / {m["cpu"][1]:.1f} us '
-              f'({repeat} runs of 19900 steps)')
+        say(f'{label} ({names[label]}): robust_adp step median p50 {m["wall"][0]:.1f} us wall, '
+            f'{m["cpu"][0]:.1f} us CPU; p99 {m["wall"][1]:.1f} / {m["cpu"][1]:.1f} us '
+            f'({repeat} runs of 19900 steps)')
     ratio = {key: med['this'][key][0] / med['other'][key][0] for key in ('wall', 'cpu')}
-    print(f'paired: this / other p50 = {ratio["wall"]:.3f} wall, {ratio["cpu"]:.3f} CPU '
-          f'(target: p50 <= 60 us)')
+    say(f'paired: this / other p50 = {ratio["wall"]:.3f} wall, {ratio["cpu"]:.3f} CPU '
+        f'(target: p50 <= 60 us)')
+    if write_docs:
+        machine = (f'{platform.machine()}, {os.cpu_count()} cores, Python '
+                   f'{platform.python_version()}, {time.strftime("%Y-%m-%d")}')
+        command = ' '.join(['bench/bench_controller.py', *sys.argv[1:]]).replace(
+            ' --write-docs', '')
+        replace_block(root / 'docs' / 'benchmarks.md', 'controller_paired',
+                      f'`{command}` ({machine})\n\n```\n' + '\n'.join(lines) + '\n```')
 
 
 def critic_cost(n: int = 20000) -> None:
@@ -324,9 +339,12 @@ def main() -> None:
     parser.add_argument('--against', metavar='REV_OR_PATH',
                         help='only the paired step cost of robust_adp vs another tree')
     parser.add_argument('--repeat', type=int, default=5, help='runs per tree with --against')
+    parser.add_argument('--write-docs', action='store_true',
+                        help='with --against: the output into docs/benchmarks.md '
+                        '(block controller_paired)')
     args = parser.parse_args()
     if args.against:
-        paired_step_cost(args.against, args.repeat)
+        paired_step_cost(args.against, args.repeat, args.write_docs)
         return
     print('control step cost (vineyard, 50 Hz, noisy odometry, cheap Euler plant):')
     for name in ('robust_adp', 'frozen_adp', 'paper_adp', 'pure_pursuit', 'stanley'):
