@@ -267,7 +267,8 @@ class Critic:
     def regressor(self, e: FloatArray, e_dot: FloatArray) -> FloatArray:
         """A = −γφ(e) + ∇φ(e)·ė (Eq. 16) with ė = f + g u the model error rate (n,)."""
         i, j = self._i_idx, self._j_idx
-        return -self.config.gamma * (e[i] * e[j]) + e[i] * e_dot[j] + e[j] * e_dot[i]
+        e_i, e_j = e[i], e[j]        # (each gathered once: the same products, fewer calls)
+        return -self.config.gamma * (e_i * e_j) + e_i * e_dot[j] + e_j * e_dot[i]
 
     def target(self, e: FloatArray, u: FloatArray) -> float:
         """B = γ_z²(e) + eᵀQe + uᵀRu (Eq. 17)."""
