@@ -239,9 +239,9 @@ class Critic:
         flat[self._flat_ji] += self.weights
 
     # ----------------------------------------------------------------- evaluation
-    def phi(self, e: FloatArray) -> FloatArray:
-        """φ(e) (k,)."""
-        return e[self._i_idx] * e[self._j_idx]
+    def phi(self, e: FloatArray, out: FloatArray | None = None) -> FloatArray:
+        """φ(e) (k,), written into ``out`` (k,) when given."""
+        return np.multiply(e[self._i_idx], e[self._j_idx], out=out)
 
     def jacobian(self, e: FloatArray) -> FloatArray:
         """∇φ(e) (k, n)."""

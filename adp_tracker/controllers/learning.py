@@ -234,7 +234,7 @@ class MeasuredLearner:
         n = self._n_win
         phi, nrm, cost = self._phi, self._nrm, self._cost
         i = self._filled
-        phi[i] = critic.phi(e)
+        critic.phi(e, out=phi[i])
         nrm[i] = float(np.dot(e, e))
         reset = False
         if i == n:                      # a whole window: one step, then slide by one period

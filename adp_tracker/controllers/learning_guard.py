@@ -168,7 +168,7 @@ class LearningGuard:
         head = self._head                  # the ring's oldest entry (once full)
         slot = (head + self._filled) % size
         critic = self.critic
-        self._phi[slot] = critic.phi(e)
+        critic.phi(e, out=self._phi[slot])
         self._nrm[slot] = float(np.dot(e, e))
         self._cost[slot] = self._cost[slot + size] = critic.target(e, u)
         if self._filled < n:

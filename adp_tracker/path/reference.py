@@ -266,11 +266,11 @@ def tracking_errors(q: NDArray[np.float64], ref: ReferenceSample,
     [e_x, e_y [m], e_θ [rad] (wrapped), e_δ [rad], cross-track [m], along-track [m],
     heading error [rad]]; a projection made without a heading gets it from ``q``.
     """
-    qd = ref.q
-    th = float(q[2])
-    e_th = wrap_difference(th, float(qd[2]))
+    x, y, th, de = np.asarray(q, dtype=float).tolist()[:4]   # floats, not numpy scalars
+    xd, yd, thd, ded = ref.q.tolist()
+    e_th = wrap_difference(th, thd)
     he = proj.heading_error_rad
     if he != he:  # NaN: projection made without a heading
         he = wrap_difference(th, proj.heading_rad)
-    return np.array((q[0] - qd[0], q[1] - qd[1], e_th, q[3] - qd[3], proj.cross_track_m,
-                     proj.s_m - ref.s_m, he))
+    return np.array((x - xd, y - yd, e_th, de - ded, proj.cross_track_m, proj.s_m - ref.s_m,
+                     he))
