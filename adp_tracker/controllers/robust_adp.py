@@ -46,6 +46,7 @@ from adp_tracker.controllers.turn_margin import (
 )
 from adp_tracker.controllers.warm_start import riccati_weights, warm_start_weights
 from adp_tracker.core.angles import wrap_angle
+from adp_tracker.core.scalar import clamp
 
 if TYPE_CHECKING:
     from adp_tracker.path import Projection, ReferencePath, ReferenceSample
@@ -219,7 +220,9 @@ class RobustAdpController(AdpController):
         [rad] and the lowest speed that still makes the turn [m/s] (-inf: no floor).
         """
         v_d = ref.speed_m_s
-        vx_ff = math.sqrt(max(v_d * v_d - d_left * d_left, 0.04 * v_d * v_d))
+        vx_sq = v_d * v_d - d_left * d_left
+        floor_sq = 0.04 * v_d * v_d
+        vx_ff = math.sqrt(floor_sq if floor_sq > vx_sq else vx_sq)
         vx_floor = -math.inf
         if v_d > 0.0 and kappa != 0.0 and d_left != 0.0:
             if kappa != self._turn_kappa:   # the curvature is piecewise constant: cache
@@ -228,7 +231,8 @@ class RobustAdpController(AdpController):
                                                       self._wheelbase_m, self._headroom_share)
             vx_floor = speed_floor_m_s(kappa, d_left, self.observer.slip_curvature_1_m,
                                        self._turn_tan_1_m)
-            vx_ff = max(vx_ff, vx_floor)
+            if vx_floor > vx_ff:
+                vx_ff = vx_floor
         rate_ff = ref.q_dot.item(3) - self.observer.slip_steer_rate_rad_s
         if v_d > 0.0:
             # behind the schedule the robot catches up faster (about v_d − e_s/s, as the warm
@@ -237,10 +241,16 @@ class RobustAdpController(AdpController):
             vx = vx_ff
             lag = -along_m - _CATCH_UP_DEADBAND_M
             if lag > 0.0:
-                v_up = min(v_d + _CATCH_UP_GAIN_1_S * lag, self._speed_max_m_s + d_fwd)
-                vx = max(vx, math.sqrt(max(v_up * v_up - d_left * d_left, 0.0)))
+                v_up = v_d + _CATCH_UP_GAIN_1_S * lag
+                top = self._speed_max_m_s + d_fwd
+                if top < v_up:
+                    v_up = top
+                up_sq = v_up * v_up - d_left * d_left
+                vx_up = math.sqrt(0.0 if 0.0 > up_sq else up_sq)
+                if vx_up > vx:
+                    vx = vx_up
             v_path = math.sqrt(vx * vx + d_left * d_left)
-            psi_ff = min(max(-math.atan2(d_left, vx), -_PSI_MAX_RAD), _PSI_MAX_RAD)
+            psi_ff = clamp(-math.atan2(d_left, vx), -_PSI_MAX_RAD, _PSI_MAX_RAD)
             delta_ff = math.atan(self._wheelbase_m * (kappa * v_path / vx
                                                       - self.observer.slip_curvature_1_m))
             return vx_ff - d_fwd, rate_ff, delta_ff, psi_ff, vx_floor - d_fwd
@@ -264,7 +274,8 @@ class RobustAdpController(AdpController):
         e[1] = e_cross
         e[2] = wrap_angle(psi - psi_ff)
         e[3] = delta - delta_ff
-        return psi, max(1.0 - proj.curvature_1_m * e_cross, _DENOM_MIN)
+        denom = 1.0 - proj.curvature_1_m * e_cross
+        return psi, (_DENOM_MIN if _DENOM_MIN > denom else denom)
 
     def _input_matrix(self, cos_psi: float, sin_psi: float, denom: float, tan_delta: float,
                       kappa: float) -> None:
@@ -291,7 +302,9 @@ class RobustAdpController(AdpController):
             return
         rate = 0.0
         if dt_s > 0.0 and math.isfinite(self._crab_rad):
-            alpha = min(dt_s / _CRAB_RATE_S, 1.0)
+            alpha = dt_s / _CRAB_RATE_S
+            if 1.0 < alpha:
+                alpha = 1.0
             rate = self._crab_rate_rad_s + alpha * ((crab_rad - self._crab_rad) / dt_s
                                                     - self._crab_rate_rad_s)
         self._crab_rad = crab_rad
@@ -304,7 +317,7 @@ class RobustAdpController(AdpController):
         # steering rate only (b has no along-track part)
         du[0] = 0.0
         du[1] = -self._r_inv.item(1) * b.item(3)
-        if not np.all(np.isfinite(du)):
+        if not (math.isfinite(du.item(0)) and math.isfinite(du.item(1))):
             du.fill(0.0)
 
     def _policy(self, v_ff: float, rate_ff: float, v_floor: float) -> tuple[float, float]:
@@ -314,7 +327,7 @@ class RobustAdpController(AdpController):
         rate_cmd = rate_ff + float(du[1]) + float(self._du_preview[1])
         if not (math.isfinite(v_cmd) and math.isfinite(rate_cmd)):
             v_cmd, rate_cmd = v_ff, rate_ff
-        return max(v_cmd, v_floor), rate_cmd
+        return (v_floor if v_floor > v_cmd else v_cmd), rate_cmd
 
     def _error_within_adaptation_set(self) -> bool:
         """‖e‖ ≤ critic.adapt_error_norm_max (the compact set Ω; always with the default inf)."""
