@@ -82,8 +82,10 @@ def output_problem(out: object, n_weights: int) -> str:
         return f'errors: expected {_N_ERRORS} entries ({", ".join(TRACKING_ERROR_LABELS)}), ' \
                f'got shape {errors.shape}'
     weights = getattr(out, 'weights', None)
+    if weights is None:
+        return ''
     shape = weights.shape if isinstance(weights, np.ndarray) else np.shape(weights)
-    if weights is not None and shape != (n_weights,):
+    if shape != (n_weights,):
         return f'weights: expected {n_weights} entries (weight_labels), got shape {shape}'
     return ''
 

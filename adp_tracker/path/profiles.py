@@ -96,7 +96,7 @@ class SpeedProfile(_KnotProfile):
         k = np.searchsorted(np.asarray(self.t), t, side='right') - 1
         tau = t - np.asarray(self.t)[k]
         v, a = np.asarray(self.v)[k], np.asarray(self.a)[k]
-        return np.asarray(self.s)[k] + v * tau + 0.5 * a * tau * tau
+        return np.asarray(np.asarray(self.s)[k] + v * tau + 0.5 * a * tau * tau, dtype=np.float64)
 
     def _time_in(self, k: int, s: float) -> tuple[float, float]:
         ds = s - self.s[k]
@@ -160,8 +160,8 @@ class StampProfile(_KnotProfile):
         u = (t - knots[k]) / h
         u2, u3 = u * u, u * u * u
         s0, s1, v0, v1 = s_k[k], s_k[k + 1], v_k[k], v_k[k + 1]
-        return ((2 * u3 - 3 * u2 + 1) * s0 + (u3 - 2 * u2 + u) * h * v0
-                + (-2 * u3 + 3 * u2) * s1 + (u3 - u2) * h * v1)
+        return np.asarray((2 * u3 - 3 * u2 + 1) * s0 + (u3 - 2 * u2 + u) * h * v0
+                          + (-2 * u3 + 3 * u2) * s1 + (u3 - u2) * h * v1, dtype=np.float64)
 
     def _time_in(self, k: int, s: float) -> tuple[float, float]:
         h = self.t[k + 1] - self.t[k]
