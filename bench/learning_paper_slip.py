@@ -8,7 +8,10 @@ has a signal. Prints one Markdown table: cross-track RMSE / max during slip, los
 1 m off the path after the slip starts) and the weights' relative change ‖ΔW‖/‖W₀‖.
 
     PYTHONPATH=. .venv/bin/python bench/learning_paper_slip.py [--rates 50,100,200,1000]
-        [--durations 60,140] [--jobs 0]
+        [--durations 60,140] [--jobs 0] [--mpc]
+
+``--mpc`` adds mpc on the same runs (issue 24's rate sweep: robust_adp, frozen_adp and mpc at
+20–1000 Hz, ``--rates 20,25,40,50,100,125,200,250,500,1000 --durations 140 --mpc``).
 """
 
 from __future__ import annotations
@@ -43,15 +46,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--rates', default='50,100,200,1000', help='control rates [Hz]')
     parser.add_argument('--durations', default='60,140', help='run lengths [s]')
-    parser.add_argument('--jobs', type=int, default=0, help='processes (0 = every core)')
+    parser.add_argument('--jobs', type=int, default=0, help='processes (0 = one per run)')
+    parser.add_argument('--mpc', action='store_true', help='mpc on the same runs too')
     args = parser.parse_args()
+    controllers = CONTROLLERS + (('mpc',) if args.mpc else ())
     rates = [float(r) for r in args.rates.split(',')]
     durations = [float(d) for d in args.durations.split(',')]
     base = load_scenario([ROOT / 'config' / 'paper.yaml'])
     specs = []
     for duration in durations:
         for rate in rates:
-            for controller in CONTROLLERS:
+            for controller in controllers:
                 label = {'duration_s': duration, 'control_rate_hz': rate,
                          'controller': controller}
                 scenario = base.with_overrides({'duration_s': duration,
@@ -65,9 +70,10 @@ def main() -> None:
                    for lab, entry in pool.map(run_case, specs)}
     print(f'{len(specs)} runs of config/paper.yaml in {time.perf_counter() - t0:.0f} s')
     print()
+    mpc_head, mpc_rule = (' mpc RMSE / max cm |', '---|') if args.mpc else ('', '')
     print('| run | control rate | learning RMSE / max cm | frozen RMSE / max cm | change | '
-          '‖ΔW‖/‖W₀‖ |')
-    print('|---|---|---|---|---|---|')
+          f'‖ΔW‖/‖W₀‖ |{mpc_head}')
+    print(f'|---|---|---|---|---|---|{mpc_rule}')
 
     def cell(entry: dict[str, float]) -> str:
         text = f'{100 * entry["rmse"]:.2f} / {100 * entry["max"]:.1f}'
@@ -78,8 +84,9 @@ def main() -> None:
             learn = results[(duration, rate, 'robust_adp')]
             frozen = results[(duration, rate, 'frozen_adp')]
             change = 100.0 * (learn['rmse'] / frozen['rmse'] - 1.0)
+            mpc = (f' {cell(results[(duration, rate, "mpc")])} |' if args.mpc else '')
             print(f'| first {duration:g} s | {rate:g} Hz | {cell(learn)} | {cell(frozen)} | '
-                  f'{change:+.1f} % | {learn["dw"]:.3g} |')
+                  f'{change:+.1f} % | {learn["dw"]:.3g} |{mpc}')
 
 
 if __name__ == '__main__':

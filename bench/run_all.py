@@ -36,6 +36,9 @@ SCRIPTS = {  # block name -> command (relative to the repo)
     'learning_measured': ['bench/learning_suite.py', '--mode', 'measured'],
     'learning_paper': ['bench/learning_paper_slip.py'],
     'onset_floor': ['bench/slip_onset_floor.py'],
+    'paper_rates': ['bench/learning_paper_slip.py', '--rates',
+                    '20,25,40,50,100,125,200,250,500,1000', '--durations', '140', '--mpc',
+                    '--jobs', '2'],
 }
 
 
@@ -63,7 +66,7 @@ def main() -> int:
             return proc.returncode
         if not args.no_docs and name != 'compare':  # compare writes docs/comparison.md
             markdown = name in ('compare', 'learning', 'learning_measured', 'learning_paper',
-                                'onset_floor')
+                                'onset_floor', 'paper_rates')
             body = text if markdown else f'```\n{text}\n```'
             replace_block(doc, name, f'`{" ".join(SCRIPTS[name])}` ({machine}, {wall:.0f} s)'
                           f'\n\n{body}')
