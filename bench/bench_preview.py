@@ -42,6 +42,7 @@ sys.path.insert(0, str(ROOT / 'bench'))
 
 from compare_controllers import CONFIG, all_cases, step_costs_us, summary  # noqa: E402
 
+from adp_tracker.analysis.track_errors import polyline_distances_m  # noqa: E402
 from adp_tracker.runs.batch import evaluate  # noqa: E402
 from adp_tracker.runs.scenario import Scenario, load_scenario  # noqa: E402
 
@@ -70,19 +71,6 @@ def s_curve_xy(amplitude_m: float = 2.0, wavelength_m: float = 12.0,
     s = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))))
     si = np.arange(0.0, s[-1], SPACING_M)
     return np.column_stack((np.interp(si, s, x), np.interp(si, s, y)))
-
-
-def polyline_distance_m(xy: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Distance [m] of each of ``points`` (M, 2) to the polyline ``xy`` (N, 2)."""
-    a, b = xy[:-1], xy[1:]
-    ab = b - a
-    len_sq = np.maximum(np.einsum('ij,ij->i', ab, ab), 1e-12)
-    out = np.empty(len(points))
-    for k, p in enumerate(points):
-        t = np.clip(np.einsum('ij,ij->i', p - a, ab) / len_sq, 0.0, 1.0)
-        d = a + t[:, None] * ab - p
-        out[k] = math.sqrt(float(np.min(np.einsum('ij,ij->i', d, d))))
-    return out
 
 
 def _waypoint_scenario(xy: np.ndarray, folder: Path, name: str, extra: dict[str, Any]
@@ -117,7 +105,7 @@ def _row(label: str, scenario: Scenario, xy: np.ndarray | None, repeats: int
     row: dict[str, Any] = {'case': label, 'rmse_slip_cm': rmse, 'max_slip_cm': peak,
                            'lost': bool(result.lost)}
     if xy is not None and result.run is not None:
-        dist = polyline_distance_m(xy, result.run.q[:, :2])
+        dist = polyline_distances_m(xy, result.run.q[:, :2])
         row['max_polyline_cm'] = 100.0 * float(dist.max())
     costs = [step_costs_us(scenario, result) for _ in range(repeats)]
     row['p50_us'] = min(c[0] for c in costs)

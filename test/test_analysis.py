@@ -233,3 +233,12 @@ def test_analyze_prints_the_window_tables_and_the_smoothness_of_a_bag(
     assert metrics['state']['ground_truth'] is True
     assert during['jerk_robot_rms_m_s3'] is not None and during['jerk_robot_rms_m_s3'] >= 0.0
     assert '## command smoothness' in (out / 'metrics.md').read_text()
+
+
+def test_polyline_distances_are_to_the_nearest_segment_and_its_ends():
+    from adp_tracker.analysis.track_errors import polyline_distances_m
+
+    xy = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]])        # an L: along +x, then +y
+    points = np.array([[1.0, 0.5], [3.0, 1.0], [2.5, -0.5], [-1.0, 0.0], [1.5, 1.5]])
+    expected = [0.5, 1.0, math.hypot(0.5, 0.5), 1.0, 0.5]
+    np.testing.assert_allclose(polyline_distances_m(xy, points), expected, atol=1e-12)

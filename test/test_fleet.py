@@ -29,6 +29,7 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
+from adp_tracker.analysis.track_errors import polyline_distances_m  # noqa: E402
 from adp_tracker.ros.msgconv import stamp_to_s  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -201,19 +202,6 @@ class FleetProbe:
         rclpy.try_shutdown(context=self.context)
 
 
-def distances_to_path(path_xy: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Distance [m] of each point (N, 2) to the polyline ``path_xy`` (M, 2)."""
-    a, b = path_xy[:-1], path_xy[1:]
-    ab = b - a
-    length2 = np.maximum(np.einsum('ij,ij->i', ab, ab), 1e-12)
-    out = np.empty(len(points))
-    for i, p in enumerate(points):
-        s = np.clip(np.einsum('ij,ij->i', p - a, ab) / length2, 0.0, 1.0)
-        nearest = a + s[:, None] * ab
-        out[i] = np.min(np.hypot(*(nearest - p).T))
-    return out
-
-
 def tracking_figures(probe: FleetProbe, robot: str) -> tuple[float, float, float]:
     """(join time [s], RMS and max distance to the path after it [m]).
 
@@ -221,7 +209,7 @@ def tracking_figures(probe: FleetProbe, robot: str) -> tuple[float, float, float
     ``JOIN_HOLD_S`` (crossing the path on the approach is not joining it).
     """
     truth = np.array(probe.truth[robot])
-    t, dist = truth[:, 0], distances_to_path(probe.paths[robot], truth[:, 1:])
+    t, dist = truth[:, 0], polyline_distances_m(probe.paths[robot], truth[:, 1:])
     outside_t = t[dist > MAX_DISTANCE_M]
     for i in range(len(t)):
         later = outside_t[outside_t >= t[i]]

@@ -175,13 +175,14 @@ def _square_run(horizon_s: float, tmp_path: Path) -> float:
         import bench_preview as bp
     finally:
         sys.path.remove(str(ROOT / 'bench'))
+    from adp_tracker.analysis.track_errors import polyline_distances_m
     from adp_tracker.runs.batch import evaluate
     xy = bp.square_xy(turn='right')
     scenario = bp._waypoint_scenario(xy, tmp_path, 'square', {
         'controller.controller': 'robust_adp', 'controller.preview.horizon_s': horizon_s})
     result = evaluate(scenario)
     assert result.run is not None and not result.lost
-    return float(bp.polyline_distance_m(xy, result.run.q[:, :2]).max())
+    return float(polyline_distances_m(xy, result.run.q[:, :2]).max())
 
 
 def test_square_corners_under_slip_in_a_batch_run(tmp_path: Path) -> None:

@@ -22,7 +22,8 @@ from adp_tracker.core.angles import TWO_PI
 from adp_tracker.path import ReferencePath, ReferenceSample, tracking_errors
 from adp_tracker.path.reference import MAX_COORDINATE_M
 
-__all__ = ['MAX_PASSES', 'path_errors', 'path_errors_loop', 'reference_arrays']
+__all__ = ['MAX_PASSES', 'path_errors', 'path_errors_loop', 'polyline_distances_m',
+           'reference_arrays']
 
 #: fixed-point passes before the rest of the chain is projected one state at a time
 MAX_PASSES = 12
@@ -147,4 +148,22 @@ def path_errors(path: ReferencePath, q: NDArray[np.float64], ref_s: NDArray[np.f
         out[idx] = np.column_stack((xs - qd[:, 0], ys - qd[:, 1],
                                     _wrap_difference(ths, qd[:, 2]), q[idx, 3] - qd[:, 3],
                                     cross, s - ref_s, he))
+    return out
+
+
+def polyline_distances_m(xy: NDArray[np.float64], points: NDArray[np.float64]
+                         ) -> NDArray[np.float64]:
+    """Distance [m] of each of ``points`` (M, 2) to the polyline through ``xy`` (N, 2).
+
+    The given waypoints themselves, not a path built from them (no spline, no rounding): what
+    a user who drew the polyline measures.
+    """
+    a, b = xy[:-1], xy[1:]
+    ab = b - a
+    len_sq = np.maximum(np.einsum('ij,ij->i', ab, ab), 1e-12)
+    out = np.empty(len(points))
+    for k, p in enumerate(points):
+        t = np.clip(np.einsum('ij,ij->i', p - a, ab) / len_sq, 0.0, 1.0)
+        d = a + t[:, None] * ab - p
+        out[k] = math.sqrt(float(np.min(np.einsum('ij,ij->i', d, d))))
     return out
