@@ -13,7 +13,7 @@ can do from the moment it happens:
   from a switch time on (every switch time on a 0.05 s grid, never, and both steering sides
   are tried);
 - ideal actuators (no lag: a lag only makes it worse, so the bound holds for lagged robots),
-  the scenario's own slip model and path, RK4 at 1 ms;
+  the scenario's own slip model and path, the simulator's RK4 (sim_node.integrator) at 1 ms;
 - the peak is the first local maximum of |cross-track| after the onset; the floor is its
   least value over the policies.
 
@@ -32,6 +32,7 @@ Prints numbers only (a table: delay, floor [cm], the policy that reaches it).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 from pathlib import Path
 import sys
@@ -43,34 +44,24 @@ sys.path.insert(0, str(ROOT))
 
 from adp_tracker.runs.batch import reference_path  # noqa: E402
 from adp_tracker.runs.scenario import load_scenario  # noqa: E402
-from sim_node.model import state_derivative  # noqa: E402
+from sim_node.integrator import integrate  # noqa: E402
 
 DT_S = 0.001
 HORIZON_S = 5.0
 SWITCH_STEP_S = 0.05
 
 
-def _rk4(q: list[float], v: float, rate: float, wheelbase_m: float, slip, t_s: float,
-         dt_s: float) -> list[float]:
-    k1 = state_derivative(q, v, rate, wheelbase_m, slip, t_s)
-    q2 = [a + 0.5 * dt_s * b for a, b in zip(q, k1, strict=True)]
-    k2 = state_derivative(q2, v, rate, wheelbase_m, slip, t_s + 0.5 * dt_s)
-    q3 = [a + 0.5 * dt_s * b for a, b in zip(q, k2, strict=True)]
-    k3 = state_derivative(q3, v, rate, wheelbase_m, slip, t_s + 0.5 * dt_s)
-    q4 = [a + dt_s * b for a, b in zip(q, k3, strict=True)]
-    k4 = state_derivative(q4, v, rate, wheelbase_m, slip, t_s + dt_s)
-    return [a + dt_s / 6.0 * (b + 2.0 * c + 2.0 * d + e)
-            for a, b, c, d, e in zip(q, k1, k2, k3, k4, strict=True)]
-
-
 def first_peak_m(scenario, path, t0_s: float, delay_s: float, side: float,
                  switch_s: float) -> float:
     """|cross-track| [m] at its first local maximum after the onset, for one policy."""
-    sim = scenario.sim_config()
+    # the simulator's own RK4 (sim_node.integrator) with ideal actuators, from the onset
+    sim = dataclasses.replace(scenario.sim_config(), steer_lag_s=0.0, speed_lag_s=0.0,
+                              steer_gain=1.0, physics_dt_s=DT_S)
     limits = sim.limits
-    wheelbase = sim.wheelbase_m
     ref = path.sample(t0_s)
     q = [float(v) for v in ref.q]
+    q += [q[3], ref.speed_m_s]             # X = [q, steering setpoint, wheel speed]
+    step = 0
     v = ref.speed_m_s
     s_hint = ref.s_m
     t = t0_s
@@ -90,9 +81,9 @@ def first_peak_m(scenario, path, t0_s: float, delay_s: float, side: float,
             up = switch_s >= 0.0 and tau - delay_s >= switch_s
             v = min(max(v + (accel if up else -accel) * DT_S, v_lo), v_hi)
             rate = side * rate_max if abs(q[3]) < d_max or q[3] * side < 0.0 else 0.0
-        q = _rk4(q, v, rate, wheelbase, sim.slip, t, DT_S)
-        q[3] = min(max(q[3], -d_max), d_max)
-        t += DT_S
+        q = integrate(q, v, rate, sim, t0_s, step, 1)
+        step += 1
+        t = t0_s + step * DT_S
         proj = path.project(q[0], q[1], s_hint_m=s_hint)
         s_hint = proj.s_m
         err = abs(proj.cross_track_m)
