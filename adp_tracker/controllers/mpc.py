@@ -90,9 +90,6 @@ class MpcController(ObservedController):
         super().set_path(path)
         self.plan_t_s = None
 
-    def _path_swapped(self) -> None:
-        self.plan_t_s = None
-
     def _reset_state(self) -> None:
         super()._reset_state()
         self.plan_t_s = None
