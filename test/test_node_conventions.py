@@ -109,7 +109,9 @@ def diagnostics_of(ros_context, executor, name):
 
 
 def test_controller_diagnostics_carry_rate_saturation_and_critic_health(ros_context, executor):
-    probe = Probe(ros_context, executor, n_rows=1)
+    # two rows (~60 s of schedule): the lockstep sim runs on while the diagnostics come in
+    # (up to 1 s of wall time), and one row's 20 s were sometimes finished by then
+    probe = Probe(ros_context, executor, n_rows=2)
     sim, controller = make_loop(ros_context, executor, initial=(0.3, 0.0, math.pi / 2, 0.0))
     conv = []
     probe.node.create_subscription(type(__import__('std_msgs.msg').msg.Float64MultiArray()),

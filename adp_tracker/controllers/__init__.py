@@ -20,6 +20,7 @@ from adp_tracker.controllers.api import (
     STATUS_FINISHED,
     STATUS_NO_PATH,
     STATUS_SATURATED,
+    STATUS_SLIP_BEYOND_STEERING,
     STATUS_STALE_ODOMETRY,
     STATUS_TRACKING,
     STATUSES,
@@ -61,7 +62,8 @@ from adp_tracker.controllers.stanley import StanleyController
 
 __all__ = ['ADP_CONTROLLERS', 'CONTROLLERS', 'PAPER_W0', 'PARAMETER_SPECS', 'SETTING_DEFAULTS',
            'STATUSES', 'STATUS_FINISHED', 'STATUS_NO_PATH',
-           'STATUS_SATURATED', 'STATUS_STALE_ODOMETRY', 'STATUS_TRACKING',
+           'STATUS_SATURATED', 'STATUS_SLIP_BEYOND_STEERING', 'STATUS_STALE_ODOMETRY',
+           'STATUS_TRACKING',
            'ControlOutput', 'ControllerBase', 'ControllerConfig', 'CrabFeedForward',
            'CriticSettings',
            'FinishSettings', 'GeometricSettings', 'LqrIController', 'LqrISettings',

@@ -19,6 +19,7 @@ from adp_tracker.core.statuses import (  # re-exported: defined in one place
     STATUS_FINISHED,
     STATUS_NO_PATH,
     STATUS_SATURATED,
+    STATUS_SLIP_BEYOND_STEERING,
     STATUS_STALE_ODOMETRY,
     STATUS_TRACKING,
     STATUSES,
@@ -28,8 +29,9 @@ if TYPE_CHECKING:
     from adp_tracker.path import ReferencePath
 
 __all__ = ['FAULT_STATUSES', 'STATUSES', 'STATUS_APPROACHING', 'STATUS_BLOCKED',
-           'STATUS_FINISHED', 'STATUS_NO_PATH', 'STATUS_SATURATED', 'STATUS_STALE_ODOMETRY',
-           'STATUS_TRACKING', 'ControlOutput', 'FloatArray', 'TrackingController']
+           'STATUS_FINISHED', 'STATUS_NO_PATH', 'STATUS_SATURATED',
+           'STATUS_SLIP_BEYOND_STEERING', 'STATUS_STALE_ODOMETRY', 'STATUS_TRACKING',
+           'ControlOutput', 'FloatArray', 'TrackingController']
 
 #: a float64 numpy array (states, errors, weights)
 FloatArray = NDArray[np.float64]

@@ -37,6 +37,7 @@ from adp_tracker.controllers.api import (
     STATUS_FINISHED,
     STATUS_NO_PATH,
     STATUS_SATURATED,
+    STATUS_SLIP_BEYOND_STEERING,
     STATUS_TRACKING,
     ControlOutput,
     FloatArray,
@@ -129,6 +130,10 @@ class ControllerBase:
     #: the laws that follow the rounded curve by its error (the geometric laws cut it by
     #: their look-ahead, mpc plans within the limits: a wider rounding only costs them)
     rounds_corners_for_slip: ClassVar[bool] = False
+    #: why the estimated slip is beyond what the steering can hold at the schedule's speed
+    #: (a key of ``turn_margin.SLIP_LIMITS``; '' while it is not, and for controllers that
+    #: estimate no slip): the status ``slip_beyond_steering``
+    slip_limit: str = ''
 
     def __init__(self, config: ControllerConfig) -> None:
         self.config = config
@@ -268,7 +273,8 @@ class ControllerBase:
         else:
             v, rate, saturated = self._command(t_s, q, dt_s, ref, proj, errors)
             self.n_saturated += saturated
-            status = STATUS_SATURATED if saturated else STATUS_TRACKING
+            status = (STATUS_SLIP_BEYOND_STEERING if self.slip_limit
+                      else STATUS_SATURATED if saturated else STATUS_TRACKING)
         if self._watch.update(t_s, x, y, v) or self._cannot_move:
             status = STATUS_BLOCKED
         if self.estimator is not None:   # until told otherwise, the output is applied

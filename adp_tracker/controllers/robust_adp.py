@@ -41,6 +41,7 @@ from adp_tracker.controllers.preview import (
 from adp_tracker.controllers.slip_observer import SlipObserver
 from adp_tracker.controllers.turn_margin import (
     HEADROOM_SHARE,
+    slip_beyond_steering,
     speed_floor_m_s,
     turn_tan_max_1_m,
 )
@@ -132,6 +133,7 @@ class RobustAdpController(AdpController):
         self._crab_rate_rad_s = 0.0        # its rate, smoothed [rad/s]
         self._crab_settle_1_s = robust.slip_observer_bandwidth_rad_s
         self._steer_tan_max = (math.tan(min(model.limits.steer_max_rad, 1.5)))
+        self._steer_rate_max_rad_s = model.limits.steer_rate_max_rad_s
 
     # --- slip estimate ----------------------------------------------------------------
     @property
@@ -164,6 +166,7 @@ class RobustAdpController(AdpController):
         self._du_preview.fill(0.0)
         self._crab_rad = math.nan
         self._crab_rate_rad_s = 0.0
+        self.slip_limit = ''
 
     def set_path(self, path: ReferencePath) -> None:
         """Track ``path`` from now on; the preview reads the path the controller tracks."""
@@ -191,6 +194,10 @@ class RobustAdpController(AdpController):
         d_fwd, d_left = observer.slip_forward_m_s, observer.slip_left_m_s
         v_ff, rate_ff, delta_ff, psi_ff, v_floor = self._feed_forward(ref, kappa, d_fwd, d_left,
                                                                       errors.item(5))
+        self.slip_limit = slip_beyond_steering(
+            ref.speed_m_s, kappa, d_left, observer.slip_curvature_1_m,
+            observer.slip_steer_rate_rad_s, self._steer_tan_max, self._steer_rate_max_rad_s,
+            self._wheelbase_m, _PSI_MAX_RAD)
         psi, denom = self._path_frame_errors(x, y, theta, delta, proj, ref.s_m, psi_ff,
                                              delta_ff)
         cos_psi, sin_psi, tan_delta = math.cos(psi), math.sin(psi), math.tan(delta)

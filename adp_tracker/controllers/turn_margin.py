@@ -10,18 +10,30 @@ limit instead of a fixed share of the limit: the path's own steering atan(L·|κ
 the curvature. :func:`turn_speed_floor_m_s` is the lowest forward speed that stays within it,
 v_x ≥ |κ·d| / sqrt(T'² − κ²) with T' = tan(δ_turn)/L + sign(κ)·c (none when T' ≤ |κ|: then
 the turn is beyond the steering at any speed and the controller turns at what it has).
+
+:func:`slip_beyond_steering` says when the estimated slip is more than the steering can hold at
+the schedule's speed (the controller then drives faster than the schedule to make the turn,
+or cannot hold the path at all): the status ``slip_beyond_steering``.
 """
 
 from __future__ import annotations
 
 import math
 
-__all__ = ['HEADROOM_SHARE', 'speed_floor_m_s', 'turn_speed_floor_m_s', 'turn_steer_rad',
-           'turn_tan_max_1_m']
+__all__ = ['HEADROOM_SHARE', 'SLIP_LIMITS', 'slip_beyond_steering', 'speed_floor_m_s',
+           'turn_speed_floor_m_s', 'turn_steer_rad', 'turn_tan_max_1_m']
 
 #: share of the headroom (δmax − the path's own steering) the slip feed-forward may take
 HEADROOM_SHARE = 0.5
 _STEER_MAX_RAD = 1.5   # never assume more steering than this (unlimited steering)
+#: why :func:`slip_beyond_steering` says so: the key it returns → what it means
+SLIP_LIMITS = {
+    'lateral': 'the lateral slip is at least the path speed: no crab keeps the schedule',
+    'crab': 'the crab the lateral slip needs is beyond the largest the controller asks for',
+    'steering': "the turn under the slip needs more steering than the limit at the schedule's "
+                'speed',
+    'steer_rate': "the slip's steering-rate part is at least the steering-rate limit",
+}
 
 
 def turn_steer_rad(curvature_1_m: float, steer_max_rad: float, wheelbase_m: float,
@@ -68,3 +80,34 @@ def turn_speed_floor_m_s(curvature_1_m: float, slip_left_m_s: float, slip_curvat
     return speed_floor_m_s(curvature_1_m, slip_left_m_s, slip_curvature_1_m,
                            turn_tan_max_1_m(curvature_1_m, steer_max_rad, wheelbase_m,
                                             headroom_share))
+
+
+def slip_beyond_steering(speed_m_s: float, curvature_1_m: float, slip_left_m_s: float,
+                         slip_curvature_1_m: float, slip_steer_rate_rad_s: float,
+                         steer_tan_max: float, steer_rate_max_rad_s: float, wheelbase_m: float,
+                         crab_max_rad: float) -> str:
+    """Why the slip is beyond what the steering can hold at the schedule's speed ('' if not).
+
+    At the path speed V = ``speed_m_s`` [m/s] the crab needs the forward speed
+    v_x = sqrt(V² − d²) (d the lateral slip [m/s]) and the steering
+    tan δ = L·(κ·V/v_x − c) (κ the path's curvature, c the yaw slip [1/m]); the slip is beyond
+    the steering when d ≥ V, when the crab atan(d/v_x) exceeds ``crab_max_rad``, when
+    |tan δ| exceeds ``steer_tan_max`` (tan δmax) where the path alone (|L·κ|) does not, or
+    when the slip's own steering rate [rad/s] reaches ``steer_rate_max_rad_s``. Returns a
+    key of :data:`SLIP_LIMITS`. A standing schedule (V ≤ 0) asks nothing of the steering.
+    """
+    if abs(slip_steer_rate_rad_s) >= steer_rate_max_rad_s:
+        return 'steer_rate'
+    if not speed_m_s > 0.0:
+        return ''
+    d = abs(slip_left_m_s)
+    if d >= speed_m_s:
+        return 'lateral'
+    vx = math.sqrt(speed_m_s * speed_m_s - d * d)
+    if math.atan2(d, vx) > crab_max_rad:
+        return 'crab'
+    tan_path = wheelbase_m * curvature_1_m
+    if (abs(tan_path * speed_m_s / vx - wheelbase_m * slip_curvature_1_m) > steer_tan_max
+            and abs(tan_path) <= steer_tan_max):
+        return 'steering'
+    return ''

@@ -57,6 +57,7 @@ from adp_tracker.core.statuses import (
     STATUS_NO_PATH,
     STATUS_ODOMETRY_JUMP,
     STATUS_SATURATED,
+    STATUS_SLIP_BEYOND_STEERING,
     STATUS_STALE_ODOMETRY,
     STATUS_TRACKING,
 )
@@ -79,7 +80,8 @@ TIME_JUMP_BACK_S = 1.0
 JOIN_S = 2.0
 #: what a controller may raise when it refuses its input (a bad measurement, not a bug)
 _REFUSALS = (ValueError, ArithmeticError, np.linalg.LinAlgError)
-_DRIVING = frozenset((STATUS_TRACKING, STATUS_SATURATED, STATUS_APPROACHING))
+_DRIVING = frozenset((STATUS_TRACKING, STATUS_SATURATED, STATUS_APPROACHING,
+                      STATUS_SLIP_BEYOND_STEERING))
 
 
 class ControlLoop:

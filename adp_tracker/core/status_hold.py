@@ -29,6 +29,7 @@ from adp_tracker.core.statuses import (
     STATUS_CLIPPED,
     STATUS_FINISHED,
     STATUS_SATURATED,
+    STATUS_SLIP_BEYOND_STEERING,
     STATUS_SOLVER_FALLBACK,
     STATUS_TRACKING,
 )
@@ -40,10 +41,11 @@ STATUS_HOLD_S = 2.0
 #: reported at once whatever was reported before: faults (the MPC's solver failure among
 #: them) and the loop's zero commands
 IMMEDIATE_STATUSES = frozenset((*FAULT_STATUSES, *HOLD_STATUSES, STATUS_SOLVER_FALLBACK))
-#: which of the held statuses a hold window reports (higher wins): the modes (approaching,
-#: finished) over the per-command limits (saturated, clipped) over plain tracking
+#: which of the held statuses a hold window reports (higher wins): finished over a slip beyond
+#: the steering (what a slip-driven approach would hide) over approaching over the per-command
+#: limits (saturated, clipped) over plain tracking
 RANK = {STATUS_TRACKING: 0, STATUS_SATURATED: 1, STATUS_CLIPPED: 2, STATUS_APPROACHING: 3,
-        STATUS_FINISHED: 4}
+        STATUS_SLIP_BEYOND_STEERING: 4, STATUS_FINISHED: 5}
 
 
 class StatusHold:

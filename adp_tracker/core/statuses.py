@@ -1,12 +1,12 @@
 """Every status a controller, the control loop and the controller node report (one place).
 
 A status is a plain string (the ``controller_status`` topic carries it as it is): the
-controllers' own (``tracking`` … ``blocked``), the MPC's solver fallback, and what the control
-loop adds around any controller — ``clipped`` (the governor limited the command),
-``odometry_jump`` (implausible odometry rejected), ``stale_odometry`` / ``no_path`` (nothing to
-act on), ``path_frame_unavailable`` (a path whose frame could not be transformed: refused) and
-``controller_fault`` (the controller raised or returned an unusable output). The loop answers
-every fault with a zero command. ROS-free, numpy-free.
+controllers' own (``tracking`` … ``blocked``, ``slip_beyond_steering``), the MPC's solver
+fallback, and what the control loop adds around any controller — ``clipped`` (the governor
+limited the command), ``odometry_jump`` (implausible odometry rejected), ``stale_odometry`` /
+``no_path`` (nothing to act on), ``path_frame_unavailable`` (a path whose frame could not be
+transformed: refused) and ``controller_fault`` (the controller raised or returned an unusable
+output). The loop answers every fault with a zero command. ROS-free, numpy-free.
 """
 
 from __future__ import annotations
@@ -16,11 +16,16 @@ from typing import Final
 __all__ = ['FAULT_STATUSES', 'HOLD_STATUSES', 'STATUSES', 'STATUS_APPROACHING',
            'STATUS_BLOCKED', 'STATUS_CLIPPED', 'STATUS_CONTROLLER_FAULT', 'STATUS_FINISHED',
            'STATUS_NO_PATH', 'STATUS_ODOMETRY_JUMP', 'STATUS_PATH_FRAME', 'STATUS_SATURATED',
-           'STATUS_SOLVER_FALLBACK', 'STATUS_STALE_ODOMETRY', 'STATUS_TRACKING']
+           'STATUS_SLIP_BEYOND_STEERING', 'STATUS_SOLVER_FALLBACK', 'STATUS_STALE_ODOMETRY',
+           'STATUS_TRACKING']
 
 STATUS_TRACKING: Final = 'tracking'
 #: the controller's own command was clipped by its model's limits
 STATUS_SATURATED: Final = 'saturated'
+#: tracking, but the estimated slip is more than the steering can hold at the schedule's
+#: speed (``turn_margin.slip_beyond_steering``): the controller drives faster than the
+#: schedule to make the turn, or cannot hold the path at all
+STATUS_SLIP_BEYOND_STEERING: Final = 'slip_beyond_steering'
 #: driving the joining manoeuvre to the path (off the path, or recovering from a stall)
 STATUS_APPROACHING: Final = 'approaching'
 STATUS_FINISHED: Final = 'finished'
@@ -46,8 +51,8 @@ STATUS_CONTROLLER_FAULT: Final = 'controller_fault'
 
 #: every status of ``ControlOutput.status`` and of the ``controller_status`` topic
 STATUSES: Final = (STATUS_TRACKING, STATUS_SATURATED, STATUS_APPROACHING, STATUS_FINISHED,
-                   STATUS_BLOCKED, STATUS_SOLVER_FALLBACK, STATUS_NO_PATH,
-                   STATUS_STALE_ODOMETRY, STATUS_CLIPPED, STATUS_ODOMETRY_JUMP,
+                   STATUS_SLIP_BEYOND_STEERING, STATUS_BLOCKED, STATUS_SOLVER_FALLBACK,
+                   STATUS_NO_PATH, STATUS_STALE_ODOMETRY, STATUS_CLIPPED, STATUS_ODOMETRY_JUMP,
                    STATUS_CONTROLLER_FAULT, STATUS_PATH_FRAME)
 #: the statuses that report a fault (the robot cannot follow the path)
 FAULT_STATUSES: Final = (STATUS_BLOCKED, STATUS_ODOMETRY_JUMP, STATUS_CONTROLLER_FAULT,

@@ -62,10 +62,11 @@ from adp_tracker.core.statuses import (
     STATUS_NO_PATH,
     STATUS_ODOMETRY_JUMP,
     STATUS_SATURATED,
+    STATUS_SLIP_BEYOND_STEERING,
     STATUS_STALE_ODOMETRY,
     STATUS_TRACKING,
 )
-from adp_tracker.nodes.controller_diagnostics import ControllerHealth
+from adp_tracker.nodes.controller_diagnostics import ControllerHealth, status_text
 from adp_tracker.nodes.controller_params import (
     ALL_PARAMS,
     AT_START_ONLY,
@@ -416,8 +417,9 @@ class ControllerNode(CriticServices, PathIntake, Node):
         if status == self._last_status:
             return
         # saturation and clipping come and go every few steps: log them at debug level only
-        quiet = {status, self._last_status} <= _QUIET_STATUSES
-        (self.get_logger().debug if quiet else self.get_logger().info)(f'status: {status}')
+        quiet, log = {status, self._last_status} <= _QUIET_STATUSES, self.get_logger()
+        (log.debug if quiet else log.warning if status == STATUS_SLIP_BEYOND_STEERING
+         else log.info)(f'status: {status_text(status, self.controller)}')
         self._last_status = status
         self.status_pub.publish(String(data=status))
 

@@ -3,8 +3,9 @@
 The control loop counts the steps (and their statuses) between two reports
 (:class:`~adp_tracker.core.loop.LoopHealth`); :meth:`ControllerHealth.status` turns them and the
 node's current status into one :class:`~adp_tracker.ros.diagnostics.Status`: ERROR while
-``blocked``, ``odometry_jump`` or ``controller_fault``, WARN while ``stale_odometry`` or
-``no_path``, or when the critic's weights were reset since the last report; OK otherwise.
+``blocked``, ``odometry_jump`` or ``controller_fault``, WARN while ``stale_odometry``,
+``no_path`` or ``slip_beyond_steering`` (with why), or when the critic's weights were reset
+since the last report; OK otherwise.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import time
 from typing import Final
 
 from adp_tracker.controllers import TrackingController
+from adp_tracker.controllers.turn_margin import SLIP_LIMITS
 from adp_tracker.core.loop import LoopHealth
 from adp_tracker.core.statuses import (
     STATUS_BLOCKED,
@@ -22,16 +24,24 @@ from adp_tracker.core.statuses import (
     STATUS_NO_PATH,
     STATUS_ODOMETRY_JUMP,
     STATUS_PATH_FRAME,
+    STATUS_SLIP_BEYOND_STEERING,
     STATUS_STALE_ODOMETRY,
 )
 from adp_tracker.ros.diagnostics import ERROR, OK, WARN, Status, ValueLike
 
-__all__ = ['ERROR_STATUSES', 'WARN_STATUSES', 'ControllerHealth']
+__all__ = ['ERROR_STATUSES', 'WARN_STATUSES', 'ControllerHealth', 'status_text']
 
 #: controller statuses reported as ERROR / WARN on /diagnostics
 ERROR_STATUSES: Final = frozenset((STATUS_BLOCKED, STATUS_ODOMETRY_JUMP,
                                    STATUS_CONTROLLER_FAULT, STATUS_PATH_FRAME))
-WARN_STATUSES: Final = frozenset((STATUS_STALE_ODOMETRY, STATUS_NO_PATH))
+WARN_STATUSES: Final = frozenset((STATUS_STALE_ODOMETRY, STATUS_NO_PATH,
+                                  STATUS_SLIP_BEYOND_STEERING))
+
+
+def status_text(status: str, controller: TrackingController) -> str:
+    """``status``, with why for ``slip_beyond_steering`` (the controller's ``slip_limit``)."""
+    why = SLIP_LIMITS.get(getattr(controller, 'slip_limit', ''), '')
+    return f'{status}: {why}' if status == STATUS_SLIP_BEYOND_STEERING and why else status
 
 
 class ControllerHealth:
@@ -63,7 +73,7 @@ class ControllerHealth:
         if current in ERROR_STATUSES:
             level = ERROR
         elif current in WARN_STATUSES:
-            level = WARN
+            level, message = WARN, status_text(current, controller)
         elif resets > counts.resets_reported:
             level = WARN
             message = (f'{current}; critic weights reset {resets - counts.resets_reported} '
