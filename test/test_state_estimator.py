@@ -65,6 +65,33 @@ def test_the_filtered_pose_has_a_fraction_of_the_noise_and_no_slip_bias() -> Non
     assert float(np.median(np.abs(steps))) < 0.15 * 0.01
 
 
+def test_the_drive_s_speed_error_moves_the_pose_along_the_heading_only() -> None:
+    """A rolling wheel moves along its heading: across it only the slip state explains motion.
+
+    The same noise along and across a straight drive: the cross-heading estimate takes the
+    lower gain (no white lateral velocity error), so it is smoother step to step than the
+    along-heading one; with ``lateral_speed_noise_m_s_per_sqrt_s`` equal to the speed's the
+    two channels are the same filter (the old isotropic one) again.
+    """
+    settings = EstimatorSettings(speed_noise_m_s_per_sqrt_s=0.02)
+    k_along = kalman_gains(0.01, DT, 0.02, settings.slip_change_m_s_per_sqrt_s)
+    k_across = kalman_gains(0.01, DT, 0.0, settings.slip_change_m_s_per_sqrt_s)
+    assert k_across[0] < k_along[0] and k_across[1] == k_along[1]
+
+    def step_noise(s: EstimatorSettings) -> tuple[float, float]:
+        _, filtered = _drive(PoseEstimator(s, wheelbase_m=0.8), 4000, 0.5, 0.1, 0.01,
+                             np.random.default_rng(5))
+        steps = np.diff(filtered[1000:], axis=0) - np.array([0.5, 0.1]) * DT
+        return tuple(float(np.median(np.abs(steps[:, i]))) for i in (0, 1))
+
+    along, across = step_noise(settings)
+    assert across < 0.8 * along
+    same = step_noise(EstimatorSettings(speed_noise_m_s_per_sqrt_s=0.02,
+                                        lateral_speed_noise_m_s_per_sqrt_s=0.02))
+    assert same[1] == pytest.approx(same[0], rel=0.15)
+    assert across < 0.8 * same[1]
+
+
 def test_perfect_odometry_or_disabled_passes_through() -> None:
     q = np.array([1.0, 2.0, 0.3, 0.1])
     for settings in (EstimatorSettings(position_noise_m=0.0, heading_noise_rad=0.0),

@@ -9,9 +9,12 @@ levels of ``estimator.*``:
 
 - measurement: white odometry noise σ [m, rad] per sample at the control period T, a spectral
   density r = σ²·T;
-- process: the white velocity error the kinematic model makes (``speed_noise_m_s_per_sqrt_s``,
+- process: the white velocity error the kinematic model makes (``speed_noise_m_s_per_sqrt_s``
+  along the heading, ``lateral_speed_noise_m_s_per_sqrt_s`` across it, default 0: a rolling
+  wheel does not move sideways, what does is the lateral slip state;
   ``yaw_rate_noise_rad_s_per_sqrt_s``: q₁ = value²) and how fast the slip wanders (a random
   walk, ``slip_change_m_s_per_sqrt_s``, ``yaw_slip_change_rad_s_per_sqrt_s``: q₂ = value²).
+  The position is corrected along and across the predicted heading with the gains of each.
 
 Continuous steady-state Kalman filter of ẋ = b + w₁, ḃ = w₂, y = x + v:
 k₂ = √(q₂/r), k₁ = √(q₁/r + 2·√(q₂/r)) (with q₁ = 0 a Butterworth pair of bandwidth
@@ -59,8 +62,12 @@ class EstimatorSettings(CheckedSection):
         math.radians(0.2), 'odometry heading noise σ per sample (white; 0 = perfect)', 'rad',
         min_value=0.0, max_value=1.0)
     speed_noise_m_s_per_sqrt_s: float = setting(
-        0.005, 'white velocity error of the kinematic prediction (drive, wheel radius)',
-        'm/s/sqrt(s)', min_value=0.0, max_value=10.0)
+        0.005, 'white velocity error of the kinematic prediction along the heading (drive, '
+        'wheel radius)', 'm/s/sqrt(s)', min_value=0.0, max_value=10.0)
+    lateral_speed_noise_m_s_per_sqrt_s: float = setting(
+        0.0, 'white velocity error of the kinematic prediction across the heading (0: rolling '
+        'wheels move only along it; the lateral slip is a state of its own)', 'm/s/sqrt(s)',
+        min_value=0.0, max_value=10.0)
     slip_change_m_s_per_sqrt_s: float = setting(
         0.02, 'how fast the velocity slip wanders (random walk: σ of its change over 1 s)',
         'm/s/sqrt(s)', min_value=0.0, max_value=10.0, min_exclusive=True)
@@ -111,7 +118,7 @@ class PoseEstimator:
         self._passthrough = not settings.enabled or (
             settings.position_noise_m == 0.0 and settings.heading_noise_rad == 0.0)
         self._gains_key = (math.nan, math.nan, math.nan)
-        self._gains = (0.0, 0.0, 0.0, 0.0)
+        self._gains = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self._q = np.zeros(4)
         self.reset()
 
@@ -136,13 +143,17 @@ class PoseEstimator:
         if math.isfinite(speed_m_s) and math.isfinite(steer_rate_rad_s):
             self.last_speed_m_s = float(speed_m_s)
 
-    def _gains_for(self, dt_s: float) -> tuple[float, float, float, float]:
+    def _gains_for(self, dt_s: float) -> tuple[float, float, float, float, float, float]:
+        """Per-step gains: position along / across the heading, heading (k₁·dt, k₂·dt each)."""
         key = (dt_s, self.scale_position, self.scale_heading)
         if key != self._gains_key:
             st = self.settings
             root_p, root_h = math.sqrt(key[1]), math.sqrt(key[2])
             k1p, k2p = kalman_gains(st.position_noise_m, dt_s,
                                     st.speed_noise_m_s_per_sqrt_s * root_p,
+                                    st.slip_change_m_s_per_sqrt_s * root_p)
+            k1l, k2l = kalman_gains(st.position_noise_m, dt_s,
+                                    st.lateral_speed_noise_m_s_per_sqrt_s * root_p,
                                     st.slip_change_m_s_per_sqrt_s * root_p)
             k1h, k2h = kalman_gains(st.heading_noise_rad, dt_s,
                                     st.yaw_rate_noise_rad_s_per_sqrt_s * root_h,
@@ -151,6 +162,7 @@ class PoseEstimator:
             # at most what settles it in one step
             top = 1.0 / dt_s
             self._gains = (clamp(k1p * dt_s, -math.inf, 1.0), clamp(k2p * dt_s, -math.inf, top),
+                           clamp(k1l * dt_s, -math.inf, 1.0), clamp(k2l * dt_s, -math.inf, top),
                            clamp(k1h * dt_s, -math.inf, 1.0), clamp(k2h * dt_s, -math.inf, top))
             self._gains_key = key
         return self._gains
@@ -210,12 +222,15 @@ class PoseEstimator:
                                   + self.slip_curvature_1_m)
         r_th = wrap_angle_exact(float(q[2]) - theta)
         self._adapt(rx, ry, r_th, dt_s)
-        k1p, k2p, k1h, k2h = self._gains_for(dt_s)
-        self._x_m = x + k1p * rx
-        self._y_m = y + k1p * ry
+        k1p, k2p, k1l, k2l, k1h, k2h = self._gains_for(dt_s)
+        # the innovation along and across the predicted heading, each with its own gains
+        r_fwd, r_left = c * rx + s * ry, -s * rx + c * ry
+        d_fwd, d_left = k1p * r_fwd, k1l * r_left
+        self._x_m = x + c * d_fwd - s * d_left
+        self._y_m = y + s * d_fwd + c * d_left
         lim = self._slip_max_m_s
-        self.slip_forward_m_s = clamp(self.slip_forward_m_s + k2p * (c * rx + s * ry), -lim, lim)
-        self.slip_left_m_s = clamp(self.slip_left_m_s + k2p * (-s * rx + c * ry), -lim, lim)
+        self.slip_forward_m_s = clamp(self.slip_forward_m_s + k2p * r_fwd, -lim, lim)
+        self.slip_left_m_s = clamp(self.slip_left_m_s + k2l * r_left, -lim, lim)
         self._theta_rad = wrap_angle_exact(theta + k1h * r_th)
         if abs(vf) > _YAW_MIN_SPEED_M_S:
             lim = self._curvature_max_1_m
