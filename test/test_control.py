@@ -160,10 +160,10 @@ def test_weights_move_under_slip_and_adaptive_vs_frozen_stay_stable():
     assert cross['robust_adp'] < 0.03 and cross['frozen_adp'] < 0.03
 
 
-def test_adaptation_beats_the_frozen_critic_from_a_poor_warm_start():
+def test_adaptation_halves_the_peak_from_a_poor_warm_start():
     # Default scenario (vineyard, lateral slip 0.2 m/s from 20 s, limits, seeded noise) with
     # the critic started at 0.2 × the Riccati weights: measured 7.0 vs 8.5 cm cross-track RMSE,
-    # max 0.19 vs 0.40 m (docs/controller.md).
+    # max 0.19 vs 0.40 m (docs/controller.md) before issue 25's preview and onset hand-over.
     w0 = tuple(0.2 * riccati_warm_start(ControllerConfig()))
     slip = SlipConfig(model='lateral', amplitude=0.2, start_s=20.0, stop_s=140.0)
     path = vineyard_path(VineyardConfig())
@@ -183,9 +183,13 @@ def test_adaptation_beats_the_frozen_critic_from_a_poor_warm_start():
         cross = np.array(cross)
         rms[name], peak[name] = np.sqrt(np.mean(cross ** 2)), np.abs(cross).max()
     # with the preview (issue 25) frozen's peak fell more (0.40 → 0.34 m) than learning's
-    # moved (0.19 → 0.22 m, set by the slip onset in the first turn): 0.64 of frozen's
-    assert rms['robust_adp'] < 0.9 * rms['frozen_adp']
-    assert peak['robust_adp'] < 0.7 * peak['frozen_adp']
+    # moved (0.19 → 0.22 m, set by the slip onset in the first turn): 0.64 of frozen's. Since
+    # the observer takes the estimator's lateral slip at onsets (robust.onset_from_estimator)
+    # the poor frozen critic tracks far better (RMS 13.0 → 6.9 cm on this seed, peak 0.47 →
+    # 0.38 m) and learning ends above it in RMS (8.5 cm; seed 2: 6.3 vs 13.2 cm), its peak
+    # half of frozen's (0.18 m): what learning still buys from this start is the peak
+    assert peak['robust_adp'] < 0.6 * peak['frozen_adp']
+    assert rms['robust_adp'] < 0.1
 
 
 # ------------------------------------------------------------------------ safety

@@ -171,6 +171,9 @@ class RobustSettings(CheckedSection):
         'steering) the slip feed-forward may take', '-', min_value=0.0, max_value=1.0)
     slip_frame: str = setting('body', 'frame the velocity slip is held constant in: body or '
                               'world', choices=OBSERVER_FRAMES)
+    onset_from_estimator: bool = setting(
+        True, 'robust: while the pose estimator detects a slip change, the slip observer takes '
+        "the estimator's faster lateral-slip estimate (slip onsets)")
 
 
 @dataclass(frozen=True)

@@ -107,6 +107,7 @@ class RobustAdpController(AdpController):
         self._wheelbase_m = model.wheelbase_m
         self._speed_max_m_s = model.limits.speed_max_m_s
         self._observing = robust.slip_compensation == 'observer'
+        self._onset_from_estimator = getattr(robust, 'onset_from_estimator', True)
         self._crab_policy = robust.policy_input_matrix == 'crab'
         self._adapt_when_saturated = settings.adapt_when_saturated
         self._adapt_error_sq_max = settings.adapt_error_norm_max ** 2
@@ -177,9 +178,20 @@ class RobustAdpController(AdpController):
         self.preview.set_path(self._path)
 
     def _observe(self, q: FloatArray, dt_s: float) -> None:
+        """The slip observer's step; during a slip change the estimator's lateral slip.
+
+        While the pose estimator detects a slip change (a slip onset), the observer takes its
+        faster lateral slip estimate (``robust.onset_from_estimator``), which the crab needs
+        at once; the forward slip stays the observer's (the estimator's absorbs the drive's
+        own errors, a speed lag among them, which are no slip).
+        """
         if self._observing:
             x, y, theta, delta = q.tolist()
-            self.observer.update(x, y, theta, delta, dt_s)
+            observer = self.observer
+            observer.update(x, y, theta, delta, dt_s)
+            est = self.estimator
+            if self._onset_from_estimator and est is not None and est.detecting_slip_change:
+                observer.adopt_velocity_slip(observer.slip_forward_m_s, est.slip_left_m_s)
 
     def _on_finished(self) -> None:
         self.observer.last_speed_m_s = self.observer.last_steer_rate_rad_s = 0.0

@@ -82,6 +82,21 @@ class SlipObserver:
         self._last_theta_rad = 0.0
         self._last_steer_rad = 0.0
 
+    def adopt_velocity_slip(self, forward_m_s: float, left_m_s: float) -> None:
+        """Take (forward, left) [m/s], body frame at the last heading, as the velocity slip.
+
+        For an estimate known to be better now (a slip change another observer detected);
+        bounded by ``slip_max_m_s``, ignored when not finite.
+        """
+        if not (math.isfinite(forward_m_s) and math.isfinite(left_m_s)):
+            return
+        lim = self._slip_max_m_s
+        fwd, left = clamp(forward_m_s, -lim, lim), clamp(left_m_s, -lim, lim)
+        self.slip_forward_m_s, self.slip_left_m_s = fwd, left
+        if self._world:
+            c, s = math.cos(self._last_theta_rad), math.sin(self._last_theta_rad)
+            self._wx_m_s, self._wy_m_s = c * fwd - s * left, s * fwd + c * left
+
     def command_applied(self, speed_m_s: float, steer_rate_rad_s: float) -> None:
         """The command in force until the next update (non-finite values are ignored)."""
         if math.isfinite(speed_m_s) and math.isfinite(steer_rate_rad_s):

@@ -123,6 +123,11 @@ class PoseEstimator:
         self.reset()
 
     @property
+    def detecting_slip_change(self) -> bool:
+        """True while the position innovation says the slip changes (its random walk raised)."""
+        return self.scale_position > 1.0
+
+    @property
     def passthrough(self) -> bool:
         """True when the measurement is used unfiltered (disabled or perfect odometry)."""
         return self._passthrough

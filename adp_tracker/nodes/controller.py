@@ -417,9 +417,14 @@ class ControllerNode(CriticServices, PathIntake, Node):
         if status == self._last_status:
             return
         # saturation and clipping come and go every few steps: log them at debug level only
-        quiet, log = {status, self._last_status} <= _QUIET_STATUSES, self.get_logger()
-        (log.debug if quiet else log.warning if status == STATUS_SLIP_BEYOND_STEERING
-         else log.info)(f'status: {status_text(status, self.controller)}')
+        # (one call site per severity: rclpy refuses a severity change at one call site)
+        log, text = self.get_logger(), f'status: {status_text(status, self.controller)}'
+        if {status, self._last_status} <= _QUIET_STATUSES:
+            log.debug(text)
+        elif status == STATUS_SLIP_BEYOND_STEERING:
+            log.warning(text)
+        else:
+            log.info(text)
         self._last_status = status
         self.status_pub.publish(String(data=status))
 
