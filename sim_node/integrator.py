@@ -85,10 +85,11 @@ def _ideal(x: float, y: float, th: float, de: float, v: float, rate: float, n: i
     de_mid, de_end = half * rate, dt * rate
     de_inc = sixth * (rate + 2.0 * rate + 2.0 * rate + rate)
     lo = -steer_max
+    w1 = v * tan(de) / wb
     for _ in range(n):
-        w1 = v * tan(de) / wb
+        de4 = de + de_end
         w2 = v * tan(de + de_mid) / wb
-        w4 = v * tan(de + de_end) / wb
+        w4 = v * tan(de4) / wb
         th2, th3, th4 = th + half * w1, th + half * w2, th + dt * w2
         x += sixth * (v * cos(th) + 2.0 * (v * cos(th2)) + 2.0 * (v * cos(th3))
                       + v * cos(th4))
@@ -97,6 +98,9 @@ def _ideal(x: float, y: float, th: float, de: float, v: float, rate: float, n: i
         th += sixth * (w1 + 2.0 * w2 + 2.0 * w2 + w4)
         de += de_inc
         de = steer_max if de > steer_max else lo if de < lo else de
+        # the next step's first stage: tan of this one's last where δ landed there (nearly
+        # always: Δt·δ̇ and the RK4 sum of δ̇ round alike); not at 0 (tan(±0) keeps the sign)
+        w1 = w4 if de == de4 and de != 0.0 else v * tan(de) / wb
     return x, y, th, de
 
 
@@ -112,10 +116,11 @@ def _lateral(x: float, y: float, th: float, de: float, v: float, rate: float, a:
     de_mid, de_end = half * r, dt * r
     de_inc = sixth * (r + 2.0 * r + 2.0 * r + r)
     lo = -steer_max
+    w1 = v * tan(de) / wb + 0.0
     for _ in range(n):
-        w1 = v * tan(de) / wb + 0.0
+        de4 = de + de_end
         w2 = v * tan(de + de_mid) / wb + 0.0
-        w4 = v * tan(de + de_end) / wb + 0.0
+        w4 = v * tan(de4) / wb + 0.0
         th2, th3, th4 = th + half * w1, th + half * w2, th + dt * w2
         c1, s1, c2, s2 = cos(th), sin(th), cos(th2), sin(th2)
         c3, s3, c4, s4 = cos(th3), sin(th3), cos(th4), sin(th4)
@@ -126,6 +131,9 @@ def _lateral(x: float, y: float, th: float, de: float, v: float, rate: float, a:
         th += sixth * (w1 + 2.0 * w2 + 2.0 * w2 + w4)
         de += de_inc
         de = steer_max if de > steer_max else lo if de < lo else de
+        # the next step's first stage: tan of this one's last where δ landed there (nearly
+        # always: Δt·δ̇ and the RK4 sum of δ̇ round alike); not at 0 (tan(±0) keeps the sign)
+        w1 = w4 if de == de4 and de != 0.0 else v * tan(de) / wb + 0.0
     return x, y, th, de
 
 
