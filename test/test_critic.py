@@ -89,6 +89,18 @@ def test_regressor_and_target_match_eq16_17():
     assert critic.target(e, u) == pytest.approx(b)
 
 
+def test_update_with_the_target_handed_in_is_the_same_step():
+    rng = np.random.default_rng(4)
+    critics = [Critic(CriticConfig(gamma=0.5), np.ones(10)) for _ in range(3)]
+    for _ in range(50):
+        e, e_dot, u = rng.normal(size=4), rng.normal(size=4), rng.normal(size=2)
+        critics[0].update(e, e_dot, u, 0.02)
+        critics[1].update(e, e_dot, u, 0.02, critics[1].target(e, u))
+        critics[2].update(e, e_dot, u, 0.02, critics[2].target(e, u) + 1.0)
+    assert critics[0].weights.tobytes() == critics[1].weights.tobytes()
+    assert not np.allclose(critics[0].weights, critics[2].weights)
+
+
 def test_adaptive_law_converges_to_true_weights_with_persistent_excitation():
     # Theorem 1 setting: B = −WᵀA with a persistently exciting A; stiff paper gains at 1 ms.
     rng = np.random.default_rng(3)

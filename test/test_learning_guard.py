@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
@@ -207,3 +209,23 @@ def test_learning_with_the_guard_no_worse_than_frozen_under_model_error():
         result = evaluate(base.with_overrides({'controller.controller': controller}))
         rmse[controller] = result.row()['cross_track_rmse_m']
     assert rmse['robust_adp'] <= 1.02 * rmse['frozen_adp']
+
+
+@pytest.mark.parametrize('criterion', ['residual', 'cost'])
+def test_a_cost_handed_in_is_the_critics_own_target(criterion):
+    """``sample(..., cost)`` with the critic's B(e, u) is the guard without it, exactly."""
+    settings = dataclasses.replace(SETTINGS, criterion=criterion)
+    ratios = []
+    for offset in (None, 0.0, 1e-3):   # its own B; B handed in; a B that is not the critic's
+        guard = LearningGuard(settings, _critic(0.2 * W_RICCATI))
+        guard.critic.set_weights(W_RICCATI)
+        data, n_kick = _closed_loop(50.0, 20.0)   # (the cost criterion: two 8 s windows)
+        for k, (e, u) in enumerate(data):
+            if k % n_kick == 0:
+                guard.interrupt()
+            cost = None if offset is None else guard.critic.target(e, u) + offset * (k % 7)
+            guard.sample(e, u, 0.02, cost)
+        ratios.append(guard.residual_ratio)
+    assert math.isfinite(ratios[0])
+    assert repr(ratios[0]) == repr(ratios[1])
+    assert ratios[2] != ratios[0]

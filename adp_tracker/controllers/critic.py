@@ -340,13 +340,15 @@ class Critic:
         self._refresh_grad_matrix()
         return False
 
-    def update(self, e: FloatArray, e_dot: FloatArray, u: FloatArray, dt_s: float) -> bool:
+    def update(self, e: FloatArray, e_dot: FloatArray, u: FloatArray, dt_s: float,
+               target: float | None = None) -> bool:
         """One step of the adaptive law from error ``e``, model rate ``e_dot``, control ``u``.
 
+        ``target``: :meth:`target` of (e, u) where the caller has it already.
         Returns True if the weights were reset.
         """
         a = self.regressor(e, e_dot)
-        b = self.target(e, u)
+        b = self.target(e, u) if target is None else target
         if self.config.normalization == 'error_norm':
             scale = 1.0 / (float(np.dot(e, e)) + self.config.normalization_floor_m ** 2)
             a *= scale

@@ -154,13 +154,17 @@ class LearningGuard:
         self._every = max(1, int(round(_EVAL_S / dt_s)))
         self._countdown = 1
 
-    def sample(self, e: FloatArray, u: FloatArray, dt_s: float) -> None:
-        """Errors ``e`` now and the input deviation ``u`` applied over the next ``dt_s`` [s]."""
+    def sample(self, e: FloatArray, u: FloatArray, dt_s: float,
+               cost: float | None = None) -> None:
+        """Errors ``e`` now and the input deviation ``u`` applied over the next ``dt_s`` [s].
+
+        ``cost``: the critic's ``target(e, u)`` where the caller has it already (the law's B).
+        """
         if not self.settings.enabled or not (dt_s > 0.0 and math.isfinite(dt_s)):
             return
         self._hold_left_s -= dt_s
         if self.settings.criterion == 'cost':
-            self._sample_cost(e, u, dt_s)
+            self._sample_cost(e, u, dt_s, cost)
             return
         if abs(dt_s - self._dt_s) > _DT_TOLERANCE * dt_s:
             self._resize(dt_s)
@@ -170,7 +174,8 @@ class LearningGuard:
         critic = self.critic
         critic.phi(e, out=self._phi[slot])
         self._nrm[slot] = float(np.dot(e, e))
-        self._cost[slot] = self._cost[slot + size] = critic.target(e, u)
+        self._cost[slot] = self._cost[slot + size] = (critic.target(e, u) if cost is None
+                                                      else cost)
         if self._filled < n:
             self._filled += 1
             return
@@ -200,11 +205,12 @@ class LearningGuard:
         if self._t_window_s >= self.settings.window_s:
             self._verdict()
 
-    def _sample_cost(self, e: FloatArray, u: FloatArray, dt_s: float) -> None:
+    def _sample_cost(self, e: FloatArray, u: FloatArray, dt_s: float,
+                     cost: float | None = None) -> None:
         """Criterion 'cost': learning windows and checkpoint windows in turn."""
         if self._hold_left_s > 0.0:
             return                         # held on the checkpoint after a revert
-        self._cost_s += self.critic.target(e, u) * dt_s
+        self._cost_s += (self.critic.target(e, u) if cost is None else cost) * dt_s
         self._t_phase_s += dt_s
         if self._t_phase_s < self.settings.window_s:
             return

@@ -357,7 +357,10 @@ class RobustAdpController(AdpController):
         u[0] = du_speed
         u[1] = du_rate
         reverts = guard.n_reverts
-        guard.sample(self._e, u, dt_s)
+        # B = target(e, u): the guard's cost and the law's target alike (the weights' revert
+        # in between does not change it)
+        cost = self.critic.target(self._e, u) if self.learner is None else None
+        guard.sample(self._e, u, dt_s, cost)
         if self.learner is not None and guard.n_reverts != reverts:
             self.learner.forget()          # its memory would pull the weights back
         if not guard.allows:
@@ -374,7 +377,7 @@ class RobustAdpController(AdpController):
         e_dot[2] = vx * (tan_delta / self._wheelbase_m + self.observer.slip_curvature_1_m) \
             - kappa * s_dot
         e_dot[3] = du_rate        # the preview's share taken out above
-        self.critic.update(self._e, e_dot, u, dt_s)
+        self.critic.update(self._e, e_dot, u, dt_s, cost)
 
     def convergence(self) -> tuple[tuple[str, ...], tuple[float, ...]]:
         """(labels, values) of the learning's convergence (``critic_convergence`` topic).
