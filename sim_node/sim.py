@@ -45,15 +45,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from adp_tracker.core import interfaces as itf
-from adp_tracker.ros.commands import (
-    COMMAND_TOPICS,
-    AckermannLike,
-    DriveCommand,
-    StampedLike,
-    TwistLike,
-    command_class,
-    parse_command,
-)
+from adp_tracker.ros.commands import COMMAND_TOPICS, DriveCommand, command_class
 from adp_tracker.ros.diagnostics import DiagnosticsPublisher
 from adp_tracker.ros.messages import labelled_array
 from adp_tracker.ros.optional import OptionalModuleError, optional_import
@@ -61,6 +53,7 @@ from adp_tracker.ros.param_overrides import warn_unknown_parameters
 from adp_tracker.ros.params import declare_params, on_set_validator
 from adp_tracker.ros.qos import RELIABLE_QOS
 from adp_tracker.ros.rate_gate import RateGate
+from adp_tracker.ros.raw_messages import command_from_data
 from adp_tracker.ros.spin import spin_node
 from sim_node.clock_follow import ClockFleet
 from sim_node.model import DivergedError, Simulator, sim_config_from_params
@@ -147,7 +140,10 @@ class SimNode(ClockFleet, SimOutput, Node):
         #: the messages filled in again each state (ground truth: True, odometry: False)
         self._odom_msgs = {True: Odometry(), False: Odometry()}
         self._joint_msg = JointState()
-        self.create_subscription(cmd_class, self.cmd_topic, self._on_cmd, RELIABLE_QOS)
+        # serialized: a TwistStamped read in place (adp_tracker.ros.raw_messages)
+        self._cmd_class = cmd_class
+        self.create_subscription(cmd_class, self.cmd_topic, self._on_cmd, RELIABLE_QOS,
+                                 raw=True)
         self._lockstep = self._values['lockstep']
         self._setup_clock()
         self.create_service(Trigger, '~/reset', self._on_reset)
@@ -213,9 +209,9 @@ class SimNode(ClockFleet, SimOutput, Node):
         self.sim.set_config(sim_config_from_params(self._values))
 
     # -- callbacks --------------------------------------------------------------------------
-    def _on_cmd(self, msg: TwistLike | StampedLike | AckermannLike) -> None:
+    def _on_cmd(self, data: bytes) -> None:
         self.commands_received += 1
-        cmd = parse_command(msg)
+        cmd = command_from_data(data, self._cmd_class)
         if not cmd.is_finite():
             self.ignored_commands += 1
             self.get_logger().warning(f'ignoring a non-finite {self.cmd_topic} command {cmd}',

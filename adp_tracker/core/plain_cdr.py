@@ -17,7 +17,9 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ['CDR_LE', 'DECODE_ERRORS', 'align', 'path_from_cdr', 'stamp_at', 'string_at']
+__all__ = ['CDR_LE', 'DECODE_ERRORS', 'align', 'header_from_cdr', 'joint_state_from_cdr',
+           'odometry_pose_from_cdr', 'path_from_cdr', 'stamp_at', 'string_at',
+           'twist_stamped_from_cdr']
 
 CDR_LE: Final = b'\x00\x01'
 """Encapsulation header of little-endian plain CDR, the only layout read here."""
@@ -27,6 +29,8 @@ DECODE_ERRORS: Final = (struct.error, ValueError, UnicodeDecodeError, IndexError
 
 _U32 = struct.Struct('<I').unpack_from
 _STAMP = struct.Struct('<iI').unpack_from
+_SEVEN = struct.Struct('<7d').unpack_from
+_SIX = struct.Struct('<6d').unpack_from
 
 
 def align(p: int, n: int) -> int:
@@ -103,3 +107,50 @@ def path_from_cdr(data: bytes) -> tuple[str, dict[str, NDArray[np.float64]]]:
     t_s = (sec * 1_000_000_000 + nanosec.astype(np.int64)) / 1e9
     return frame_id, {'t_s': t_s, 'x_m': values[:, 0].copy(), 'y_m': values[:, 1].copy(),
                       'yaw_rad': yaw}
+
+
+def header_from_cdr(d: bytes) -> tuple[int, int, int, str]:
+    """A message that starts with a `std_msgs/Header`: (offset after it, sec, nanosec, frame_id).
+
+    ValueError on bytes that are not little-endian plain CDR.
+    """
+    if d[:2] != CDR_LE:
+        raise ValueError('not little-endian plain CDR')
+    sec: int
+    nanosec: int
+    sec, nanosec = _STAMP(d, 4)
+    p, frame_id = string_at(d, 8)
+    return p, sec, nanosec, frame_id
+
+
+def odometry_pose_from_cdr(d: bytes) -> tuple[int, int, str, tuple[float, ...]]:
+    """`nav_msgs/Odometry` → (stamp sec, nanosec, header frame_id, pose.pose's 7 doubles).
+
+    The doubles: position x, y, z [m], orientation x, y, z, w.
+    """
+    p, sec, nanosec, frame_id = header_from_cdr(d)
+    p, _ = string_at(d, p)                          # child_frame_id
+    return sec, nanosec, frame_id, _SEVEN(d, 4 + align(p, 8))
+
+
+def joint_state_from_cdr(d: bytes) -> tuple[int, int, list[str], tuple[float, ...]]:
+    """`sensor_msgs/JointState` → (stamp sec, nanosec, names, positions [rad or m])."""
+    p, sec, nanosec, _ = header_from_cdr(d)
+    p = align(p, 4)
+    (count,) = _U32(d, 4 + p)
+    p += 4
+    names = []
+    for _ in range(count):
+        p, name = string_at(d, p)
+        names.append(name)
+    p = align(p, 4)
+    (n_pos,) = _U32(d, 4 + p)
+    positions = struct.unpack_from(f'<{n_pos}d', d, 4 + align(p + 4, 8)) if n_pos else ()
+    return sec, nanosec, names, positions
+
+
+def twist_stamped_from_cdr(d: bytes) -> tuple[int, int, float, float]:
+    """`geometry_msgs/TwistStamped` → (stamp sec, nanosec, linear.x, angular.z)."""
+    p, sec, nanosec, _ = header_from_cdr(d)
+    vx, _, _, _, _, wz = _SIX(d, 4 + align(p, 8))
+    return sec, nanosec, vx, wz

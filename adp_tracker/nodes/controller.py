@@ -82,11 +82,12 @@ from adp_tracker.path import ArrivalTiming, ReferencePath
 from adp_tracker.ros.commands import COMMAND_TOPICS, build_command
 from adp_tracker.ros.diagnostics import DiagnosticsPublisher, Status, status_name
 from adp_tracker.ros.messages import labelled_array
-from adp_tracker.ros.msgconv import quaternion_to_yaw, stamp_to_s
+from adp_tracker.ros.msgconv import stamp_to_s
 from adp_tracker.ros.param_overrides import warn_unknown_parameters
 from adp_tracker.ros.params import declare_params, on_set_validator
 from adp_tracker.ros.qos import LATCHED_QOS, RELIABLE_QOS
 from adp_tracker.ros.rate_gate import RateGate
+from adp_tracker.ros.raw_messages import joint_state_fields, odometry_fields
 from adp_tracker.ros.spin import spin_node
 from adp_tracker.ros.workers import LatestWorker, ThrottledLog
 
@@ -99,7 +100,7 @@ _QUIET_STATUSES = frozenset((STATUS_TRACKING, STATUS_SATURATED, STATUS_CLIPPED))
 
 
 def _finite(values: object) -> bool:
-    return bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
+    return all(map(math.isfinite, np.asarray(values, dtype=float).ravel().tolist()))
 
 
 class ControllerNode(CriticServices, PathIntake, Node):
@@ -164,8 +165,9 @@ class ControllerNode(CriticServices, PathIntake, Node):
         self.cross_pub = pub(Float64, itf.TOPIC_CROSS_TRACK_ERROR, RELIABLE_QOS)
         # status changes only: latched, so a late subscriber gets the current one
         self.status_pub = pub(String, itf.TOPIC_CONTROLLER_STATUS, LATCHED_QOS)
-        sub(Odometry, itf.TOPIC_ODOM, self._on_odom, RELIABLE_QOS)
-        sub(JointState, itf.TOPIC_JOINT_STATES, self._on_joint, RELIABLE_QOS)
+        # serialized: the few fields read in place (adp_tracker.ros.raw_messages)
+        sub(Odometry, itf.TOPIC_ODOM, self._on_odom, RELIABLE_QOS, raw=True)
+        sub(JointState, itf.TOPIC_JOINT_STATES, self._on_joint, RELIABLE_QOS, raw=True)
         # serialized: decoded and built in the worker, never on the control loop's thread
         self._setup_paths()
         self.create_service(Trigger, '~/reset_critic', self._on_reset)
@@ -263,16 +265,17 @@ class ControllerNode(CriticServices, PathIntake, Node):
                 f'{topic} in frame {frame_id!r}, expected {self.frames.expected!r}: used as if '
                 'it were (warned once per frame; counted)')
 
-    def _on_joint(self, msg: JointState) -> None:
+    def _on_joint(self, data: bytes) -> None:
         self.received[itf.TOPIC_JOINT_STATES] += 1
+        stamp, names, positions = joint_state_fields(data)
         try:
-            delta = msg.position[list(msg.name).index(itf.STEERING_JOINT)]
+            delta = positions[names.index(itf.STEERING_JOINT)]
         except (ValueError, IndexError):
             return
         if not math.isfinite(delta):
             self._log('warning', 'joint', 'ignoring non-finite steering angle')
             return
-        t = stamp_to_s(msg.header.stamp)
+        t = stamp_to_s(stamp)
         with self._lock:
             self._steer_latest = (t, delta)
             self._steer[t] = delta
@@ -283,17 +286,16 @@ class ControllerNode(CriticServices, PathIntake, Node):
                 (t_odom, pose, self._odom_stamp), self._pending_odom = self._pending_odom, None
                 self._control(t_odom, pose)
 
-    def _on_odom(self, msg: Odometry) -> None:
+    def _on_odom(self, data: bytes) -> None:
         self.received[itf.TOPIC_ODOM] += 1
-        pose = msg.pose.pose
-        xy_theta = np.array([pose.position.x, pose.position.y,
-                             quaternion_to_yaw(pose.orientation)])
-        if not _finite(xy_theta):
+        stamp, frame_id, x, y, theta = odometry_fields(data)
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(theta)):
             self._log('warning', 'odom', 'ignoring odometry with NaN/inf')
             return
-        t = stamp_to_s(msg.header.stamp)
+        xy_theta = np.array([x, y, theta])
+        t = stamp_to_s(stamp)
         with self._lock:
-            self._check_frame(itf.TOPIC_ODOM, msg.header.frame_id)
+            self._check_frame(itf.TOPIC_ODOM, frame_id)
             self._odom_wall = time.monotonic()
             last_t = self.gate.last[0] if self.gate.last is not None else math.nan
             verdict = self.loop.offer(t, *xy_theta.tolist())
@@ -302,7 +304,7 @@ class ControllerNode(CriticServices, PathIntake, Node):
                           f's < {last_t:.3f} s)')
                 return
             if verdict != 'jump' or self._values['control_trigger'] == 'odometry':
-                self._odom_stamp = msg.header.stamp  # what the next command answers
+                self._odom_stamp = stamp  # what the next command answers
             if verdict == 'jump':
                 if self._values['control_trigger'] == 'odometry':
                     self._hold(STATUS_ODOMETRY_JUMP, f'{self.gate.rejected}: rejected')
@@ -318,7 +320,7 @@ class ControllerNode(CriticServices, PathIntake, Node):
             if t in self._steer:
                 self._control(t, xy_theta)
             else:
-                self._pending_odom = (t, xy_theta, msg.header.stamp)
+                self._pending_odom = (t, xy_theta, stamp)
 
     # -- control ----------------------------------------------------------------------------
     def _wall_stale(self) -> bool:

@@ -15,7 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = ['PathLike', 'QuaternionLike', 'StampLike', 'ns_to_s', 'path_to_arrays',
-           'quaternion_to_yaw', 's_to_sec_nanosec', 'stamp_to_s', 'yaw_to_quaternion']
+           'quaternion_to_yaw', 's_to_sec_nanosec', 'stamp_to_s', 'yaw_of_quaternion',
+           'yaw_to_quaternion']
 
 
 class QuaternionLike(Protocol):
@@ -88,6 +89,11 @@ def yaw_to_quaternion(yaw_rad: float) -> tuple[float, float, float, float]:
 def quaternion_to_yaw(q: QuaternionLike) -> float:
     """Yaw in rad (-π, π] of a quaternion message (attributes x, y, z, w)."""
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def yaw_of_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """:func:`quaternion_to_yaw` of the quaternion (x, y, z, w) given as numbers."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def ns_to_s(t_ns: int) -> float:
