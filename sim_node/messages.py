@@ -46,12 +46,14 @@ _TWIST_COVARIANCE.setflags(write=False)
 
 def odometry_message(stamp: Time, frame_id: str, child_frame_id: str, q: NDArray[np.float64],
                      rates: tuple[float, float, float, float],
-                     pose_variances: tuple[float, float], msg: Odometry | None = None
-                     ) -> Odometry:
+                     pose_variances: tuple[float, float], msg: Odometry | None = None,
+                     pose_covariance: NDArray[np.float64] | None = None) -> Odometry:
     """Odometry for the pose q = [x, y, θ, δ] and the rates q̇ (twist in the child frame).
 
     ``pose_variances``: (var x = var y [m²], var θ [rad²]) of the pose. ``msg``: a message
     to fill in again (a publisher's own, every field set; None: a new one).
+    ``pose_covariance``: :func:`planar_covariance` of ``pose_variances`` as a float64 array
+    when the caller keeps it (None: built here).
     """
     if msg is None:
         msg = Odometry()
@@ -64,7 +66,8 @@ def odometry_message(stamp: Time, frame_id: str, child_frame_id: str, q: NDArray
     msg.pose.pose.orientation.x, msg.pose.pose.orientation.y = qx, qy
     msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = qz, qw
     # float64 arrays: the message's fast path (a list is checked element by element)
-    msg.pose.covariance = np.array(planar_covariance(*pose_variances))
+    msg.pose.covariance = (np.array(planar_covariance(*pose_variances))
+                           if pose_covariance is None else pose_covariance)
     # twist in the body frame (child_frame_id): forward, lateral (slip) and yaw rate
     c, s = math.cos(q[2]), math.sin(q[2])
     msg.twist.twist.linear.x = c * rates[0] + s * rates[1]

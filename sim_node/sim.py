@@ -139,6 +139,8 @@ class SimNode(ClockFleet, SimOutput, Node):
         self._slip_gate, self._slip_key = RateGate(self._values['monitor_rate_hz']), None
         #: the messages filled in again each state (ground truth: True, odometry: False)
         self._odom_msgs = {True: Odometry(), False: Odometry()}
+        #: per message as _odom_msgs: (pose variances, their 6×6 covariance, read-only)
+        self._pose_covariance = {}
         self._joint_msg = JointState()
         # serialized: a TwistStamped read in place (adp_tracker.ros.raw_messages)
         self._cmd_class = cmd_class

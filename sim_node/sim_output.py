@@ -28,6 +28,7 @@ from sim_node.messages import (
     SLIP_STATE_LABELS,
     joint_state_message,
     odometry_message,
+    planar_covariance,
     transform_message,
 )
 from sim_node.model import Simulator
@@ -56,6 +57,7 @@ class SimOutput:
     tf_pub: Publisher | None
     _slip_gate: RateGate
     _odom_msgs: dict[bool, Odometry]
+    _pose_covariance: dict[bool, tuple[tuple[float, float], NDArray[np.float64]]]
     _joint_msg: Any
     _slip_key: tuple[bool, int] | None
     _tf_message: Any
@@ -123,11 +125,11 @@ class SimOutput:
 
     def _publish_slip(self) -> None:
         """slip_state at monitor_rate_hz and at every change of slip on/off or segment."""
-        active, *slip = self.sim.slip_now()
         index, amplitude = self.sim.slip_segment_now()
-        key = (bool(active), index)
+        key = (index >= 0, index)                # (slip active = a segment acts)
         due = self._slip_gate.due(self.sim.t_s)  # the gate sees every stamp
         if (due or key != self._slip_key) and self.slip_pub.get_subscription_count():
+            active, *slip = self.sim.slip_now()  # the rates only for a message sent
             self._slip_key = key
             self.slip_pub.publish(labelled_array(
                 SLIP_STATE_LABELS, (float(active), *slip, amplitude, float(index))))
@@ -138,9 +140,14 @@ class SimOutput:
         if ground_truth:
             child = self.frame('truth_frame') or child
         variances = (0.0, 0.0) if ground_truth else self.sim.odometry_variances()
+        kept = self._pose_covariance.get(ground_truth)
+        if kept is None or kept[0] != variances:   # (constant but for the drift model)
+            cov = np.array(planar_covariance(*variances))
+            cov.setflags(write=False)
+            kept = self._pose_covariance[ground_truth] = (variances, cov)
         # each publisher's own message, filled in again (publish serializes it at once)
         return odometry_message(stamp, self.frame('odom_frame'), child, q, rates, variances,
-                                self._odom_msgs[ground_truth])
+                                self._odom_msgs[ground_truth], kept[1])
 
     def _transforms(self, stamp: Time, odom_q: NDArray[np.float64],
                     truth_q: NDArray[np.float64]) -> object:

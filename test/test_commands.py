@@ -54,6 +54,24 @@ def test_each_command_type_round_trips(command_type):
             assert msg.drive.steering_angle_velocity == abs(rate)
 
 
+@needs_ros
+@pytest.mark.parametrize('command_type', COMMAND_TYPES)
+def test_a_message_filled_in_again_is_a_new_ones(command_type):
+    if not available(command_type):
+        pytest.skip('ackermann_msgs is not installed')
+    from builtin_interfaces.msg import Time
+    from rclpy.serialization import serialize_message
+    kept = command_class(command_type)()
+    for stamp, frame, v, rate in ((Time(sec=3, nanosec=4), 'a', 0.5, 0.3),
+                                  (None, 'robot2/base_link', -0.1, 0.0),
+                                  (Time(sec=9, nanosec=0), '', 0.0, -2.0)):
+        args = dict(stamp=stamp, frame_id=frame, steer_rad=0.2, period_s=0.05)
+        fresh = build_command(command_type, v, rate, **args)
+        again = build_command(command_type, v, rate, msg=kept, **args)
+        assert again is kept
+        assert serialize_message(again) == serialize_message(fresh)
+
+
 def test_ackermann_angle_semantics():
     # reach the angle at the end of the period, no faster than steering_angle_velocity,
     # and 0 = as fast as the actuator allows (the simulator's limits then clip)

@@ -158,6 +158,7 @@ class ControllerNode(CriticServices, PathIntake, Node):
         self.cmd_topic = COMMAND_TOPICS[self.command_type]
         self.cmd_pub = pub(command_message_class(self.command_type), self.cmd_topic,
                            RELIABLE_QOS)
+        self._cmd_msg = command_message_class(self.command_type)()   # filled in again
         self.convergence_pub = pub(Float64MultiArray, itf.TOPIC_CRITIC_CONVERGENCE,
                                    RELIABLE_QOS)
         self.weights_pub = pub(Float64MultiArray, itf.TOPIC_CRITIC_WEIGHTS, RELIABLE_QOS)
@@ -373,7 +374,7 @@ class ControllerNode(CriticServices, PathIntake, Node):
         self.cmd_pub.publish(build_command(
             self.command_type, step.speed_m_s, step.steer_rate_rad_s, stamp=self._odom_stamp,
             frame_id=self._values['frame_prefix'] + itf.BASE_FRAME, steer_rad=steer_rad,
-            period_s=self.loop.period_s))
+            period_s=self.loop.period_s, msg=self._cmd_msg))
         self._last_publish_wall = time.monotonic()
         self.commands_published += 1
         quiet = quiet or (step.status == STATUS_NO_PATH and self._start.starting(

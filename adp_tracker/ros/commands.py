@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Final, Protocol, cast
+from typing import Any, Final, Protocol, cast
 
 from adp_tracker.ros.msgconv import StampLike
 from adp_tracker.ros.optional import require
@@ -134,27 +134,29 @@ def command_class(command_type: str) -> type:
 
 def build_command(command_type: str, speed_m_s: float, steer_rate_rad_s: float, *,
                   stamp: StampLike | None = None, frame_id: str = 'base_link',
-                  steer_rad: float = 0.0, period_s: float = 0.02) -> object:
+                  steer_rad: float = 0.0, period_s: float = 0.02,
+                  msg: object | None = None) -> object:
     """The message of ``command_type`` for the input (v [m/s], δ̇ [rad/s]).
 
     ``stamp``: the odometry stamp answered (stamped types; zero when None). ``steer_rad`` [rad]
     and ``period_s`` [s] (the current steering angle and the control period) turn the rate
-    into the angle an `ackermann` command asks for.
+    into the angle an `ackermann` command asks for. ``msg``: a message of the type to fill
+    in again (a publisher's own: publish serializes it at once; None: a new one).
     """
-    msg = command_class(command_type)()
+    out: Any = command_class(command_type)() if msg is None else msg
     if command_type == 'twist':
-        _fill_twist(msg, speed_m_s, steer_rate_rad_s)
-        return msg
-    if stamp is not None:
-        msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp.sec), int(stamp.nanosec)
-    msg.header.frame_id = frame_id
+        _fill_twist(out, speed_m_s, steer_rate_rad_s)
+        return out
+    sec, nanosec = (0, 0) if stamp is None else (int(stamp.sec), int(stamp.nanosec))
+    out.header.stamp.sec, out.header.stamp.nanosec = sec, nanosec
+    out.header.frame_id = frame_id
     if command_type == 'twist_stamped':
-        _fill_twist(msg.twist, speed_m_s, steer_rate_rad_s)
+        _fill_twist(out.twist, speed_m_s, steer_rate_rad_s)
     else:
-        msg.drive.speed = float(speed_m_s)
-        msg.drive.steering_angle = float(steer_rad + steer_rate_rad_s * period_s)
-        msg.drive.steering_angle_velocity = float(abs(steer_rate_rad_s))
-    return msg
+        out.drive.speed = float(speed_m_s)
+        out.drive.steering_angle = float(steer_rad + steer_rate_rad_s * period_s)
+        out.drive.steering_angle_velocity = float(abs(steer_rate_rad_s))
+    return out
 
 
 def _fill_twist(twist: TwistLike, speed_m_s: float, steer_rate_rad_s: float) -> None:
