@@ -142,3 +142,30 @@ def test_the_command_line_writes_results_statistics_and_a_plot(tmp_path, capsys)
     assert [s['n'] for s in stats] == [2, 2]
     assert (out / 'sweep.png').stat().st_size > 1000
     assert 'mean and 95 % interval' in (out / 'stats.md').read_text()
+
+
+def test_the_batch_command_line_loads_single_threaded_blas():
+    """`batch` imports numpy and scipy under single_thread_env: one thread, not OpenBLAS's.
+
+    A fresh interpreter (the libraries read the variables when they load); the user's own
+    setting is kept and the environment is as before afterwards.
+    """
+    import os  # noqa: PLC0415
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    script = (
+        'import json, os, sys\n'
+        'from adp_tracker.runs import batch_cli\n'
+        'batch_cli.main(["--list-keys"])\n'
+        'print(json.dumps(["scipy.linalg" in sys.modules, len(os.listdir("/proc/self/task")),'
+        ' os.getenv("OMP_NUM_THREADS"), os.getenv("MKL_NUM_THREADS")]))\n')
+    env = {k: v for k, v in os.environ.items() if k not in sweeps.SINGLE_THREAD_ENV}
+    env['MKL_NUM_THREADS'] = '3'
+    env['PYTHONPATH'] = str(CONFIG.parent) + os.pathsep + env.get('PYTHONPATH', '')
+    out = subprocess.run([sys.executable, '-c', script], env=env, capture_output=True,
+                         text=True, timeout=120, check=True)
+    loaded, threads, omp_after, mkl_after = json.loads(out.stdout.strip().splitlines()[-1])
+    assert loaded
+    assert threads == 1                       # no BLAS worker threads (OpenBLAS starts them)
+    assert (omp_after, mkl_after) == (None, '3')

@@ -20,6 +20,8 @@ import sys
 import time
 from typing import TYPE_CHECKING
 
+from adp_tracker.runs.blas_threads import single_thread_env
+
 if TYPE_CHECKING:
     from adp_tracker.runs.batch import RunResult
 
@@ -71,12 +73,15 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """`ros2 run adp_tracker batch`: run a scenario or a sweep, write results and statistics."""
     args = build_parser().parse_args(argv)
-    from adp_tracker.runs.scenario import (  # noqa: PLC0415
-        ScenarioError,
-        default_scenario_file,
-        load_scenario,
-        parse_set,
-    )
+    # single-threaded BLAS, as in the sweep's workers, when these imports load it
+    # (adp_tracker.runs.blas_threads: ~15 % of a run's process under load; same results)
+    with single_thread_env():
+        from adp_tracker.runs.scenario import (  # noqa: PLC0415
+            ScenarioError,
+            default_scenario_file,
+            load_scenario,
+            parse_set,
+        )
 
     if args.list_keys:
         from adp_tracker.runs.scenario_keys import describe_keys  # noqa: PLC0415

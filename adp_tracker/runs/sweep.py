@@ -30,6 +30,7 @@ from typing import Any
 import yaml
 
 from adp_tracker.runs.batch import RunResult, evaluate, markdown_table, write_figures
+from adp_tracker.runs.blas_threads import SINGLE_THREAD_ENV, single_thread_env
 from adp_tracker.runs.scenario import Scenario, ScenarioError, parse_set
 
 __all__ = ['SEED_KEY', 'SINGLE_THREAD_ENV', 'RunSpec', 'group_stats', 'parse_axis',
@@ -38,10 +39,6 @@ __all__ = ['SEED_KEY', 'SINGLE_THREAD_ENV', 'RunSpec', 'group_stats', 'parse_axi
 
 #: the field a seed sweep varies (the simulator's odometry noise seed)
 SEED_KEY = 'sim.noise_seed'
-#: thread counts a pool worker's BLAS gets unless the user set them: a run's matrices are
-#: tiny, and a threaded call (scipy's Riccati solve) leaves OpenBLAS threads spinning ~0.1 s
-#: on the core another worker needs
-SINGLE_THREAD_ENV = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
 #: result-row columns summarised per group (the rest are labels or bookkeeping)
 STAT_COLUMNS = ('lost', 'cross_track_rmse_m', 'cross_track_max_m',
                 'cross_track_iae_m_s', 'along_track_rmse_m', 'int_v2', 'int_steer_rate2',
@@ -174,15 +171,10 @@ def process_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
     environment while the pool starts its processes (and the forkserver, if this starts it),
     then removed again; this process's own BLAS is already loaded and keeps its threads.
     """
-    added = [name for name in SINGLE_THREAD_ENV if name not in os.environ]
-    os.environ.update(dict.fromkeys(added, '1'))
-    try:
+    with single_thread_env():
         context = multiprocessing.get_context('forkserver')
         with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
             yield pool
-    finally:
-        for name in added:
-            os.environ.pop(name, None)
 
 
 def _collect(futures: Mapping[Future[RunResult], int],
