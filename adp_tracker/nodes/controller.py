@@ -99,10 +99,6 @@ WATCHDOG_PERIOD_S = 0.05
 _QUIET_STATUSES = frozenset((STATUS_TRACKING, STATUS_SATURATED, STATUS_CLIPPED))
 
 
-def _finite(values: object) -> bool:
-    return all(map(math.isfinite, np.asarray(values, dtype=float).ravel().tolist()))
-
-
 class ControllerNode(CriticServices, PathIntake, Node):
     """Runs a :class:`TrackingController` (critic ADP by default) against the reference.
 
@@ -166,8 +162,7 @@ class ControllerNode(CriticServices, PathIntake, Node):
         self.cross_pub = pub(Float64, itf.TOPIC_CROSS_TRACK_ERROR, RELIABLE_QOS)
         # status changes only: latched, so a late subscriber gets the current one
         self.status_pub = pub(String, itf.TOPIC_CONTROLLER_STATUS, LATCHED_QOS)
-        # serialized: the few fields read in place (adp_tracker.ros.raw_messages)
-        sub(Odometry, itf.TOPIC_ODOM, self._on_odom, RELIABLE_QOS, raw=True)
+        sub(Odometry, itf.TOPIC_ODOM, self._on_odom, RELIABLE_QOS, raw=True)  # (raw_messages)
         sub(JointState, itf.TOPIC_JOINT_STATES, self._on_joint, RELIABLE_QOS, raw=True)
         # serialized: decoded and built in the worker, never on the control loop's thread
         self._setup_paths()
@@ -290,11 +285,10 @@ class ControllerNode(CriticServices, PathIntake, Node):
     def _on_odom(self, data: bytes) -> None:
         self.received[itf.TOPIC_ODOM] += 1
         stamp, frame_id, x, y, theta = odometry_fields(data)
-        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(theta)):
+        if not all(map(math.isfinite, (x, y, theta))):
             self._log('warning', 'odom', 'ignoring odometry with NaN/inf')
             return
-        xy_theta = np.array([x, y, theta])
-        t = stamp_to_s(stamp)
+        xy_theta, t = np.array([x, y, theta]), stamp_to_s(stamp)
         with self._lock:
             self._check_frame(itf.TOPIC_ODOM, frame_id)
             self._odom_wall = time.monotonic()
@@ -400,11 +394,11 @@ class ControllerNode(CriticServices, PathIntake, Node):
             labels, values = convergence()
             self.convergence_pub.publish(labelled_array(labels, values))
         if out.weights is not None and self.weights_pub.get_subscription_count() \
-                and _finite(out.weights):
+                and np.isfinite(np.asarray(out.weights, dtype=float)).all():
             self.weights_pub.publish(labelled_array(self.controller.weight_labels,
                                                     out.weights.tolist()))
         errors = np.asarray(out.errors, dtype=float)
-        if _finite(errors[:6]):
+        if np.isfinite(errors[:6]).all():
             if self.error_pub.get_subscription_count():
                 labels, values = list(itf.TRACKING_ERROR_LABELS), errors.tolist()
                 if math.isfinite(reference_s_m):
