@@ -109,3 +109,30 @@ def test_diagnostics_warn_with_why(status):
     report = ControllerHealth(LoopHealth()).status('controller', status, controller, {})
     assert report.level == WARN
     assert report.message == f'{status}: {SLIP_LIMITS["steering"]}'
+
+
+def test_the_node_logs_the_status_at_its_severity_without_rclpy_refusing():
+    """info, then warning, then info: rclpy refuses a severity change at one call site."""
+    rclpy = pytest.importorskip('rclpy')
+    from adp_tracker.controllers import make_controller
+    from adp_tracker.controllers.config import ControllerConfig
+    from adp_tracker.nodes.controller_diagnostics import log_status
+
+    class Recorder:
+        def __init__(self) -> None:
+            self.calls: list[tuple[str, str]] = []
+
+        def __getattr__(self, level: str):
+            return lambda text: self.calls.append((level, text))
+
+    controller = make_controller(ControllerConfig())
+    controller.slip_limit = 'crab'
+    seen = Recorder()
+    sequence = ['tracking', 'saturated', 'approaching', STATUS_SLIP_BEYOND_STEERING, 'tracking']
+    for last, status in zip(['', *sequence[:-1]], sequence, strict=True):
+        log_status(seen, status, last, controller)
+    assert [level for level, _ in seen.calls] == ['info', 'debug', 'info', 'warning', 'info']
+    assert seen.calls[3][1] == f'status: {STATUS_SLIP_BEYOND_STEERING}: {SLIP_LIMITS["crab"]}'
+    logger = rclpy.logging.get_logger('test_slip_beyond_steering')
+    for last, status in zip(['', *sequence[:-1]], sequence, strict=True):
+        log_status(logger, status, last, controller)     # raised ValueError before

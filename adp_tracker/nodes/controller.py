@@ -58,15 +58,11 @@ from adp_tracker.core import interfaces as itf
 from adp_tracker.core.loop import TIME_JUMP_BACK_S, ControlLoop, LoopStep
 from adp_tracker.core.loop_step import REFERENCE_S_LABEL
 from adp_tracker.core.statuses import (
-    STATUS_CLIPPED,
     STATUS_NO_PATH,
     STATUS_ODOMETRY_JUMP,
-    STATUS_SATURATED,
-    STATUS_SLIP_BEYOND_STEERING,
     STATUS_STALE_ODOMETRY,
-    STATUS_TRACKING,
 )
-from adp_tracker.nodes.controller_diagnostics import ControllerHealth, status_text
+from adp_tracker.nodes.controller_diagnostics import ControllerHealth, log_status
 from adp_tracker.nodes.controller_params import (
     ALL_PARAMS,
     AT_START_ONLY,
@@ -97,7 +93,6 @@ __all__ = ['CONTROLLER_PARAMS', 'NODE_PARAMS', 'TIME_JUMP_BACK_S',
 
 #: period of the wall-clock check for odometry that stopped arriving [s]
 WATCHDOG_PERIOD_S = 0.05
-_QUIET_STATUSES = frozenset((STATUS_TRACKING, STATUS_SATURATED, STATUS_CLIPPED))
 
 
 class ControllerNode(CriticServices, PathIntake, Node):
@@ -413,15 +408,7 @@ class ControllerNode(CriticServices, PathIntake, Node):
         """Publish the status when it changes (the topic is latched)."""
         if status == self._last_status:
             return
-        # saturation and clipping come and go every few steps: log them at debug level only
-        # (one call site per severity: rclpy refuses a severity change at one call site)
-        log, text = self.get_logger(), f'status: {status_text(status, self.controller)}'
-        if {status, self._last_status} <= _QUIET_STATUSES:
-            log.debug(text)
-        elif status == STATUS_SLIP_BEYOND_STEERING:
-            log.warning(text)
-        else:
-            log.info(text)
+        log_status(self.get_logger(), status, self._last_status, self.controller)
         self._last_status = status
         self.status_pub.publish(String(data=status))
 

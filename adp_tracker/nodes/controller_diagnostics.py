@@ -13,23 +13,27 @@ from __future__ import annotations
 from collections.abc import Mapping
 import math
 import time
-from typing import Final
+from typing import Any, Final
 
 from adp_tracker.controllers import TrackingController
 from adp_tracker.controllers.turn_margin import SLIP_LIMITS
 from adp_tracker.core.loop import LoopHealth
 from adp_tracker.core.statuses import (
     STATUS_BLOCKED,
+    STATUS_CLIPPED,
     STATUS_CONTROLLER_FAULT,
     STATUS_NO_PATH,
     STATUS_ODOMETRY_JUMP,
     STATUS_PATH_FRAME,
+    STATUS_SATURATED,
     STATUS_SLIP_BEYOND_STEERING,
     STATUS_STALE_ODOMETRY,
+    STATUS_TRACKING,
 )
 from adp_tracker.ros.diagnostics import ERROR, OK, WARN, Status, ValueLike
 
-__all__ = ['ERROR_STATUSES', 'WARN_STATUSES', 'ControllerHealth', 'status_text']
+__all__ = ['ERROR_STATUSES', 'QUIET_STATUSES', 'WARN_STATUSES', 'ControllerHealth',
+           'log_status', 'status_text']
 
 #: controller statuses reported as ERROR / WARN on /diagnostics
 ERROR_STATUSES: Final = frozenset((STATUS_BLOCKED, STATUS_ODOMETRY_JUMP,
@@ -37,11 +41,28 @@ ERROR_STATUSES: Final = frozenset((STATUS_BLOCKED, STATUS_ODOMETRY_JUMP,
 WARN_STATUSES: Final = frozenset((STATUS_STALE_ODOMETRY, STATUS_NO_PATH,
                                   STATUS_SLIP_BEYOND_STEERING))
 
+#: a change among these is logged at debug level only (they come and go every few steps)
+QUIET_STATUSES: Final = frozenset((STATUS_TRACKING, STATUS_SATURATED, STATUS_CLIPPED))
+
 
 def status_text(status: str, controller: TrackingController) -> str:
     """``status``, with why for ``slip_beyond_steering`` (the controller's ``slip_limit``)."""
     why = SLIP_LIMITS.get(getattr(controller, 'slip_limit', ''), '')
     return f'{status}: {why}' if status == STATUS_SLIP_BEYOND_STEERING and why else status
+
+
+def log_status(logger: Any, status: str, last: str, controller: TrackingController) -> None:
+    """Log a change of the status from ``last``: debug, warning (slip_beyond_steering) or info.
+
+    One call site per severity: rclpy refuses a severity change at one call site.
+    """
+    text = f'status: {status_text(status, controller)}'
+    if {status, last} <= QUIET_STATUSES:
+        logger.debug(text)
+    elif status == STATUS_SLIP_BEYOND_STEERING:
+        logger.warning(text)
+    else:
+        logger.info(text)
 
 
 class ControllerHealth:
