@@ -28,7 +28,14 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.stores import ros2_jazzy as jazzy
 
 from adp_tracker.core import interfaces as itf
-from adp_tracker.core.plain_cdr import CDR_LE, DECODE_ERRORS, align, stamp_at, string_at
+from adp_tracker.core.plain_cdr import (
+    CDR_LE,
+    DECODE_ERRORS,
+    align,
+    joint_state_from_cdr,
+    stamp_at,
+    string_at,
+)
 from adp_tracker.ros import msgconv
 
 if TYPE_CHECKING:
@@ -187,19 +194,8 @@ def steer_of(names: Sequence[str], position: Sequence[float] | np.ndarray,
 
 def joint_from_cdr(d: bytes, joint: str = itf.STEERING_JOINT) -> tuple[int, float]:
     """JointState → (header stamp ns, position of ``joint`` rad) from CDR bytes."""
-    p, stamp_ns = stamp_at(d, 0)
-    p, _ = string_at(d, p)
-    p = align(p, 4)
-    (count,) = struct.unpack_from('<I', d, 4 + p)
-    p += 4
-    names = []
-    for _ in range(count):
-        p, name = string_at(d, p)
-        names.append(name)
-    p = align(p, 4)
-    (n_pos,) = struct.unpack_from('<I', d, 4 + p)
-    pos = struct.unpack_from(f'<{n_pos}d', d, 4 + align(p + 4, 8)) if n_pos else ()
-    return stamp_ns, steer_of(names, pos, joint)
+    sec, nanosec, names, pos = joint_state_from_cdr(d)
+    return sec * 1_000_000_000 + nanosec, steer_of(names, pos, joint)
 
 
 def joint_from_msg(m: JointState, joint: str = itf.STEERING_JOINT) -> tuple[int, float]:
