@@ -18,7 +18,10 @@ or cannot hold the path at all): the status ``slip_beyond_steering``.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 import math
+from types import MappingProxyType
+from typing import Final
 
 __all__ = ['HEADROOM_SHARE', 'SLIP_LIMITS', 'slip_beyond_steering', 'speed_floor_m_s',
            'turn_speed_floor_m_s', 'turn_steer_rad', 'turn_tan_max_1_m']
@@ -27,13 +30,13 @@ __all__ = ['HEADROOM_SHARE', 'SLIP_LIMITS', 'slip_beyond_steering', 'speed_floor
 HEADROOM_SHARE = 0.5
 _STEER_MAX_RAD = 1.5   # never assume more steering than this (unlimited steering)
 #: why :func:`slip_beyond_steering` says so: the key it returns → what it means
-SLIP_LIMITS = {
+SLIP_LIMITS: Final[Mapping[str, str]] = MappingProxyType({
     'lateral': 'the lateral slip is at least the path speed: no crab keeps the schedule',
     'crab': 'the crab the lateral slip needs is beyond the largest the controller asks for',
     'steering': "the turn under the slip needs more steering than the limit at the schedule's "
                 'speed',
     'steer_rate': "the slip's steering-rate part is at least the steering-rate limit",
-}
+})
 
 
 def turn_steer_rad(curvature_1_m: float, steer_max_rad: float, wheelbase_m: float,
