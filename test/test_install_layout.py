@@ -64,6 +64,8 @@ def test_installed_sim_starts_and_stops_on_sigint(prefix, tmp_path):
                 seen += proc.stdout.readline()
         assert 'odometry' in seen, seen
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=20.0) == 0
+        code = proc.wait(timeout=20.0)
+        # what the process printed after its start line: a traceback says why it failed
+        assert code == 0, (code, seen + proc.stdout.read())
     finally:
         proc.kill()
