@@ -9,7 +9,7 @@ import sys
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 __all__ = ['init_error', 'spin_node']
@@ -35,10 +35,15 @@ def spin_node(node_factory: Callable[[], Node], args: list[str] | None = None) -
     except RuntimeError as exc:  # rclpy's RCLError (not in its public API)
         print(f'error: {init_error(exc, args)}', file=sys.stderr)
         raise SystemExit(2) from None
-    node = None
+    node: Node | None = None
+    executor: SingleThreadedExecutor | None = None
     try:
+        # an executor of our own, not rclpy's global one: a Ctrl-C at the very start of the
+        # spin reset the global executor to None under rclpy.spin (its shutdown callback),
+        # which then failed with an AttributeError (exit status 1) instead of ending cleanly
+        executor = SingleThreadedExecutor()
         node = node_factory()
-        rclpy.spin(node)
+        rclpy.spin(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, ParameterException) as exc:
@@ -50,6 +55,8 @@ def spin_node(node_factory: Callable[[], Node], args: list[str] | None = None) -
         if rclpy.ok():
             raise
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
