@@ -60,7 +60,7 @@ def test_a_message_filled_in_again_is_a_new_ones(command_type):
     if not available(command_type):
         pytest.skip('ackermann_msgs is not installed')
     from builtin_interfaces.msg import Time
-    from rclpy.serialization import serialize_message
+    from rclpy.serialization import deserialize_message, serialize_message
     kept = command_class(command_type)()
     for stamp, frame, v, rate in ((Time(sec=3, nanosec=4), 'a', 0.5, 0.3),
                                   (None, 'robot2/base_link', -0.1, 0.0),
@@ -69,7 +69,10 @@ def test_a_message_filled_in_again_is_a_new_ones(command_type):
         fresh = build_command(command_type, v, rate, **args)
         again = build_command(command_type, v, rate, msg=kept, **args)
         assert again is kept
-        assert serialize_message(again) == serialize_message(fresh)
+        # field by field, and as what goes on the wire (deserialized: the serialized bytes
+        # hold alignment padding the CDR writer leaves uninitialized, which differed once)
+        assert again == fresh
+        assert deserialize_message(serialize_message(again), type(fresh)) == fresh
 
 
 def test_ackermann_angle_semantics():
