@@ -11,8 +11,10 @@ Each case also has a table of the commands' smoothness during slip (docs/analysi
 total variation per second, the commanded and the robot's jerk.
 
     .venv/bin/python bench/compare_controllers.py [--seeds 0,1,2] [--quick] [--write-docs]
+        [--only robust_adp,frozen_adp] [--set controller.robust.design_for_crab=true]
     (`make bench` runs it and puts the output into docs/benchmarks.md; --write-docs also
-    into docs/comparison.md)
+    into docs/comparison.md; ``--only`` / ``--set``: some controllers, an option for every
+    run, no bisection and no verdict)
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import time
 from typing import Any
 
 import numpy as np
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -166,13 +169,19 @@ def tracking_mode(scenario: Scenario) -> str:
     return 'path' if scenario.tracking_mode == 'path' else 'time'
 
 
-def run_case(base: Scenario, case: Case, seeds: list[int]) -> list[dict[str, Any]]:
-    """One row per variant (mean over ``seeds``; ``lost`` counts the lost seeds)."""
+def run_case(base: Scenario, case: Case, seeds: list[int],
+             variants: tuple[tuple[str, dict[str, Any]], ...] = VARIANTS,
+             extra: dict[str, Any] | None = None) -> list[dict[str, Any]]:
+    """One row per variant (mean over ``seeds``; ``lost`` counts the lost seeds).
+
+    ``extra``: overrides of every run (``--set``), after the case's and the variant's.
+    """
     rows = []
-    for label, over in VARIANTS:
+    for label, over in variants:
         per_seed = []
         for seed in seeds:
-            scenario = base.with_overrides({**case.overrides, **over, 'sim.noise_seed': seed})
+            scenario = base.with_overrides({**case.overrides, **over, **(extra or {}),
+                                            'sim.noise_seed': seed})
             result = evaluate(scenario, stop_when_lost=True)
             p50, p99 = step_costs_us(scenario, result)
             per_seed.append({**summary(result.metrics), 'lost': int(result.lost),
@@ -257,8 +266,20 @@ def main() -> int:
     parser.add_argument('--write-docs', action='store_true',
                         help='also put the output into docs/comparison.md')
     parser.add_argument('--out', default='runs/compare')
+    parser.add_argument('--only', default='',
+                        help='comma-separated controller labels of the tables (default all)')
+    parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
+                        help='a scenario override for every run (YAML value), e.g. '
+                        'controller.robust.design_for_crab=true; not with --write-docs')
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(',')]
+    extra = {key: yaml.safe_load(value) for key, _, value in
+             (item.partition('=') for item in args.set)}
+    variants = tuple(v for v in VARIANTS if not args.only or v[0] in args.only.split(','))
+    if not variants:
+        parser.error(f'--only {args.only!r}: none of {[label for label, _ in VARIANTS]}')
+    if args.write_docs and (extra or args.only):
+        parser.error('--write-docs writes the default tables: no --set or --only with it')
     base = load_scenario([CONFIG / 'vineyard.yaml'])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -268,7 +289,7 @@ def main() -> int:
     for case in all_cases(args.quick):
         case_seeds = seeds if case.name in ('vineyard', 'realistic') else [0]
         case_base = load_scenario([CONFIG / case.scenario_file]) if case.scenario_file else base
-        results[case.name] = run_case(case_base, case, case_seeds)
+        results[case.name] = run_case(case_base, case, case_seeds, variants, extra)
         text += [f'### {case.name}: {case.title}; noise seeds {case_seeds}\n',
                  table(results[case.name], KEYS), '',
                  f'{case.name}: command smoothness during slip\n',
@@ -281,19 +302,23 @@ def main() -> int:
                                                                for a in AMPLITUDES_M_S[1:]]),
                                     strict=True)]
         text += ['### cross-track RMSE during slip [cm] by lateral slip amplitude\n',
-                 table(sweep, ['slip_m_s', *[label for label, _ in VARIANTS]]), '']
+                 table(sweep, ['slip_m_s', *[label for label, _ in variants]]), '']
     bounds: list[dict[str, Any]] = []
-    if not (args.quick or args.no_boundary):
+    if not (args.quick or args.no_boundary or extra or args.only):
         bounds = boundaries(base)
         text += ['### stability boundary: largest lateral slip tracked on vineyard.yaml '
                  '(bisection, 0.01 m/s; lost = |cross-track| > 1 m after slip starts)\n',
                  table(bounds, ['controller', 'boundary_m_s', 'boundary_x_speed', 'bounded']),
                  '']
-    checks = verdict(results)
-    text += ['### robust_adp against the best controller of each case\n',
-             table(checks, ['case', 'best', 'best_rmse_cm', 'robust_rmse_cm', 'robust_over_best',
-                            'within_10pct', 'mpc_over_robust_p50', 'mpc_over_robust_p99']),
-             '', targets(results)]
+    checks = verdict(results) if len(variants) == len(VARIANTS) else []
+    if checks:
+        text += ['### robust_adp against the best controller of each case\n',
+                 table(checks, ['case', 'best', 'best_rmse_cm', 'robust_rmse_cm',
+                                'robust_over_best', 'within_10pct', 'mpc_over_robust_p50',
+                                'mpc_over_robust_p99']),
+                 '', targets(results)]
+    if extra:
+        text.insert(0, f'(every run with {extra})\n')
     report = '\n'.join(text) + f'\n\n({time.perf_counter() - t0:.0f} s wall)\n'
     print(report)
     (out / 'compare.md').write_text(report)
