@@ -146,8 +146,18 @@ class RobustSettings(CheckedSection):
     """The robust formulation: warm start, slip observer, policy input matrix, turn margin."""
 
     design_speed_m_s: float = setting(
-        0.5, 'speed of the linearization used for the Riccati warm start', 'm/s',
-        min_value=0.0, min_exclusive=True)
+        0.5, 'speed of the linearization used for the Riccati warm start (before a path, or '
+        'always with design_speed_from_path false)', 'm/s', min_value=0.0, min_exclusive=True)
+    design_speed_from_path: bool = setting(
+        True, "robust: the Riccati warm start (riccati, scaled) at the path's typical speed "
+        '(the median speed of its schedule) instead of design_speed_m_s')
+    design_for_crab: bool = setting(
+        False, 'robust: the Riccati warm start (riccati, scaled) linearized at the crab angle '
+        'the slip estimate asks for, designed again as the crab changes (off: it loses the '
+        'robot at 0.45 m/s lateral slip on vineyard.yaml, docs/controller.md)')
+    design_crab_rate_rad_s: float = setting(
+        0.3, 'robust: how fast the crab of design_for_crab follows the feed-forward crab',
+        'rad/s', min_value=0.0, min_exclusive=True, finite=True)
     slip_compensation: str = setting(
         'observer', 'online slip estimate feeding the crab angle and speed',
         choices=SLIP_COMPENSATIONS)

@@ -225,6 +225,23 @@ class Critic:
         self.weights = self._checked(w, (self.config.n_weights,), 'weights')
         self._refresh_grad_matrix()
 
+    def rebase_warm_start(self, w0: FloatArray) -> FloatArray:
+        """A new warm start ``w0`` (k,); what was learned (Ŵ − the old warm start) stays on it.
+
+        Returns the shift w0 − old warm start. Weights that would leave the norm bound
+        restart at ``w0``.
+        """
+        w0 = self._checked(w0, (self.config.n_weights,), 'w0')
+        if np.linalg.norm(w0) > self.config.weight_norm_max:
+            raise ValueError('w0: norm is above weight_norm_max')
+        shift = w0 - self._w0
+        weights = self.weights + shift
+        self.weights = weights if np.linalg.norm(weights) <= self.config.weight_norm_max \
+            else w0.copy()
+        self._w0 = w0
+        self._refresh_grad_matrix()
+        return shift
+
     @property
     def warm_start(self) -> FloatArray:
         """Copy of the warm-start weights."""

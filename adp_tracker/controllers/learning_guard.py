@@ -130,6 +130,11 @@ class LearningGuard:
         self.n_unverified = 0
         self.residual_ratio = math.nan
 
+    def rebase(self, shift: FloatArray) -> None:
+        """The critic's warm start moved by ``shift`` (k,): the checkpoint moves with it."""
+        self.checkpoint = self.checkpoint + shift
+        self._learned = self._learned + shift
+
     @property
     def allows(self) -> bool:
         """Learning may update the weights now."""

@@ -60,18 +60,24 @@ _SPEED_MIN_M_S = 0.02
 _N_ERRORS = 4
 
 
-def linearized_error_model(speed_m_s: float, wheelbase_m: float
+def linearized_error_model(speed_m_s: float, wheelbase_m: float, crab_rad: float = 0.0
                            ) -> tuple[FloatArray, FloatArray]:
-    """(A, B) of the path-frame error model linearized on a straight path at ``speed_m_s``.
+    """(A, B) of the path-frame error model linearized on a straight path at path speed V.
 
-    ė_s = u₁, ė_c = v·e_ψ, ė_ψ = v/L·e_δ, ė_δ = u₂ (inputs: speed and steering-rate
-    deviations from the feed-forward).
+    No crab (the default): ė_s = u₁, ė_c = V·e_ψ, ė_ψ = V/L·e_δ, ė_δ = u₂ (inputs: speed and
+    steering-rate deviations from the feed-forward). With a crab ψ₀ (``crab_rad``: the heading
+    a lateral slip d asks for; body speed v_x = V·cos ψ₀, d = −V·sin ψ₀) the linearization of
+    the model the policy's g(e) is exact for: ė_s = cos ψ₀·u₁, ė_c = V·e_ψ + sin ψ₀·u₁,
+    ė_ψ = v_x/L·e_δ (∂ṡ/∂e_ψ = −ė_c = 0 on the crab): a speed change moves the robot across
+    the path.
     """
+    cos_crab = math.cos(crab_rad)
     a_mat = np.zeros((_N_ERRORS, _N_ERRORS))
     a_mat[1, 2] = speed_m_s
-    a_mat[2, 3] = speed_m_s / wheelbase_m
+    a_mat[2, 3] = speed_m_s * cos_crab / wheelbase_m
     b_mat = np.zeros((_N_ERRORS, 2))
-    b_mat[0, 0] = 1.0
+    b_mat[0, 0] = cos_crab
+    b_mat[1, 0] = math.sin(crab_rad)
     b_mat[3, 1] = 1.0
     return a_mat, b_mat
 

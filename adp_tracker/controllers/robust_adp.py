@@ -45,7 +45,7 @@ from adp_tracker.controllers.turn_margin import (
     speed_floor_m_s,
     turn_tan_max_1_m,
 )
-from adp_tracker.controllers.warm_start import riccati_weights, warm_start_weights
+from adp_tracker.controllers.warm_start import OperatingPoint, riccati_weights, warm_start_weights
 from adp_tracker.core.angles import wrap_angle
 from adp_tracker.core.scalar import clamp
 
@@ -102,6 +102,8 @@ class RobustAdpController(AdpController):
                         else None)
         #: judges the learned weights against the warm start (docs/controller.md)
         self.guard = LearningGuard(guard_settings(config), critic)
+        #: where the warm start is linearized (path speed, crab)
+        self.design = OperatingPoint(config, ROBUST_Q_DIAG, ROBUST_R_DIAG)
         model, robust = config.model, config.robust
         self._limits = model.limits
         self._wheelbase_m = model.wheelbase_m
@@ -170,9 +172,19 @@ class RobustAdpController(AdpController):
         self.slip_limit = ''
 
     def set_path(self, path: ReferencePath) -> None:
-        """Track ``path`` from now on; the preview reads the path the controller tracks."""
+        """Track ``path`` from now on; the preview reads the path the controller tracks.
+
+        With ``robust.design_speed_from_path`` the Riccati warm start is re-designed at the
+        path's typical speed (:class:`OperatingPoint`); what was learned stays on it.
+        """
         super().set_path(path)
         self.preview.set_path(self._path)
+        self._rebase(self.design.for_path(path))
+
+    def _rebase(self, w0: FloatArray | None) -> None:
+        """A new warm start (None: none); what was learned stays on it, as the checkpoint."""
+        if w0 is not None:
+            self.guard.rebase(self.critic.rebase_warm_start(w0))
 
     def _path_swapped(self) -> None:
         self.preview.set_path(self._path)
@@ -210,6 +222,8 @@ class RobustAdpController(AdpController):
             ref.speed_m_s, kappa, d_left, observer.slip_curvature_1_m,
             observer.slip_steer_rate_rad_s, self._steer_tan_max, self._steer_rate_max_rad_s,
             self._wheelbase_m, _PSI_MAX_RAD)
+        if self.design.for_crab:
+            self._rebase(self.design.follow_crab(psi_ff, v_ff + d_fwd, v_floor >= v_ff, dt_s))
         psi, denom = self._path_frame_errors(x, y, theta, delta, proj, ref.s_m, psi_ff,
                                              delta_ff)
         cos_psi, sin_psi, tan_delta = math.cos(psi), math.sin(psi), math.tan(delta)

@@ -5,10 +5,15 @@ and the controller's wheelbase; 'scaled': that times ``critic.warm_start_scale``
 start: 0.5, 0.2); 'wrong_model': the Riccati solution of another robot
 (``critic.warm_start_design_speed_m_s``, ``critic.warm_start_wheelbase_m``: a critic designed
 for the wrong machine); 'zero'; 'identity' (V̂ = ‖e‖²). An explicit ``critic.w0`` wins.
+
+The design speed of 'riccati' and 'scaled' is the path's typical speed
+(:func:`path_design_speed_m_s`, ``robust.design_speed_from_path``) once a path is known,
+``robust.design_speed_m_s`` before (or always, with the option off).
 """
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -20,18 +25,29 @@ from adp_tracker.controllers.preview import linearized_error_model
 
 if TYPE_CHECKING:
     from adp_tracker.controllers.config import ControllerConfig
+    from adp_tracker.path.reference import ReferencePath
 
-__all__ = ['riccati_weights', 'warm_start_weights']
+__all__ = ['DESIGN_SPEED_QUANTUM_M_S', 'OperatingPoint', 'path_design_speed_m_s',
+           'riccati_weights', 'speed_designed', 'warm_start_weights']
+
+#: design speeds are rounded to this [m/s] (a path's speed noise re-solves nothing)
+DESIGN_SPEED_QUANTUM_M_S = 0.01
+_SPEED_SAMPLES = 2000      # schedule samples a path's typical speed is taken from
+_MOVING_M_S = 1e-3         # slower than this is a wait, not a speed [m/s]
+_CRAB_STEP_RAD = 0.02      # the crab design is solved again once the crab moved this far [rad]
+_SPEED_HEADROOM_M_S = 0.05   # the speed acts across the path this far below the top speed
 
 
 def riccati_weights(design_speed_m_s: float, wheelbase_m: float, q_diag: tuple[float, ...],
-                    r_diag: tuple[float, ...], gamma_1_s: float) -> FloatArray:
+                    r_diag: tuple[float, ...], gamma_1_s: float, crab_rad: float = 0.0
+                    ) -> FloatArray:
     """Critic weights of the discounted LQR of the linearized error model.
 
-    Straight path at ``design_speed_m_s``: ė_s = u₁, ė_c = v·e_ψ, ė_ψ = v/L·e_δ, ė_δ = u₂.
+    Straight path at ``design_speed_m_s``: ė_s = u₁, ė_c = v·e_ψ, ė_ψ = v/L·e_δ, ė_δ = u₂;
+    crabbed by ``crab_rad`` as :func:`~adp_tracker.controllers.preview.linearized_error_model`.
     Discount γ enters as A − γ/2·I; P maps to W by W_ii = P_ii, W_ij = 2P_ij.
     """
-    a_mat, b_mat = linearized_error_model(design_speed_m_s, wheelbase_m)
+    a_mat, b_mat = linearized_error_model(design_speed_m_s, wheelbase_m, crab_rad)
     n = a_mat.shape[0]
     shifted = a_mat - 0.5 * gamma_1_s * np.eye(n)
     p = np.asarray(scipy.linalg.solve_continuous_are(shifted, b_mat, np.diag(q_diag),
@@ -39,9 +55,39 @@ def riccati_weights(design_speed_m_s: float, wheelbase_m: float, q_diag: tuple[f
     return weights_from_quadratic_form(0.5 * (p + p.T))
 
 
+def path_design_speed_m_s(path: ReferencePath) -> float | None:
+    """The speed ``path``'s schedule is driven at most of the time [m/s]; None if it never moves.
+
+    The median of the schedule's speed over equal time steps while moving (waits left out),
+    rounded to :data:`DESIGN_SPEED_QUANTUM_M_S`: a row speed with slower turns is the row
+    speed when the rows take most of the time.
+    """
+    t0_s, t1_s = path.t_start_s, path.t_end_s
+    if not (math.isfinite(t0_s) and math.isfinite(t1_s) and t1_s > t0_s):
+        return None
+    t_s = np.linspace(t0_s, t1_s, _SPEED_SAMPLES + 1)
+    speed = np.diff(path.schedule_many(t_s)) / np.diff(t_s)
+    moving = speed[speed > _MOVING_M_S]
+    if moving.size == 0:
+        return None
+    quanta = round(float(np.median(moving)) / DESIGN_SPEED_QUANTUM_M_S)
+    return round(max(quanta, 1) * DESIGN_SPEED_QUANTUM_M_S, 9)
+
+
+def speed_designed(config: ControllerConfig) -> bool:
+    """Whether the warm start depends on the design speed (riccati, scaled; no explicit w0)."""
+    critic = config.critic
+    return not critic.w0 and critic.warm_start in ('riccati', 'scaled')
+
+
 def warm_start_weights(config: ControllerConfig, q_diag: tuple[float, ...],
-                       r_diag: tuple[float, ...]) -> FloatArray:
-    """Ŵ(0) of ``robust_adp`` by ``critic.warm_start`` (``critic.w0`` if given)."""
+                       r_diag: tuple[float, ...], design_speed_m_s: float | None = None,
+                       crab_rad: float = 0.0) -> FloatArray:
+    """Ŵ(0) of ``robust_adp`` by ``critic.warm_start`` (``critic.w0`` if given).
+
+    ``design_speed_m_s`` and ``crab_rad``: the operating point of 'riccati' and 'scaled'
+    (default ``robust.design_speed_m_s``, no crab).
+    """
     critic = config.critic
     if critic.w0:
         return np.array(critic.w0, dtype=float)
@@ -56,6 +102,57 @@ def warm_start_weights(config: ControllerConfig, q_diag: tuple[float, ...],
     if kind == 'wrong_model':
         return riccati_weights(critic.warm_start_design_speed_m_s,
                                critic.warm_start_wheelbase_m, q, r, critic.gamma)
-    w = riccati_weights(config.robust.design_speed_m_s, config.model.wheelbase_m, q, r,
-                        critic.gamma)
+    speed = config.robust.design_speed_m_s if design_speed_m_s is None else design_speed_m_s
+    w = riccati_weights(speed, config.model.wheelbase_m, q, r, critic.gamma, crab_rad)
     return critic.warm_start_scale * w if kind == 'scaled' else w
+
+
+class OperatingPoint:
+    """Where ``robust_adp``'s Riccati warm start is linearized: path speed and crab angle.
+
+    ``speed_m_s``: ``robust.design_speed_m_s``, then the path's typical speed
+    (``robust.design_speed_from_path``, :meth:`for_path`); ``crab_rad``: 0, or the crab the
+    slip feed-forward holds (``robust.design_for_crab``, :meth:`follow_crab`). Both answer the
+    new warm start when the point moved (None when not); the caller rebases the critic on it.
+    """
+
+    def __init__(self, config: ControllerConfig, q_diag: tuple[float, ...],
+                 r_diag: tuple[float, ...]) -> None:
+        self.config = config
+        self._q, self._r = q_diag, r_diag
+        robust = config.robust
+        designed = speed_designed(config)
+        self.speed_m_s = robust.design_speed_m_s
+        self.crab_rad = 0.0
+        self.from_path = robust.design_speed_from_path and designed
+        self.for_crab = robust.design_for_crab and designed
+        self._crab_rate_rad_s = robust.design_crab_rate_rad_s
+        self._speed_max_m_s = config.model.limits.speed_max_m_s
+
+    def _weights(self, speed_m_s: float, crab_rad: float) -> FloatArray:
+        self.speed_m_s, self.crab_rad = speed_m_s, crab_rad
+        return warm_start_weights(self.config, self._q, self._r, speed_m_s, crab_rad)
+
+    def for_path(self, path: ReferencePath) -> FloatArray | None:
+        """The warm start at ``path``'s typical speed, if that is another one."""
+        speed = path_design_speed_m_s(path) if self.from_path else None
+        if speed is None or speed == self.speed_m_s:
+            return None
+        return self._weights(speed, self.crab_rad)
+
+    def follow_crab(self, crab_rad: float, vx_m_s: float, floored: bool, dt_s: float
+                    ) -> FloatArray | None:
+        """One period ``dt_s`` [s] toward the feed-forward's crab ``crab_rad`` [rad].
+
+        At most ``robust.design_crab_rate_rad_s`` fast, and back toward no crab while the
+        speed cannot act across the path (``floored``: held at a turn's speed floor, or the
+        body speed ``vx_m_s`` within :data:`_SPEED_HEADROOM_M_S` of the top speed): the
+        crabbed design steers across the path with the speed too.
+        """
+        if floored or vx_m_s >= self._speed_max_m_s - _SPEED_HEADROOM_M_S:
+            crab_rad = 0.0
+        change = crab_rad - self.crab_rad
+        if not (abs(change) > _CRAB_STEP_RAD and dt_s > 0.0):
+            return None
+        step = self._crab_rate_rad_s * dt_s
+        return self._weights(self.speed_m_s, self.crab_rad + max(-step, min(step, change)))

@@ -1,0 +1,205 @@
+"""robust_adp's Riccati warm start at the path's typical speed (design_speed_from_path)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from adp_tracker.controllers import ControllerConfig, make_controller
+from adp_tracker.controllers.config import CriticSettings, RobustSettings
+from adp_tracker.controllers.preview import linearized_error_model
+from adp_tracker.controllers.robust_adp import ROBUST_Q_DIAG, ROBUST_R_DIAG, RobustAdpController
+from adp_tracker.controllers.warm_start import (
+    OperatingPoint,
+    path_design_speed_m_s,
+    riccati_weights,
+)
+from adp_tracker.path import VineyardConfig, path_from_arrays, vineyard_path
+from adp_tracker.runs.batch import control_loop, reference_path
+from adp_tracker.runs.scenario import Scenario, load_scenario
+from sim_node.model import Simulator
+
+ROOT = Path(__file__).resolve().parents[1]
+
+WHEELBASE_M = 0.8
+GAMMA = 0.5
+
+
+def _riccati(speed_m_s: float) -> np.ndarray:
+    return riccati_weights(speed_m_s, WHEELBASE_M, ROBUST_Q_DIAG, ROBUST_R_DIAG, GAMMA)
+
+
+def _line(speed_m_s: float):
+    x = np.zeros(81)
+    return path_from_arrays({'x_m': x, 'y_m': np.linspace(0.0, 20.0, 81)},
+                            speed_m_s=speed_m_s, stamped=False)
+
+
+@pytest.mark.parametrize('speed_m_s', [0.3, 0.8, 1.0])
+def test_a_constant_speed_path_is_designed_at_its_speed(speed_m_s: float) -> None:
+    assert path_design_speed_m_s(_line(speed_m_s)) == pytest.approx(speed_m_s, abs=1e-9)
+
+
+def test_the_rows_speed_wins_where_the_rows_take_most_of_the_time() -> None:
+    path = vineyard_path(VineyardConfig(n_rows=4, row_length_m=40.0, speed_m_s=0.7,
+                                        turn_speed_m_s=0.3))
+    assert path_design_speed_m_s(path) == pytest.approx(0.7, abs=1e-9)
+
+
+class _Waiting:
+    """A schedule that waits at its start from 0 to 5 s (the profile's side only)."""
+
+    t_start_s, t_end_s = 0.0, 5.0
+
+    @staticmethod
+    def schedule_many(t_s: np.ndarray) -> np.ndarray:
+        return np.zeros_like(t_s)
+
+
+def test_a_path_that_never_moves_has_no_design_speed() -> None:
+    assert path_design_speed_m_s(_Waiting()) is None  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize('name', ['robust_adp', 'frozen_adp'])
+def test_the_warm_start_follows_the_path_speed(name: str) -> None:
+    """Before a path: robust.design_speed_m_s; on a 1.0 m/s path: the Riccati of 1.0 m/s."""
+    ctrl = make_controller(ControllerConfig(controller=name))
+    np.testing.assert_allclose(ctrl.critic.warm_start, _riccati(0.5), rtol=1e-12)
+    ctrl.set_path(_line(1.0))
+    assert ctrl.design.speed_m_s == pytest.approx(1.0)
+    np.testing.assert_allclose(ctrl.critic.warm_start, _riccati(1.0), rtol=1e-12)
+    np.testing.assert_allclose(ctrl.weights, _riccati(1.0), rtol=1e-12)
+    np.testing.assert_allclose(ctrl.guard.checkpoint, _riccati(1.0), rtol=1e-12)
+    ctrl.reset()                      # a reset goes back to the path's warm start
+    np.testing.assert_allclose(ctrl.weights, _riccati(1.0), rtol=1e-12)
+
+
+def test_off_the_design_speed_stays_fixed() -> None:
+    ctrl = make_controller(ControllerConfig(
+        robust=RobustSettings(design_speed_m_s=0.6, design_speed_from_path=False)))
+    ctrl.set_path(_line(1.0))
+    np.testing.assert_allclose(ctrl.critic.warm_start, _riccati(0.6), rtol=1e-12)
+
+
+@pytest.mark.parametrize('critic', [
+    CriticSettings(warm_start='wrong_model'),
+    CriticSettings(w0=tuple(float(w) for w in 2.0 * _riccati(0.5))),
+    CriticSettings(warm_start='identity'),
+])
+def test_a_start_that_names_its_own_design_is_kept(critic: CriticSettings) -> None:
+    ctrl = make_controller(ControllerConfig(critic=critic))
+    before = ctrl.critic.warm_start
+    ctrl.set_path(_line(1.0))
+    np.testing.assert_array_equal(ctrl.critic.warm_start, before)
+
+
+def test_a_scaled_start_is_scaled_at_the_path_speed() -> None:
+    ctrl = make_controller(ControllerConfig(
+        critic=CriticSettings(warm_start='scaled', warm_start_scale=0.5)))
+    ctrl.set_path(_line(0.3))
+    np.testing.assert_allclose(ctrl.critic.warm_start, 0.5 * _riccati(0.3), rtol=1e-12)
+
+
+def test_what_was_learned_stays_on_the_new_warm_start() -> None:
+    """A new path at another speed moves the warm start; Ŵ − Ŵ₀ is kept, so is the guard's."""
+    ctrl = make_controller(ControllerConfig())
+    ctrl.set_path(_line(0.5))
+    learned = 0.01 * np.arange(1.0, 11.0)
+    ctrl.critic.set_weights(ctrl.critic.warm_start + learned)
+    ctrl.guard.checkpoint = ctrl.critic.warm_start + 0.5 * learned
+    ctrl.set_path(_line(0.8))
+    np.testing.assert_allclose(ctrl.weights - _riccati(0.8), learned, atol=1e-12)
+    np.testing.assert_allclose(ctrl.guard.checkpoint - _riccati(0.8), 0.5 * learned,
+                               atol=1e-12)
+    ctrl.set_path(_line(0.8))         # the same speed again: nothing moves
+    np.testing.assert_allclose(ctrl.weights - _riccati(0.8), learned, atol=1e-12)
+
+
+# --------------------------------------------------------------- robust.design_for_crab
+def _error_rates(e: np.ndarray, u: np.ndarray, speed_m_s: float, crab_rad: float) -> np.ndarray:
+    """ė of robust_adp's path-frame model on a straight path (docs/controller.md, 3.)."""
+    vx0, d = speed_m_s * math.cos(crab_rad), -speed_m_s * math.sin(crab_rad)
+    vx, psi, delta = vx0 + u[0], crab_rad + e[2], e[3]
+    return np.array([vx * math.cos(psi) - d * math.sin(psi) - speed_m_s,
+                     vx * math.sin(psi) + d * math.cos(psi),
+                     vx * math.tan(delta) / WHEELBASE_M, u[1]])
+
+
+@pytest.mark.parametrize('crab_rad', [0.0, 0.4, -0.7])
+def test_the_crabbed_model_is_the_jacobian_of_the_path_frame_model(crab_rad: float) -> None:
+    a_mat, b_mat = linearized_error_model(0.5, WHEELBASE_M, crab_rad)
+    zero_e, zero_u, h = np.zeros(4), np.zeros(2), 1e-6
+    np.testing.assert_allclose(_error_rates(zero_e, zero_u, 0.5, crab_rad), 0.0, atol=1e-12)
+    for j in range(4):
+        de = np.zeros(4)
+        de[j] = h
+        col = (_error_rates(de, zero_u, 0.5, crab_rad)
+               - _error_rates(-de, zero_u, 0.5, crab_rad)) / (2 * h)
+        np.testing.assert_allclose(a_mat[:, j], col, atol=1e-7)
+    for j in range(2):
+        du = np.zeros(2)
+        du[j] = h
+        col = (_error_rates(zero_e, du, 0.5, crab_rad)
+               - _error_rates(zero_e, -du, 0.5, crab_rad)) / (2 * h)
+        np.testing.assert_allclose(b_mat[:, j], col, atol=1e-7)
+
+
+def _point(**robust: object) -> OperatingPoint:
+    config = ControllerConfig(robust=RobustSettings(design_for_crab=True, **robust))
+    return OperatingPoint(config, ROBUST_Q_DIAG, ROBUST_R_DIAG)
+
+
+def test_the_design_follows_the_crab_at_its_rate() -> None:
+    point = _point(design_crab_rate_rad_s=0.5)
+    crabs = []
+    for _ in range(100):                     # 2 s toward a 0.6 rad crab at 0.5 rad/s
+        w0 = point.follow_crab(0.6, 0.4, False, 0.02)
+        if w0 is not None:
+            np.testing.assert_allclose(
+                w0, riccati_weights(0.5, WHEELBASE_M, ROBUST_Q_DIAG, ROBUST_R_DIAG, GAMMA,
+                                    point.crab_rad), rtol=1e-12)
+        crabs.append(point.crab_rad)
+    steps = np.diff([0.0, *crabs])
+    assert steps.max() <= 0.5 * 0.02 + 1e-12
+    assert 0.6 - 0.02 <= crabs[-1] <= 0.6    # within one redesign step of the crab
+    assert point.follow_crab(crabs[-1] + 0.01, 0.4, False, 0.02) is None   # small: kept
+
+
+@pytest.mark.parametrize(('vx_m_s', 'floored'), [(0.97, False), (0.4, True)])
+def test_a_pinned_speed_takes_the_crab_out_of_the_design(vx_m_s: float, floored: bool) -> None:
+    point = _point(design_crab_rate_rad_s=100.0)
+    point.follow_crab(0.5, 0.4, False, 0.02)
+    assert point.crab_rad == pytest.approx(0.5)
+    point.follow_crab(0.5, vx_m_s, floored, 0.02)   # top speed 1 m/s; or a turn's floor
+    assert point.crab_rad == 0.0
+
+
+def _closed_loop(scenario: Scenario) -> RobustAdpController:
+    """The scenario's loop run to its end (as the batch runner); its controller."""
+    sim = Simulator(scenario.sim_config())
+    loop = control_loop(scenario)
+    assert not loop.set_path(reference_path(scenario))
+    for _ in range(scenario.n_steps):
+        step = loop.step_measured(sim.t_s, sim.measure())
+        assert step is not None
+        sim.advance(step.speed_m_s, step.steer_rate_rad_s, scenario.period_s)
+    assert isinstance(loop.controller, RobustAdpController)
+    return loop.controller
+
+
+def test_the_crab_design_is_off_by_default_and_on_when_asked() -> None:
+    """Under a lateral slip the crabbed design moves the warm start; by default it does not."""
+    for on in (False, True):
+        scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml'], {
+            'duration_s': 26.0, 'controller.robust.design_for_crab': on})
+        ctrl = _closed_loop(scenario)
+        if on:
+            assert abs(ctrl.design.crab_rad) > 0.2     # 0.2 m/s slip at 0.5 m/s: ~0.41 rad
+        else:
+            assert ctrl.design.crab_rad == 0.0
+        np.testing.assert_allclose(ctrl.critic.warm_start, riccati_weights(
+            0.5, WHEELBASE_M, ROBUST_Q_DIAG, ROBUST_R_DIAG, GAMMA, ctrl.design.crab_rad),
+            rtol=1e-12)
