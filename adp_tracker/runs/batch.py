@@ -133,7 +133,8 @@ def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = 
     warnings: list[str] = []
     for k in range(n + 1):
         t = sim.t_s
-        t_s[k], q[k], slip[k] = _stamp_roundtrip(t), sim.state, sim.slip_active
+        stamp = _stamp_roundtrip(t)
+        t_s[k], q[k], slip[k] = stamp, sim.state, sim.slip_active
         if not all(map(math.isfinite, q[k].tolist())):
             # the loop broke down (diverged): keep what was simulated up to here
             warnings.append(f'run stopped at t = {t:.3f} s: the state is no longer finite')
@@ -141,7 +142,7 @@ def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = 
             break
         meas = sim.measure()
         meas[2] = _yaw_roundtrip(meas[2])
-        step = loop.step_measured(t_s[k], meas)
+        step = loop.step_measured(stamp, meas)
         if step is None:  # cannot happen with a simulator's increasing stamps
             raise RuntimeError(f'the loop gave no command at t = {t:.3f} s')
         cmd[k] = step.speed_m_s, step.steer_rate_rad_s
