@@ -29,8 +29,8 @@ import math
 from types import MappingProxyType
 
 from adp_tracker.core.angles import wrap_angle_exact
+from adp_tracker.core.frozen import fast_init
 from adp_tracker.core.interfaces import ODOM_FRAME
-from adp_tracker.core.scalar import clamp
 from adp_tracker.core.statuses import STATUS_CLIPPED, STATUS_ODOMETRY_JUMP
 from adp_tracker.core.vehicle import DEFAULT_LIMITS, ActuatorLimits
 
@@ -106,6 +106,7 @@ def limits_from_values(values: Mapping[str, object], names: Mapping[str, str]) -
     return ActuatorLimits(**picked)
 
 
+@fast_init
 @dataclass(frozen=True)
 class GovernedCommand:
     """A command as published: speed [m/s], steering rate [rad/s], and what clipped it."""
@@ -199,7 +200,8 @@ class CommandGovernor:
 
     @staticmethod
     def _clip(value: float, lo: float, hi: float, name: str, clipped: list[str]) -> float:
-        out = clamp(value, lo, hi)
+        out = lo if lo > value else value    # clamp(value, lo, hi), without the call
+        out = hi if hi < out else out
         if out != value:
             clipped.append(name)
         return out

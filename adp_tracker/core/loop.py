@@ -241,12 +241,13 @@ class ControlLoop:
     def step_measured(self, t_s: float, q: FloatArray, *,
                       applied: tuple[float, float] | None = None) -> LoopStep | None:
         """Offer ``q`` = [x, y, θ, δ] at ``t_s`` to the gate, then step (or hold on a jump)."""
-        verdict = self.offer(t_s, float(q[0]), float(q[1]), float(q[2]))
+        pose = (float(q[0]), float(q[1]), float(q[2]))
+        verdict = self.offer(t_s, *pose)
         if verdict == 'out_of_order':
             return None
         if verdict == 'jump':
             return self.hold(STATUS_ODOMETRY_JUMP, f'{self.gate.rejected}: rejected')
-        return self.step(t_s, q, applied=applied)
+        return self._step(t_s, q, pose, None, applied)
 
     def step(self, t_s: float, q: FloatArray, *, clock_s: float | None = None,
              applied: tuple[float, float] | None = None) -> LoopStep | None:
@@ -258,6 +259,11 @@ class ControlLoop:
         ``applied`` is the command the robot will execute instead of the published one (replay
         of a recorded run): it is what the controller is told.
         """
+        return self._step(t_s, q, None, clock_s, applied)
+
+    def _step(self, t_s: float, q: FloatArray, pose: tuple[float, float, float] | None,
+              clock_s: float | None, applied: tuple[float, float] | None) -> LoopStep | None:
+        """:meth:`step`; ``pose``: (x, y, θ) as floats when the caller converted them already."""
         if self.path is None:
             if self.refusal[0]:
                 return self.hold(*self.refusal)
@@ -267,42 +273,48 @@ class ControlLoop:
         if last is not None and clock <= last:   # answered already: no schedule work either
             return None
         try:
-            self._schedule(t_s, float(q[0]), float(q[1]), float(q[2]))
+            if pose is None:
+                pose = (float(q[0]), float(q[1]), float(q[2]))
+            if self._arrival_pending or self._delayed is not None:
+                self._schedule(t_s, *pose)
         except _REFUSALS as exc:   # a position no projection means anything at
             return self.hold(STATUS_STALE_ODOMETRY, f'control step refused its input: {exc}')
         dt = self.period_s if last is None else clock - last
+        controller = self.controller
         try:
-            out = self.controller.step(t_s, q, dt)
+            out = controller.step(t_s, q, dt)
         except _REFUSALS as exc:
             return self.hold(STATUS_STALE_ODOMETRY, f'control step refused its input: {exc}')
         except Exception as exc:  # noqa: BLE001 (a plugin's bug: a fault, never a crash)
             return self._fault(f'the controller raised {type(exc).__name__}: {exc}')
-        problem = output_problem(out, len(self.controller.weight_labels))
+        problem = output_problem(out, len(controller.weight_labels))
         if problem:
             return self._fault(f'unusable controller output: {problem}')
         self.last_step_s = clock
         hold_s = dt if clock_s is None and 0.0 < dt <= 1.0 else self.period_s
         speed = out.speed_m_s
-        if not self.catching_up and self.governor.limits is not None:
+        governor = self.governor
+        bounded = governor.limits is not None
+        if not self.catching_up and bounded:
             lag = -float(out.errors[5])    # along-track error: negative = behind
             self.catching_up = lag > self.timing.catch_up_lag_m
         # path following: the reference waits, so never a reason to go faster than the cap
         capped = (self.catching_up or self._delayed is not None) and speed > self._cap_m_s
-        capped = capped and self.governor.limits is not None
+        capped = capped and bounded
         if capped:   # behind the schedule: catch up at most at the ratio
             speed = self._cap_m_s
-        joining = self._joining(clock) and out.status in _DRIVING
+        joining = self._join is not None and self._joining(clock) and out.status in _DRIVING
         if joining:   # a replan: no jump in the speed command (a stop is never delayed)
             step_m_s = self.timing.accel_m_s2 * hold_s
-            last = self.governor.last_speed_m_s
+            last = governor.last_speed_m_s
             joined = clamp(speed, last - step_m_s, last + step_m_s)
             joining, speed = joined != speed, joined
-        cmd = self.governor.govern(speed, out.steer_rate_rad_s, float(q[3]), hold_s)
+        cmd = governor.govern(speed, out.steer_rate_rad_s, float(q[3]), hold_s)
         if capped or joining:
             names = ('catch_up',) * capped + ('join',) * joining
             cmd = dataclasses.replace(cmd, clipped=(*names, *cmd.clipped))
         status, message = out.status, ''
-        if cmd.limited:
+        if cmd.clipped:
             if status in (STATUS_TRACKING, STATUS_SATURATED):
                 status = STATUS_CLIPPED
             message = limited_message(cmd.clipped, (out.speed_m_s, out.steer_rate_rad_s),

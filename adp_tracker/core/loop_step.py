@@ -16,6 +16,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from adp_tracker.controllers.api import ControlOutput
+from adp_tracker.core.frozen import fast_init
 from adp_tracker.core.interfaces import TRACKING_ERROR_LABELS
 from adp_tracker.core.statuses import (
     STATUS_CLIPPED,
@@ -34,6 +35,7 @@ _N_ERRORS = len(TRACKING_ERROR_LABELS)
 _STATUS_SET = frozenset(STATUSES)
 
 
+@fast_init
 @dataclass(frozen=True)
 class LoopStep:
     """One answer of the loop: the command to publish [m/s, rad/s] and the status.

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from adp_tracker.core.angles import TWO_PI, wrap_angle, wrap_difference
+from adp_tracker.core.frozen import fast_init
 from adp_tracker.core.scalar import clamp
 from adp_tracker.path.errors import PathError
 from adp_tracker.path.geometry import CurvaturePiece, Geometry, closest_many, eval_many, libm
@@ -30,6 +31,7 @@ WINDOW_AHEAD_M = 3.0
 MAX_COORDINATE_M = 1.0e9
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class ReferenceSample:
     """q_d(t) = [x, y, θ (unwrapped), δ] and q̇_d(t); speed [m/s], curvature [1/m]."""
@@ -42,6 +44,7 @@ class ReferenceSample:
     curvature_1_m: float
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class Projection:
     """The closest path point to a robot position, and the path-frame errors."""
