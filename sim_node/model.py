@@ -137,6 +137,10 @@ class Simulator:
         """True state q = [x, y, θ, δ] (a copy)."""
         return np.array(self._x[:4])
 
+    def state_list(self) -> list[float]:
+        """True state q = [x, y, θ, δ] as a new list of floats (:attr:`state` without numpy)."""
+        return self._x[:4]
+
     @property
     def actuator_state(self) -> tuple[float, float]:
         """(steering setpoint δ_set [rad, commanded units], wheel speed [m/s])."""

@@ -131,17 +131,19 @@ def run_scenario(scenario: Scenario, progress: Callable[[float], None] | None = 
     slip_start = scenario.sim_config().slip.onset_s
     last = n
     warnings: list[str] = []
+    isfinite = math.isfinite
     for k in range(n + 1):
         t = sim.t_s
         stamp = _stamp_roundtrip(t)
-        t_s[k], q[k], slip[k] = stamp, sim.state, sim.slip_active
-        if not all(map(math.isfinite, q[k].tolist())):
+        state = sim.state_list()   # floats: no array to build and to read back
+        t_s[k], q[k], slip[k] = stamp, state, sim.slip_active
+        if not all(map(isfinite, state)):
             # the loop broke down (diverged): keep what was simulated up to here
             warnings.append(f'run stopped at t = {t:.3f} s: the state is no longer finite')
             last = k - 1
             break
         meas = sim.measure()
-        meas[2] = _yaw_roundtrip(meas[2])
+        meas[2] = _yaw_roundtrip(meas.item(2))
         step = loop.step_measured(stamp, meas)
         if step is None:  # cannot happen with a simulator's increasing stamps
             raise RuntimeError(f'the loop gave no command at t = {t:.3f} s')
