@@ -122,12 +122,15 @@ class ReferencePath:
         """q_d, q̇_d at time ``t_s`` [s]; at rest on the first/last pose outside the schedule."""
         if not math.isfinite(t_s):
             raise ValueError(f't_s: must be finite, got {t_s}')
-        if t_s < self.t_start_s:
+        prof = self._prof    # (t_start_s and t_end_s read it every call: it may be delayed)
+        if t_s < prof.t_start:
             return self._make(t_s, 0.0, 0.0)
-        if t_s >= self.t_end_s:
-            return self._make(t_s, self.length_m, 0.0)
-        s, v = self._prof.at(t_s)
-        return self._make(t_s, clamp(s, 0.0, self.length_m), v)
+        length = self.length_m
+        if t_s >= prof.t_end:
+            return self._make(t_s, length, 0.0)
+        s, v = prof.at(t_s)
+        s = 0.0 if 0.0 > s else s      # clamp(s, 0, length) in comparisons
+        return self._make(t_s, length if length < s else s, v)
 
     def schedule_s(self, t_s: float) -> float:
         """The schedule's arc length at time ``t_s`` [m]: ``sample(t_s).s_m`` without the pose."""
