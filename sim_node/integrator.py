@@ -90,12 +90,15 @@ def _ideal(x: float, y: float, th: float, de: float, v: float, rate: float, n: i
         de4 = de + de_end
         w2 = v * tan(de + de_mid) / wb
         w4 = v * tan(de4) / wb
-        th2, th3, th4 = th + half * w1, th + half * w2, th + dt * w2
+        th2 = th + half * w1
+        th3 = th + half * w2
+        th4 = th + dt * w2
         x += sixth * (v * cos(th) + 2.0 * (v * cos(th2)) + 2.0 * (v * cos(th3))
                       + v * cos(th4))
         y += sixth * (v * sin(th) + 2.0 * (v * sin(th2)) + 2.0 * (v * sin(th3))
                       + v * sin(th4))
-        th += sixth * (w1 + 2.0 * w2 + 2.0 * w2 + w4)
+        w2 = 2.0 * w2   # the k2 and k3 terms of θ are equal: 2·w2 once
+        th += sixth * (w1 + w2 + w2 + w4)
         de += de_inc
         de = steer_max if de > steer_max else lo if de < lo else de
         # the next step's first stage: tan of this one's last where δ landed there (nearly
@@ -121,14 +124,24 @@ def _lateral(x: float, y: float, th: float, de: float, v: float, rate: float, a:
         de4 = de + de_end
         w2 = v * tan(de + de_mid) / wb + 0.0
         w4 = v * tan(de4) / wb + 0.0
-        th2, th3, th4 = th + half * w1, th + half * w2, th + dt * w2
-        c1, s1, c2, s2 = cos(th), sin(th), cos(th2), sin(th2)
-        c3, s3, c4, s4 = cos(th3), sin(th3), cos(th4), sin(th4)
+        # one name a value (a 4-tuple on the left is built and unpacked)
+        th2 = th + half * w1
+        th3 = th + half * w2
+        th4 = th + dt * w2
+        c1 = cos(th)
+        s1 = sin(th)
+        c2 = cos(th2)
+        s2 = sin(th2)
+        c3 = cos(th3)
+        s3 = sin(th3)
+        c4 = cos(th4)
+        s4 = sin(th4)
         x += sixth * ((v * c1 + a * s1) + 2.0 * (v * c2 + a * s2) + 2.0 * (v * c3 + a * s3)
                       + (v * c4 + a * s4))
         y += sixth * ((v * s1 + na * c1) + 2.0 * (v * s2 + na * c2)
                       + 2.0 * (v * s3 + na * c3) + (v * s4 + na * c4))
-        th += sixth * (w1 + 2.0 * w2 + 2.0 * w2 + w4)
+        w2 = 2.0 * w2   # the k2 and k3 terms of θ are equal: 2·w2 once
+        th += sixth * (w1 + w2 + w2 + w4)
         de += de_inc
         de = steer_max if de > steer_max else lo if de < lo else de
         # the next step's first stage: tan of this one's last where δ landed there (nearly

@@ -191,7 +191,8 @@ class Simulator:
         v, rate, _ = cfg.limits.clip_command(speed_m_s, steer_rate_rad_s, self._x[3])
         if cfg.limits.accel_max_m_s2 != math.inf:
             v = cfg.limits.limit_speed_change(v, self._last_command[0], duration_s)
-        n_steps = max(1, int(round(duration_s / cfg.physics_dt_s)))
+        n_steps = int(round(duration_s / cfg.physics_dt_s))
+        n_steps = 1 if 1 > n_steps else n_steps    # max(1, n) without the builtin's cost
         try:
             new = integrator.integrate(self._x, v, rate, cfg, self._t_origin_s, self._steps,
                                        n_steps, self._fast)

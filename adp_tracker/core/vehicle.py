@@ -13,8 +13,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 import math
 
-from adp_tracker.core.scalar import clamp
-
 __all__ = ['ActuatorLimits', 'VehicleConfig']
 
 
@@ -89,7 +87,9 @@ class ActuatorLimits:
         # min(last, 0) and max(last, 0) in comparisons (as the builtins: the first unless ...)
         below = 0.0 if 0.0 < last_speed_m_s else last_speed_m_s
         above = 0.0 if 0.0 > last_speed_m_s else last_speed_m_s
-        return clamp(speed_m_s, below - step, above + step)
+        lo, hi = below - step, above + step    # clamp(speed, lo, hi) inline: every step
+        v = lo if lo > speed_m_s else speed_m_s
+        return hi if hi < v else v
 
     def clip_command(self, speed_m_s: float, steer_rate_rad_s: float, steer_rad: float,
                      dt_s: float = 0.0) -> tuple[float, float, bool]:
@@ -97,11 +97,20 @@ class ActuatorLimits:
 
         Returns the clipped speed [m/s], steering rate [rad/s] and whether anything was clipped.
         """
-        v = clamp(speed_m_s, self.speed_min_m_s, self.speed_max_m_s)
-        rate = clamp(steer_rate_rad_s, -self.steer_rate_max_rad_s, self.steer_rate_max_rad_s)
-        if dt_s > 0.0 and self.steer_max_rad != math.inf:
-            rate = clamp(rate, (-self.steer_max_rad - steer_rad) / dt_s,
-                         (self.steer_max_rad - steer_rad) / dt_s)
+        # clamp() inline (the same comparisons): the simulator and the controllers call this
+        # every step
+        lo, hi = self.speed_min_m_s, self.speed_max_m_s
+        v = lo if lo > speed_m_s else speed_m_s
+        v = hi if hi < v else v
+        hi = self.steer_rate_max_rad_s
+        lo = -hi
+        rate = lo if lo > steer_rate_rad_s else steer_rate_rad_s
+        rate = hi if hi < rate else rate
+        steer_max = self.steer_max_rad
+        if dt_s > 0.0 and steer_max != math.inf:
+            lo, hi = (-steer_max - steer_rad) / dt_s, (steer_max - steer_rad) / dt_s
+            rate = lo if lo > rate else rate
+            rate = hi if hi < rate else rate
         return v, rate, (v != speed_m_s or rate != steer_rate_rad_s)
 
 
