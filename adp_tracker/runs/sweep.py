@@ -15,23 +15,25 @@ machine runs unchanged on many.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import Future, as_completed
 from contextlib import contextmanager
 import csv
 from dataclasses import dataclass, replace
 import itertools
 import json
 import math
-import multiprocessing
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from adp_tracker.runs.batch import RunResult, evaluate, markdown_table, write_figures
 from adp_tracker.runs.blas_threads import SINGLE_THREAD_ENV, single_thread_env
 from adp_tracker.runs.scenario import Scenario, ScenarioError, parse_set
+
+if TYPE_CHECKING:
+    from concurrent.futures import ProcessPoolExecutor
 
 __all__ = ['SEED_KEY', 'SINGLE_THREAD_ENV', 'RunSpec', 'group_stats', 'parse_axis',
            'parse_seeds', 'plot_sweep', 'process_pool', 'run_specs', 'sweep_specs',
@@ -171,6 +173,10 @@ def process_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
     environment while the pool starts its processes (and the forkserver, if this starts it),
     then removed again; this process's own BLAS is already loaded and keeps its threads.
     """
+    # the pool's modules (multiprocessing, concurrent.futures.process: ~5 ms) only for a pool
+    from concurrent.futures import ProcessPoolExecutor  # noqa: PLC0415
+    import multiprocessing  # noqa: PLC0415
+
     with single_thread_env():
         context = multiprocessing.get_context('forkserver')
         with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
