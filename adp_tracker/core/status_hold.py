@@ -82,8 +82,11 @@ class StatusHold:
         if t_s - self._changed_s < self.hold_s:
             return self.reported
         since = t_s - self.hold_s
-        recent = [s for s, t in self._seen.items() if t >= since]
-        candidate = max(recent, key=RANK.__getitem__)
+        # the highest-ranked status seen within the window, the first of equals (as max())
+        candidate, best = status, -1
+        for seen, t in self._seen.items():
+            if t >= since and RANK[seen] > best:
+                candidate, best = seen, RANK[seen]
         if candidate != self.reported:
             self.reported, self._changed_s = candidate, t_s
         return self.reported
