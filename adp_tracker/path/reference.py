@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from adp_tracker.core.angles import TWO_PI, wrap_angle, wrap_difference
+from adp_tracker.core.frozen import fast_init
 from adp_tracker.core.scalar import clamp
 from adp_tracker.path.errors import PathError
 from adp_tracker.path.geometry import CurvaturePiece, Geometry, closest_many, eval_many, libm
@@ -30,6 +31,7 @@ WINDOW_AHEAD_M = 3.0
 MAX_COORDINATE_M = 1.0e9
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class ReferenceSample:
     """q_d(t) = [x, y, θ (unwrapped), δ] and q̇_d(t); speed [m/s], curvature [1/m]."""
@@ -42,6 +44,7 @@ class ReferenceSample:
     curvature_1_m: float
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class Projection:
     """The closest path point to a robot position, and the path-frame errors."""
@@ -119,12 +122,15 @@ class ReferencePath:
         """q_d, q̇_d at time ``t_s`` [s]; at rest on the first/last pose outside the schedule."""
         if not math.isfinite(t_s):
             raise ValueError(f't_s: must be finite, got {t_s}')
-        if t_s < self.t_start_s:
+        prof = self._prof    # (t_start_s and t_end_s read it every call: it may be delayed)
+        if t_s < prof.t_start:
             return self._make(t_s, 0.0, 0.0)
-        if t_s >= self.t_end_s:
-            return self._make(t_s, self.length_m, 0.0)
-        s, v = self._prof.at(t_s)
-        return self._make(t_s, clamp(s, 0.0, self.length_m), v)
+        length = self.length_m
+        if t_s >= prof.t_end:
+            return self._make(t_s, length, 0.0)
+        s, v = prof.at(t_s)
+        s = 0.0 if 0.0 > s else s      # clamp(s, 0, length) in comparisons
+        return self._make(t_s, length if length < s else s, v)
 
     def schedule_s(self, t_s: float) -> float:
         """The schedule's arc length at time ``t_s`` [m]: ``sample(t_s).s_m`` without the pose."""
