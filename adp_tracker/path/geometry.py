@@ -216,22 +216,11 @@ class SampledGeometry:
     def eval(self, s: float) -> GeometryPoint:
         """x, y, θ, κ, dκ/ds at arc length s (clamped to [0, length])."""
         s = 0.0 if s < 0.0 else (self.length if s > self.length else s)
-        # _interval and _point inline (the same operations): this runs twice a control step
-        i = bisect.bisect_right(self.s, s) - 1
-        i = 0 if i < 0 else (self.n - 2 if i > self.n - 2 else i)
+        i = self._interval(s)
         d = s - self.s[i]
-        h = self.h[i]
-        u = d / h
-        u2 = u * u
-        u3 = u2 * u
-        h00, h10 = 2 * u3 - 3 * u2 + 1, (u3 - 2 * u2 + u) * h
-        h01, h11 = -2 * u3 + 3 * u2, (u3 - u2) * h
-        j = i + 1
-        xs, ys, c, sn = self.x, self.y, self.c, self.sn
+        px, py = self._point(i, d / self.h[i])
         k = self.k[i]
-        return (h00 * xs[i] + h10 * c[i] + h01 * xs[j] + h11 * c[j],
-                h00 * ys[i] + h10 * sn[i] + h01 * ys[j] + h11 * sn[j], self.th[i] + k * d, k,
-                0.0)
+        return px, py, self.th[i] + k * d, k, 0.0
 
     def _closest_in(self, i: int, x: float, y: float) -> tuple[float, float]:
         """(d, squared distance): closest point of interval i, d = arc length from node i.

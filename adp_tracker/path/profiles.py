@@ -147,18 +147,7 @@ class StampProfile(_KnotProfile):
         ts = self.t
         k = bisect.bisect_right(ts, t) - 1
         k = len(ts) - 2 if k > len(ts) - 2 else k
-        # _eval(k, t - t_k) inline (the same operations): once a control step
-        t0 = ts[k]
-        tau = t - t0
-        h = ts[k + 1] - t0
-        u = tau / h
-        u2, u3 = u * u, u * u * u
-        s0, s1, v0, v1 = self.s[k], self.s[k + 1], self.v[k], self.v[k + 1]
-        s = ((2 * u3 - 3 * u2 + 1) * s0 + (u3 - 2 * u2 + u) * h * v0
-             + (-2 * u3 + 3 * u2) * s1 + (u3 - u2) * h * v1)
-        v = ((6 * u2 - 6 * u) * (s0 - s1) / h + (3 * u2 - 4 * u + 1) * v0
-             + (3 * u2 - 2 * u) * v1)
-        return s, v
+        return self._eval(k, t - ts[k])
 
     def s_many(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
         """Arc lengths at the times ``t`` (each in [t_start, t_end)): ``at(t)[0]`` each, exactly.
