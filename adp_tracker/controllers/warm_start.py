@@ -22,6 +22,7 @@ import scipy.linalg
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.critic import basis_size, weights_from_quadratic_form
 from adp_tracker.controllers.preview import linearized_error_model
+from adp_tracker.core.scalar import clamp
 
 if TYPE_CHECKING:
     from adp_tracker.controllers.config import ControllerConfig
@@ -129,7 +130,8 @@ class OperatingPoint:
         self._crab_rate_rad_s = robust.design_crab_rate_rad_s
         self._speed_max_m_s = config.model.limits.speed_max_m_s
 
-    def _weights(self, speed_m_s: float, crab_rad: float) -> FloatArray:
+    def _move_to(self, speed_m_s: float, crab_rad: float) -> FloatArray:
+        """The point moved to (speed [m/s], crab [rad]); the warm start there."""
         self.speed_m_s, self.crab_rad = speed_m_s, crab_rad
         return warm_start_weights(self.config, self._q, self._r, speed_m_s, crab_rad)
 
@@ -138,7 +140,7 @@ class OperatingPoint:
         speed = path_design_speed_m_s(path) if self.from_path else None
         if speed is None or speed == self.speed_m_s:
             return None
-        return self._weights(speed, self.crab_rad)
+        return self._move_to(speed, self.crab_rad)
 
     def follow_crab(self, crab_rad: float, vx_m_s: float, floored: bool, dt_s: float
                     ) -> FloatArray | None:
@@ -155,4 +157,4 @@ class OperatingPoint:
         if not (abs(change) > _CRAB_STEP_RAD and dt_s > 0.0):
             return None
         step = self._crab_rate_rad_s * dt_s
-        return self._weights(self.speed_m_s, self.crab_rad + max(-step, min(step, change)))
+        return self._move_to(self.speed_m_s, self.crab_rad + clamp(change, -step, step))
