@@ -23,6 +23,7 @@ from adp_tracker.controllers import (
     riccati_warm_start,
 )
 from adp_tracker.controllers.critic import BOUND_MODES, quadratic_form_from_weights
+from adp_tracker.controllers.learning import LearningSettings
 from adp_tracker.core.vehicle import ActuatorLimits, VehicleConfig
 from adp_tracker.path import VineyardConfig, vineyard_path
 from adp_tracker.runs.scenario import ScenarioError, build_scenario, parse_set
@@ -143,12 +144,15 @@ def test_slip_observer_removes_the_cross_track_offset():
 def test_weights_move_under_slip_and_adaptive_vs_frozen_stay_stable():
     # Measured (docs/controller.md): with the Riccati warm start the paper's law moves the
     # weights only slightly (E grows with ‖e‖⁴), clearly more under slip than without, and
-    # does not beat the frozen critic; both must track.
+    # does not beat the frozen critic; both must track. The paper's data term alone: the
+    # design model's simulated experience (on by default) holds the weights at the Riccati
+    # critic, their change then ~1e-5 (test_experience.py).
     slip = SlipConfig(model='lateral', amplitude=0.3, start_s=5.0)
     change, cross = {}, {}
     for name, s_cfg in (('robust_adp', slip), ('robust_adp_no_slip', SlipConfig()),
                         ('frozen_adp', slip)):
-        cfg = ControllerConfig(controller=name.removesuffix('_no_slip'))
+        cfg = ControllerConfig(controller=name.removesuffix('_no_slip'),
+                               learning=LearningSettings(experience_rate_1_s=0.0))
         t, err, outs, ctrl = _closed_loop(cfg, 2, 50.0, s_cfg)
         w_onset, w_last = outs[int(5.0 / DT)].weights, outs[-1].weights
         change[name] = np.linalg.norm(w_last - w_onset) / np.linalg.norm(w_onset)

@@ -328,7 +328,6 @@ class Critic:
         large result resets the weights (returns True); with ``require_positive_definite`` an
         update that makes V̂ indefinite is skipped (``n_rejected`` counts it).
         """
-        cfg = self.config
         step = xi * dt_s
         if step > 0.0:
             # (I + ξΔt·E) is symmetric positive definite: Cholesky solve (LAPACK dposv)
@@ -340,6 +339,15 @@ class Critic:
                 return self._reset_weights('non-finite or indefinite filter state')
         else:
             w_new = self.weights.copy()
+        return self.accept_weights(w_new)
+
+    def accept_weights(self, w_new: FloatArray) -> bool:
+        """Take ``w_new`` (k,) as the weights, with the guards of :meth:`step_weights`.
+
+        Non-finite or above the norm bound: reset (returns True); indefinite with
+        ``require_positive_definite``: skipped (``n_rejected``).
+        """
+        cfg = self.config
         norm_sq = float(np.dot(w_new, w_new))
         if not math.isfinite(norm_sq):
             return self._reset_weights('non-finite weights')

@@ -86,6 +86,13 @@ class LearningSettings(CheckedSection):
     convergence_window_s: float = setting(
         10.0, 'window of the convergence figures (‖ΔW‖, residual RMS)', 's', min_value=0.0,
         min_exclusive=True, finite=True)
+    experience_rate_1_s: float = setting(
+        0.5, 'rate at which the weights move toward the value of their own policy on the '
+        'design model (simulated experience, policy iteration; 0 = off)', '1/s',
+        min_value=0.0, max_value=100.0)
+    experience_interval_s: float = setting(
+        0.1, 'period of that step (its share 1 - exp(-rate*interval) is rate-free)', 's',
+        min_value=0.0, min_exclusive=True, max_value=10.0)
 
 
 def learning_settings(config: object) -> LearningSettings:

@@ -27,6 +27,7 @@ from adp_tracker.controllers.adp_base import (
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.config import ControllerConfig
 from adp_tracker.controllers.critic import Critic
+from adp_tracker.controllers.experience import ModelExperience
 from adp_tracker.controllers.learning import (
     CONVERGENCE_LABELS,
     MeasuredLearner,
@@ -100,6 +101,11 @@ class RobustAdpController(AdpController):
         #: the measured-residual law (learning.mode = 'measured'); None: the model's ė
         self.learner = (MeasuredLearner(learning, critic) if learning.mode == 'measured'
                         else None)
+        #: the design model's simulated experience (learning.experience_rate_1_s; None: off)
+        self.experience = (ModelExperience(critic.config.q_diag, critic.config.r_diag,
+                                           critic.config.gamma, learning.experience_rate_1_s,
+                                           learning.experience_interval_s)
+                           if learning.experience_rate_1_s > 0.0 else None)
         #: judges the learned weights against the warm start (docs/controller.md)
         self.guard = LearningGuard(guard_settings(config), critic)
         #: where the warm start is linearized (path speed, crab)
@@ -166,6 +172,8 @@ class RobustAdpController(AdpController):
         super()._reset_state()
         self.observer.reset()
         self.guard.reset()
+        if self.experience is not None:
+            self.experience.restart()
         self._du_preview.fill(0.0)
         self._crab_rad = math.nan
         self._crab_rate_rad_s = 0.0
@@ -402,6 +410,7 @@ class RobustAdpController(AdpController):
             return
         if self.learner is not None:
             self.learner.sample(self._e, u, dt_s, self.n_steps, kappa)
+            self._experience_step(dt_s)
             return
         s_dot = (vx * cos_psi - d_left * sin_psi) / denom
         e_dot = self._e_dot
@@ -411,6 +420,15 @@ class RobustAdpController(AdpController):
             - kappa * s_dot
         e_dot[3] = du_rate        # the preview's share taken out above
         self.critic.update(self._e, e_dot, u, dt_s, cost)
+        self._experience_step(dt_s)
+
+    def _experience_step(self, dt_s: float) -> None:
+        """The weights toward their policy's value on the design model, when due."""
+        experience = self.experience
+        if experience is not None and experience.due(dt_s):
+            w = experience.relax_due(self.critic.weights, *self.design.model())
+            if w is not None:
+                self.critic.accept_weights(w)
 
     def convergence(self) -> tuple[tuple[str, ...], tuple[float, ...]]:
         """(labels, values) of the learning's convergence (``critic_convergence`` topic).

@@ -126,6 +126,12 @@ class OperatingPoint:
         self.speed_m_s = robust.design_speed_m_s
         self.crab_rad = 0.0
         self.from_path = robust.design_speed_from_path and designed
+        self._speed_from_path = robust.design_speed_from_path
+        #: the speed the design model (:meth:`model`) is linearized at: the path's typical
+        #: speed also where the warm start is no Riccati design (wrong_model, w0, ...) [m/s]
+        self.model_speed_m_s = robust.design_speed_m_s
+        self._model_key: tuple[float, float] = (math.nan, math.nan)
+        self._model: tuple[FloatArray, FloatArray] | None = None
         self.for_crab = robust.design_for_crab and designed
         self._crab_rate_rad_s = robust.design_crab_rate_rad_s
         self._speed_max_m_s = config.model.limits.speed_max_m_s
@@ -137,10 +143,21 @@ class OperatingPoint:
 
     def for_path(self, path: ReferencePath) -> FloatArray | None:
         """The warm start at ``path``'s typical speed, if that is another one."""
-        speed = path_design_speed_m_s(path) if self.from_path else None
-        if speed is None or speed == self.speed_m_s:
+        speed = path_design_speed_m_s(path) if self._speed_from_path else None
+        if speed is None:
+            return None
+        self.model_speed_m_s = speed
+        if not self.from_path or speed == self.speed_m_s:
             return None
         return self._move_to(speed, self.crab_rad)
+
+    def model(self) -> tuple[FloatArray, FloatArray]:
+        """(A, B) of the linearized error model at this point (cached; do not modify)."""
+        key = (self.model_speed_m_s, self.crab_rad)
+        if self._model is None or key != self._model_key:
+            self._model_key = key
+            self._model = linearized_error_model(key[0], self.config.model.wheelbase_m, key[1])
+        return self._model
 
     def follow_crab(self, crab_rad: float, vx_m_s: float, floored: bool, dt_s: float
                     ) -> FloatArray | None:
