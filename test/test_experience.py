@@ -136,3 +136,13 @@ def test_learning_recovers_the_riccati_critic_from_a_poor_start(start: dict) -> 
     run = run_scenario(scenario)
     target = _riccati(0.5)
     assert np.linalg.norm(run.weights[-1] - target) < 0.02 * np.linalg.norm(target)
+
+
+def test_another_model_is_another_answer() -> None:
+    """The model's parts are kept per (A, B): a new design point is evaluated on its own."""
+    experience = _experience()
+    slow, fast = linearized_error_model(0.3, WHEELBASE_M), linearized_error_model(1.0,
+                                                                                  WHEELBASE_M)
+    for speed_m_s, model in ((0.3, slow), (1.0, fast), (0.3, slow)):
+        np.testing.assert_allclose(experience.policy_value(_riccati(speed_m_s), *model),
+                                   _riccati(speed_m_s), rtol=1e-8, atol=1e-9)

@@ -75,23 +75,48 @@ class ModelExperience:
         self._w_to_m[np.arange(k), self._i * n + self._j] += 1.0
         self._w_to_m[np.arange(k), self._j * n + self._i] += 1.0
         self._n = n
+        self._model_a: FloatArray | None = None      # the (A, B) the parts below are for
+        self._model_b: FloatArray | None = None
+        self._a_model = np.zeros((k, k))
+        self._u_basis = np.zeros((k, k * len(r_diag)))
+        self._a_basis = np.zeros((k, k * k))
 
-    def _gradient_matrix(self, w: FloatArray) -> FloatArray:
-        """M with ∇V̂(e) = M e for V̂ = wᵀφ(e)."""
-        return (w @ self._w_to_m).reshape(self._n, self._n)
+    def _prepare(self, a_mat: FloatArray, b_mat: FloatArray) -> None:
+        """The samples' parts that depend on the model only (kept while (A, B) are the same).
+
+        Û(e_k) and so a_k are linear in the weights: Û = Σ_l w_l·U_l, a = a_A + Σ_l w_l·A_l.
+        """
+        if a_mat is self._model_a and b_mat is self._model_b:
+            return
+        p, i, j = self._points, self._i, self._j
+        n, k = self._n, self._phi.shape[1]
+
+        def rates_basis(e_dot: FloatArray) -> FloatArray:       # ∇φ(e_k)·ė_k, (N, k)
+            return e_dot[:, i] * p[:, j] + p[:, i] * e_dot[:, j]
+
+        self._a_model = rates_basis(p @ a_mat.T) - self._gamma * self._phi
+        # U_l: the policy at the points for the unit weight l, (k, N, m)
+        grads = np.einsum('nj,ljk->lnk', p, self._w_to_m.reshape(k, n, n))
+        u_basis = -(grads @ b_mat) * self._r_inv_half           # (k, N, m)
+        a_basis = np.stack([rates_basis(u_l @ b_mat.T) for u_l in u_basis])
+        # flattened for one product with w each: (k, N·m), (k, N·k)
+        self._u_basis = u_basis.reshape(k, -1)
+        self._a_basis = a_basis.reshape(k, -1)
+        self._model_a, self._model_b = a_mat, b_mat
 
     def policy_value(self, w: FloatArray, a_mat: FloatArray, b_mat: FloatArray
                      ) -> FloatArray | None:
-        """W_π of the policy of ``w`` (k,) on ė = A e + B u; None where it has none (singular)."""
-        p = self._points
-        grad = p @ self._gradient_matrix(w)                # ∇V̂(e_k)ᵀ, (N, n) (M symmetric)
-        u = -(grad @ b_mat) * self._r_inv_half             # Û(e_k), (N, m)
-        e_dot = p @ a_mat.T + u @ b_mat.T
-        i, j = self._i, self._j
-        a = e_dot[:, i] * p[:, j] + p[:, i] * e_dot[:, j] - self._gamma * self._phi
+        """W_π of the policy of ``w`` (k,) on ė = A e + B u; None where it has none (singular).
+
+        (A, B) are taken as unchanged while they are the same objects (do not modify them).
+        """
+        self._prepare(a_mat, b_mat)
+        shape = self._a_model.shape
+        u = (w @ self._u_basis).reshape(shape[0], -1)            # Û(e_k), (N, m)
+        a = self._a_model + (w @ self._a_basis).reshape(shape)
         b = self._cost_q + (u * u) @ self._r
         _, _, w_pi, info = lapack.dgesv(a, -b)        # LU (LAPACK), a few µs on 10×10
-        return w_pi if info == 0 and bool(np.all(np.isfinite(w_pi))) else None
+        return w_pi if info == 0 and math.isfinite(float(w_pi @ w_pi)) else None
 
     def relax(self, w: FloatArray, a_mat: FloatArray, b_mat: FloatArray, rate_1_s: float,
               span_s: float) -> FloatArray | None:
