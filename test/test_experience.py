@@ -128,8 +128,9 @@ def test_off_it_is_not_built_and_on_its_model_follows_the_path_speed() -> None:
 def test_learning_recovers_the_riccati_critic_from_a_poor_start(start: dict) -> None:
     """Issue 24, item 3: robust_adp from each poor start, 40 s of vineyard.yaml with slip.
 
-    Before the simulated experience the law stayed where the start put it (0.2 × Riccati:
-    ‖Ŵ − W*‖/‖W*‖ ≈ 0.7 at the end) and tracked 7× worse than the Riccati critic late on.
+    Without the simulated experience (learning.experience_rate_1_s 0, the law before it) the
+    weights end 0.79 / 0.50 / 0.24 × ‖W*‖ off from the three starts, and learning tracked
+    7.6× worse than the Riccati critic late on from 0.2 × Riccati.
     """
     scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml'],
                              {**start, 'duration_s': 40.0})
