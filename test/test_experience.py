@@ -124,13 +124,16 @@ def test_off_it_is_not_built_and_on_its_model_follows_the_path_speed() -> None:
     {'controller.critic.warm_start': 'scaled', 'controller.critic.warm_start_scale': 0.2},
     {'controller.critic.warm_start': 'scaled', 'controller.critic.warm_start_scale': 0.5},
     {'controller.critic.warm_start': 'wrong_model'},
+    {'controller.critic.warm_start': 'zero'},
+    {'controller.critic.warm_start': 'identity'},
 ])
 def test_learning_recovers_the_riccati_critic_from_a_poor_start(start: dict) -> None:
     """Issue 24, item 3: robust_adp from each poor start, 40 s of vineyard.yaml with slip.
 
     Without the simulated experience (learning.experience_rate_1_s 0, the law before it) the
-    weights end 0.79 / 0.50 / 0.24 × ‖W*‖ off from the three starts, and learning tracked
-    7.6× worse than the Riccati critic late on from 0.2 × Riccati.
+    weights end 0.79 / 0.50 / 0.24 × ‖W*‖ off from the first three starts, and learning
+    tracked 7.6× worse than the Riccati critic late on from 0.2 × Riccati; from 'zero' and
+    'identity' the robot was lost (72 / 80 cm RMSE during slip).
     """
     scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml'],
                              {**start, 'duration_s': 40.0})
