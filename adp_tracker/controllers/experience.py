@@ -30,7 +30,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from adp_tracker.controllers.api import FloatArray
-from adp_tracker.controllers.critic import basis_pairs
+from adp_tracker.controllers.critic import basis_pairs, quadratic_form_from_weights
 
 __all__ = ['ModelExperience', 'experience_points']
 
@@ -62,18 +62,13 @@ class ModelExperience:
         n = len(q_diag)
         self._points = experience_points(n)
         self._i, self._j = basis_pairs(n)
-        self._q = np.asarray(q_diag, dtype=float)
         self._r_inv_half = 0.5 / np.asarray(r_diag, dtype=float)
         self._r = np.asarray(r_diag, dtype=float)
         self._gamma = gamma_1_s
         p = self._points
         self._phi = p[:, self._i] * p[:, self._j]          # φ(e_k), (N, k)
-        self._cost_q = np.sum(self._q * p * p, axis=1)     # e_kᵀQe_k, (N,)
+        self._cost_q = (p * p) @ np.asarray(q_diag, dtype=float)   # e_kᵀQe_k, (N,)
         k = self._phi.shape[1]
-        # M with ∇V̂(e) = M e from w in one product (M_ii = 2w_ii, M_ij = M_ji = w_ij)
-        self._w_to_m = np.zeros((k, n * n))
-        self._w_to_m[np.arange(k), self._i * n + self._j] += 1.0
-        self._w_to_m[np.arange(k), self._j * n + self._i] += 1.0
         self._n = n
         self._model_a: FloatArray | None = None      # the (A, B) the parts below are for
         self._model_b: FloatArray | None = None
@@ -95,8 +90,9 @@ class ModelExperience:
             return e_dot[:, i] * p[:, j] + p[:, i] * e_dot[:, j]
 
         self._a_model = rates_basis(p @ a_mat.T) - self._gamma * self._phi
-        # U_l: the policy at the points for the unit weight l, (k, N, m)
-        grads = np.einsum('nj,ljk->lnk', p, self._w_to_m.reshape(k, n, n))
+        # U_l: the policy at the points for the unit weight l, (k, N, m); ∇V̂ = 2P e
+        hessians = np.stack([2.0 * quadratic_form_from_weights(unit, n) for unit in np.eye(k)])
+        grads = np.einsum('nj,ljk->lnk', p, hessians)
         u_basis = -(grads @ b_mat) * self._r_inv_half           # (k, N, m)
         a_basis = np.stack([rates_basis(u_l @ b_mat.T) for u_l in u_basis])
         # flattened for one product with w each: (k, N·m), (k, N·k)
