@@ -162,8 +162,13 @@ class RobustSettings(CheckedSection):
         'observer', 'online slip estimate feeding the crab angle and speed',
         choices=SLIP_COMPENSATIONS)
     slip_observer_bandwidth_rad_s: float = setting(
-        4.0, 'bandwidth of the position (velocity slip) observer', 'rad/s', min_value=0.0,
-        finite=True)
+        4.0, 'bandwidth of the position (velocity slip) observer; faster where the declared '
+        'odometry noise (estimator.*) allows, up to slip_observer_bandwidth_max_rad_s',
+        'rad/s', min_value=0.0, finite=True)
+    slip_observer_bandwidth_max_rad_s: float = setting(
+        16.0, 'top bandwidth of the position observer, with a perfect odometry (at most '
+        '1/(2 T) at the control period T; below slip_observer_bandwidth_rad_s: no effect)',
+        'rad/s', min_value=0.0, finite=True)
     steer_observer_bandwidth_rad_s: float = setting(
         5.0, 'bandwidth of the steering (steering-rate slip) observer', 'rad/s', min_value=0.0,
         finite=True)

@@ -86,7 +86,8 @@ class ObservedController(ControllerBase):
         self._limits = model.limits
         self._wheelbase_m = model.wheelbase_m
         self.observer: SlipObserver | None = (
-            SlipObserver(config.robust, model.limits.steer_rate_max_rad_s)
+            SlipObserver(config.robust, model.limits.steer_rate_max_rad_s,
+                         odometry=getattr(config, 'estimator', None))
             if slip_compensation == 'observer' else None)
         turn_steer_rad = min(config.robust.turn_steer_margin * model.limits.steer_max_rad,
                              _TURN_STEER_MAX_RAD)

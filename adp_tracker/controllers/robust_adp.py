@@ -126,7 +126,8 @@ class RobustAdpController(AdpController):
         self.observer = SlipObserver(robust, model.limits.steer_rate_max_rad_s,
                                      wheelbase_m=model.wheelbase_m,
                                      steer_max_rad=model.limits.steer_max_rad,
-                                     frame=getattr(robust, 'slip_frame', 'body'))
+                                     frame=getattr(robust, 'slip_frame', 'body'),
+                                     odometry=getattr(config, 'estimator', None))
         self._g = np.zeros((N_ERRORS, 2))
         self._g[3, 1] = 1.0
         self._e = np.zeros(N_ERRORS)
@@ -140,7 +141,6 @@ class RobustAdpController(AdpController):
         self._du_preview = np.zeros(2)
         self._crab_rad = math.nan          # the crab angle of the last step [rad]
         self._crab_rate_rad_s = 0.0        # its rate, smoothed [rad/s]
-        self._crab_settle_1_s = robust.slip_observer_bandwidth_rad_s
         self._steer_tan_max = (math.tan(min(model.limits.steer_max_rad, 1.5)))
         self._steer_rate_max_rad_s = model.limits.steer_rate_max_rad_s
 
@@ -353,7 +353,7 @@ class RobustAdpController(AdpController):
         k_max = self._steer_tan_max / self._wheelbase_m
         kappa0 = kappa if abs(kappa) <= k_max else math.copysign(k_max, kappa)
         b = self.preview.term(s_m, speed_m_s, kappa0, self._crab_rate_rad_s,
-                              self._crab_settle_1_s)
+                              self.observer.bandwidth_rad_s)
         # the augmented Riccati solution's input −R⁻¹Bᵀb: B of the linear model, the
         # steering rate only (b has no along-track part)
         du[0] = 0.0

@@ -13,6 +13,17 @@ measured quantity, predicted with the last applied command plus the estimate:
   robot shows none) and only when the wheelbase is given;
 - steering-rate slip δ̇ = u₂ + d_δ [rad/s] from the steering angle.
 
+The position and yaw channels run at ``slip_observer_bandwidth_rad_s`` ω₀, or faster where the
+odometry's declared noise allows (``odometry``: the estimator's noise model, issue 24): a slip
+that changes as fast as the robot turns (config/paper.yaml's D) needs an observer well above
+the heading loop's bandwidth, and only the odometry's noise is a reason to stay slow. At the
+control period T the bandwidth is ω = max(ω₀, min(ω_K, ``slip_observer_bandwidth_max_rad_s``,
+1/(2T))) with ω_K the steady-state Kalman bandwidth of the slip channels (the estimator's,
+:func:`~adp_tracker.controllers.state_estimator.kalman_gains`: (q²/(σ²T))^¼ for the noise σ
+per sample and the slip random walk q, the lower of position and heading), and 1/(2T) where
+the position gain 2ωT reaches 1. The default noise (1 cm, 0.2° at 50 Hz: ω_K = 3.8 rad/s)
+keeps ω₀; a perfect odometry (σ = 0) runs at the top bandwidth.
+
 A position jump larger than ``jump_m`` (odometry reset, relocalization) re-initializes the
 predictions on the measurement and keeps the estimates.
 """
@@ -22,11 +33,13 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+from adp_tracker.controllers.state_estimator import kalman_gains
 from adp_tracker.core.angles import wrap_angle_exact
 from adp_tracker.core.scalar import clamp
 
 if TYPE_CHECKING:
     from adp_tracker.controllers.config import RobustSettings
+    from adp_tracker.controllers.state_estimator import EstimatorSettings
 
 __all__ = ['OBSERVER_FRAMES', 'SlipObserver']
 
@@ -45,15 +58,23 @@ class SlipObserver:
 
     Read ``slip_forward_m_s``, ``slip_left_m_s`` (body frame), ``slip_curvature_1_m`` and
     ``slip_steer_rate_rad_s``. ``wheelbase_m`` None switches the yaw channel off (c = 0);
-    ``steer_max_rad`` bounds |c| by tan(δmax)/L.
+    ``steer_max_rad`` bounds |c| by tan(δmax)/L. ``odometry``: the odometry's noise model
+    (the estimator's settings; None: always ``slip_observer_bandwidth_rad_s``);
+    ``bandwidth_rad_s`` is the position channel's bandwidth at the last step.
     """
 
     def __init__(self, settings: RobustSettings, steer_rate_max_rad_s: float, *,
                  wheelbase_m: float | None = None, steer_max_rad: float = math.inf,
-                 frame: str = 'body', jump_m: float = JUMP_M) -> None:
+                 frame: str = 'body', jump_m: float = JUMP_M,
+                 odometry: EstimatorSettings | None = None) -> None:
         if frame not in OBSERVER_FRAMES:
             raise ValueError(f'frame: must be one of {list(OBSERVER_FRAMES)}, got {frame!r}')
-        self._bandwidth_rad_s = settings.slip_observer_bandwidth_rad_s
+        self._bandwidth_min_rad_s = settings.slip_observer_bandwidth_rad_s
+        self._bandwidth_max_rad_s = getattr(settings, 'slip_observer_bandwidth_max_rad_s',
+                                            self._bandwidth_min_rad_s)
+        self._odometry = odometry
+        self._bandwidth_dt_s = math.nan          # the step the bandwidth was derived for
+        self.bandwidth_rad_s = self._bandwidth_rad_s = self._bandwidth_min_rad_s
         self._steer_bandwidth_rad_s = settings.steer_observer_bandwidth_rad_s
         self._slip_max_m_s = settings.slip_max_m_s
         self._steer_slip_max_rad_s = (2.0 * steer_rate_max_rad_s
@@ -65,6 +86,18 @@ class SlipObserver:
         self._world = frame == 'world'
         self._jump_m = jump_m
         self.reset()
+
+    def bandwidth_for(self, dt_s: float) -> float:
+        """Bandwidth [rad/s] of the position and yaw channels at the step ``dt_s`` [s]."""
+        low, odometry = self._bandwidth_min_rad_s, self._odometry
+        if odometry is None or not dt_s > 0.0:
+            return low
+        k2_pos = kalman_gains(odometry.position_noise_m, dt_s, 0.0,
+                              odometry.slip_change_m_s_per_sqrt_s)[1]
+        k2_yaw = kalman_gains(odometry.heading_noise_rad, dt_s, 0.0,
+                              odometry.yaw_slip_change_rad_s_per_sqrt_s)[1]
+        allowed = min(math.sqrt(min(k2_pos, k2_yaw)), self._bandwidth_max_rad_s, 0.5 / dt_s)
+        return max(low, allowed)
 
     def reset(self) -> None:
         """Estimates to zero; the next update re-initializes on the measurement."""
@@ -125,6 +158,9 @@ class SlipObserver:
         if rx * rx + ry * ry > self._jump_m * self._jump_m:
             self._restart(x_m, y_m, theta_rad, steer_rad)
             return
+        if dt_s != self._bandwidth_dt_s:   # the bandwidth is set by the step: cache it
+            self._bandwidth_dt_s = dt_s
+            self.bandwidth_rad_s = self._bandwidth_rad_s = self.bandwidth_for(dt_s)
         w = self._bandwidth_rad_s
         k1 = 2.0 * w * dt_s
         k1 = 1.0 if 1.0 < k1 else k1   # min(k1, 1) without the builtin's cost
