@@ -74,7 +74,7 @@ class SlipObserver:
                                             self._bandwidth_min_rad_s)
         self._odometry = odometry
         self._bandwidth_dt_s = math.nan          # the step the bandwidth was derived for
-        self.bandwidth_rad_s = self._bandwidth_rad_s = self._bandwidth_min_rad_s
+        self.bandwidth_rad_s = self._bandwidth_min_rad_s
         self._steer_bandwidth_rad_s = settings.steer_observer_bandwidth_rad_s
         self._slip_max_m_s = settings.slip_max_m_s
         self._steer_slip_max_rad_s = (2.0 * steer_rate_max_rad_s
@@ -160,8 +160,8 @@ class SlipObserver:
             return
         if dt_s != self._bandwidth_dt_s:   # the bandwidth is set by the step: cache it
             self._bandwidth_dt_s = dt_s
-            self.bandwidth_rad_s = self._bandwidth_rad_s = self.bandwidth_for(dt_s)
-        w = self._bandwidth_rad_s
+            self.bandwidth_rad_s = self.bandwidth_for(dt_s)
+        w = self.bandwidth_rad_s
         k1 = 2.0 * w * dt_s
         k1 = 1.0 if 1.0 < k1 else k1   # min(k1, 1) without the builtin's cost
         k2 = w * w * dt_s
