@@ -58,8 +58,32 @@ def _euler_plant(q: np.ndarray, v: float, rate: float, dt: float, wheelbase: flo
     q[3] = min(max(q[3] + dt * rate, -0.6), 0.6)
 
 
-def step_cost(name: str, n_steps: int = 20000, dt: float = 0.02) -> None:
-    """p50/p99 of one ``step`` (error + command + critic update) in µs, on the vineyard."""
+def reference_cost(n: int = 20000) -> float:
+    """p50 [µs] of a fixed workload like a control step's (small numpy calls, float maths).
+
+    It never changes with the package, so it shows how fast the machine is at the moment
+    (a shared VM's speed swings ~1.6x): a step cost is read next to it.
+    """
+    x = np.linspace(0.1, 0.4, 4)
+    y = np.ones(4)
+    m = np.eye(4)
+    cost = np.empty(n)
+    for k in range(n):
+        t0 = time.perf_counter_ns()
+        f = 0.0
+        for _ in range(8):
+            z = x * 0.5 + y
+            f += float(np.dot(z, z)) + float((m @ z).item(1))
+            f = math.cos(f) * math.sin(f) + math.atan2(f, 1.0 + f * f)
+        cost[k] = (time.perf_counter_ns() - t0) * 1e-3
+    return float(np.percentile(cost[100:], 50))
+
+
+def step_cost(name: str, n_steps: int = 20000, dt: float = 0.02) -> float:
+    """p50/p99 of one ``step`` (error + command + critic update) in µs, on the vineyard.
+
+    Returns the p50 [µs].
+    """
     cfg = ControllerConfig(controller=name, paper=PaperSettings(apply_limits=True))
     ctrl = make_controller(cfg)
     path = vineyard_path(VineyardConfig())
@@ -78,8 +102,11 @@ def step_cost(name: str, n_steps: int = 20000, dt: float = 0.02) -> None:
         cost[k] = (time.perf_counter_ns() - t0) * 1e-3
         _euler_plant(q, out.speed_m_s, out.steer_rate_rad_s, dt, 0.8, -0.2 if t > 20 else 0.0)
     cost = cost[100:]
-    print(f'{name:13s} step: p50 {np.percentile(cost, 50):6.1f} us  p99 '
-          f'{np.percentile(cost, 99):6.1f} us  max {cost.max():7.1f} us  ({cost.size} steps)')
+    p50 = float(np.percentile(cost, 50))
+    print(f'{name:13s} step: p50 {p50:6.1f} us  p99 '
+          f'{np.percentile(cost, 99):6.1f} us  max {cost.max():7.1f} us  ({cost.size} steps)',
+          flush=True)
+    return p50
 
 
 #: run in the child, from the tree on PYTHONPATH: robust_adp's step cost, wall and CPU [us]
@@ -338,7 +365,8 @@ def main() -> None:
     parser.add_argument('--paper-t-end', type=float, default=140.0)
     parser.add_argument('--against', metavar='REV_OR_PATH',
                         help='only the paired step cost of robust_adp vs another tree')
-    parser.add_argument('--repeat', type=int, default=5, help='runs per tree with --against')
+    parser.add_argument('--repeat', type=int, default=5,
+                        help='runs per tree with --against; else the repeats of robust_adp')
     parser.add_argument('--write-docs', action='store_true',
                         help='with --against: the output into docs/benchmarks.md '
                         '(block controller_paired)')
@@ -349,6 +377,18 @@ def main() -> None:
     print('control step cost (vineyard, 50 Hz, noisy odometry, cheap Euler plant):')
     for name in ('robust_adp', 'frozen_adp', 'paper_adp', 'pure_pursuit', 'stanley'):
         step_cost(name)
+    print(f'robust_adp {args.repeat} more times, each after the machine reference '
+          f'(a fixed workload: the machine\'s speed now):')
+    pairs = []
+    for _ in range(args.repeat):
+        ref = reference_cost()
+        print(f'  machine reference p50 {ref:5.1f} us', flush=True)
+        pairs.append((ref, step_cost('robust_adp')))
+    refs, steps = zip(*pairs, strict=True)
+    print(f'robust_adp step p50: median {statistics.median(steps):.1f} us, range '
+          f'{min(steps):.1f}-{max(steps):.1f} us over {len(steps)} runs; machine reference '
+          f'median {statistics.median(refs):.1f} us ({min(refs):.1f}-{max(refs):.1f}); '
+          f'target p50 <= 60 us')
     critic_cost()
     for name in ('robust_adp', 'paper_adp'):
         memory_run(name, args.hours)
