@@ -275,26 +275,30 @@ class RobustAdpController(AdpController):
             if vx_floor > vx_ff:
                 vx_ff = vx_floor
         rate_ff = ref.q_dot.item(3) - self.observer.slip_steer_rate_rad_s
-        if v_d > 0.0:
+        if v_d > 0.0 or (along_m < 0.0 and d_left != 0.0):
             # behind the schedule the robot catches up faster (about v_d − e_s/s, as the warm
             # start's along-track gain): the crab for that speed, the slip velocity turns a
-            # faster velocity over ground less
+            # faster velocity over ground less. Where the schedule stands (the path's end)
+            # the robot still closes its lag: the crab for that speed too (none: the slip
+            # drifts it across the path at the slip's speed)
             vx = vx_ff
-            lag = -along_m - _CATCH_UP_DEADBAND_M
+            lag = -along_m - (_CATCH_UP_DEADBAND_M if v_d > 0.0 else 0.0)
             if lag > 0.0:
                 v_up = v_d + _CATCH_UP_GAIN_1_S * lag
                 top = self._speed_max_m_s + d_fwd
                 if top < v_up:
                     v_up = top
                 up_sq = v_up * v_up - d_left * d_left
-                vx_up = math.sqrt(0.0 if 0.0 > up_sq else up_sq)
+                floor_up_sq = 0.04 * v_up * v_up
+                vx_up = math.sqrt(floor_up_sq if floor_up_sq > up_sq else up_sq)
                 if vx_up > vx:
                     vx = vx_up
-            v_path = math.sqrt(vx * vx + d_left * d_left)
-            psi_ff = clamp(-math.atan2(d_left, vx), -_PSI_MAX_RAD, _PSI_MAX_RAD)
-            delta_ff = math.atan(self._wheelbase_m * (kappa * v_path / vx
-                                                      - self.observer.slip_curvature_1_m))
-            return vx_ff - d_fwd, rate_ff, delta_ff, psi_ff, vx_floor - d_fwd
+            if vx > 0.0:
+                v_path = math.sqrt(vx * vx + d_left * d_left)
+                psi_ff = clamp(-math.atan2(d_left, vx), -_PSI_MAX_RAD, _PSI_MAX_RAD)
+                delta_ff = math.atan(self._wheelbase_m * (kappa * v_path / vx
+                                                          - self.observer.slip_curvature_1_m))
+                return vx_ff - d_fwd, rate_ff, delta_ff, psi_ff, vx_floor - d_fwd
         return 0.0, rate_ff, ref.q.item(3), 0.0, vx_floor - d_fwd
 
     def _path_frame_errors(self, x: float, y: float, theta: float, delta: float,
