@@ -15,6 +15,8 @@ import numpy as np
 import pytest
 
 from adp_tracker.analysis.metrics import run_errors
+from adp_tracker.controllers import ControllerConfig, make_controller
+from adp_tracker.path import VineyardConfig, vineyard_path
 from adp_tracker.runs.batch import evaluate
 from adp_tracker.runs.scenario import load_scenario
 
@@ -52,3 +54,18 @@ def test_the_crab_holds_while_the_robot_closes_its_lag_at_the_end(tmp_path, slip
 def test_frozen_adp_has_the_same_feed_forward(tmp_path):
     final, _ = _end_offset_m(tmp_path, 'frozen_adp', 0.2)
     assert final < 0.03
+
+
+def test_no_crab_once_arrived_at_a_standing_schedule():
+    # within the finish tolerance of where the schedule stands the robot has arrived: a crab
+    # there would swing with the sign of the slip estimate's noise (±75° at a 1 cm/s estimate)
+    ctrl = make_controller(ControllerConfig(controller='robust_adp'))
+    path = vineyard_path(VineyardConfig())
+    ctrl.set_path(path)
+    ref = path.sample(path.t_end_s + 1.0)
+    assert ref.speed_m_s == 0.0
+    noise_m_s = 0.01
+    *_, psi_arrived, _ = ctrl._feed_forward(ref, 0.0, 0.0, noise_m_s, -0.05)
+    assert psi_arrived == 0.0
+    *_, psi_closing, _ = ctrl._feed_forward(ref, 0.0, 0.0, noise_m_s, -0.5)
+    assert psi_closing == pytest.approx(-math.atan2(noise_m_s, math.sqrt(0.25 - 1e-4)))

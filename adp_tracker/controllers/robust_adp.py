@@ -141,6 +141,7 @@ class RobustAdpController(AdpController):
         self._du_preview = np.zeros(2)
         self._crab_rad = math.nan          # the crab angle of the last step [rad]
         self._crab_rate_rad_s = 0.0        # its rate, smoothed [rad/s]
+        self._arrived_m = config.finish.tolerance_m   # this close to a standing schedule: there
         self._steer_tan_max = (math.tan(min(model.limits.steer_max_rad, 1.5)))
         self._steer_rate_max_rad_s = model.limits.steer_rate_max_rad_s
 
@@ -275,12 +276,12 @@ class RobustAdpController(AdpController):
             if vx_floor > vx_ff:
                 vx_ff = vx_floor
         rate_ff = ref.q_dot.item(3) - self.observer.slip_steer_rate_rad_s
-        if v_d > 0.0 or (along_m < 0.0 and d_left != 0.0):
+        if v_d > 0.0 or -along_m > self._arrived_m:
             # behind the schedule the robot catches up faster (about v_d − e_s/s, as the warm
             # start's along-track gain): the crab for that speed, the slip velocity turns a
-            # faster velocity over ground less. Where the schedule stands (the path's end)
-            # the robot still closes its lag: the crab for that speed too (none: the slip
-            # drifts it across the path at the slip's speed)
+            # faster velocity over ground less. Where the schedule stands (the path's end, a
+            # hold) and the robot has not arrived it still closes its lag: the crab for that
+            # speed too (none: the slip drifts it across the path at the slip's speed)
             vx = vx_ff
             lag = -along_m - (_CATCH_UP_DEADBAND_M if v_d > 0.0 else 0.0)
             if lag > 0.0:
