@@ -279,9 +279,8 @@ class RobustAdpController(AdpController):
         if v_d > 0.0 or -along_m > self._arrived_m:
             # behind the schedule the robot catches up faster (about v_d − e_s/s, as the warm
             # start's along-track gain): the crab for that speed, the slip velocity turns a
-            # faster velocity over ground less. Where the schedule stands (the path's end, a
-            # hold) and the robot has not arrived it still closes its lag: the crab for that
-            # speed too (none: the slip drifts it across the path at the slip's speed)
+            # faster velocity over ground less; so too where the schedule stands (path end,
+            # hold) and the robot has not arrived (no crab: the slip drifts it across the path)
             vx = vx_ff
             lag = -along_m - (_CATCH_UP_DEADBAND_M if v_d > 0.0 else 0.0)
             if lag > 0.0:
