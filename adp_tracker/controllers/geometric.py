@@ -57,9 +57,8 @@ class GeometricController(ObservedController):
         With the observer v_d is the crab feed-forward's speed (never below its turn floor).
         """
         lim = self._limits
-        crab = self._feed_forward(ref.speed_m_s, proj.curvature_1_m)
-        v_des = max(crab.speed_m_s - self._speed_gain_1_s * (proj.s_m - ref.s_m),
-                    crab.speed_floor_m_s)
+        crab, v_des = self._schedule_speed(ref.speed_m_s, proj.curvature_1_m,
+                                           proj.s_m - ref.s_m, self._speed_gain_1_s)
         v_des = min(max(v_des, lim.speed_min_m_s), lim.speed_max_m_s)
         self._v_cmd = v_des
         d_des = self._desired_steer(q, proj, ref, crab)

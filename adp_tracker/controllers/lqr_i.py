@@ -141,9 +141,9 @@ class LqrIController(ObservedController):
     def _command(self, t_s: float, q: FloatArray, dt_s: float, ref: ReferenceSample,
                  proj: Projection, errors: FloatArray) -> tuple[float, float, bool]:
         settings, lim = self._settings, self._limits
-        crab = self._feed_forward(ref.speed_m_s, proj.curvature_1_m, float(ref.q_dot[3]))
-        v_des = max(crab.speed_m_s - settings.speed_gain_1_s * (proj.s_m - ref.s_m),
-                    crab.speed_floor_m_s)
+        crab, v_des = self._schedule_speed(ref.speed_m_s, proj.curvature_1_m,
+                                           proj.s_m - ref.s_m, settings.speed_gain_1_s,
+                                           float(ref.q_dot[3]))
         v_des = min(max(v_des, lim.speed_min_m_s), lim.speed_max_m_s)
         e_c = proj.cross_track_m
         if (dt_s > 0.0 and not self._last_saturated

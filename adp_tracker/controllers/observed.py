@@ -15,13 +15,17 @@ the turn stays within the steering margin (the robust formulation's feed-forward
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
+from typing import TYPE_CHECKING
 
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.base import ControllerBase
 from adp_tracker.controllers.config import ControllerConfig
 from adp_tracker.controllers.slip_observer import SlipObserver
+
+if TYPE_CHECKING:
+    from adp_tracker.path import ReferencePath
 
 __all__ = ['CrabFeedForward', 'ObservedController', 'crab_feed_forward']
 
@@ -92,6 +96,8 @@ class ObservedController(ControllerBase):
         turn_steer_rad = min(config.robust.turn_steer_margin * model.limits.steer_max_rad,
                              _TURN_STEER_MAX_RAD)
         self._turn_tan_max_1_m = math.tan(turn_steer_rad) / model.wheelbase_m
+        self._arrived_m = config.finish.tolerance_m
+        self._moving_ff: CrabFeedForward | None = None
 
     @property
     def slip_forward_m_s(self) -> float:
@@ -126,6 +132,25 @@ class ObservedController(ControllerBase):
         return crab_feed_forward(speed_m_s, curvature_1_m, steer_rate_rad_s, self._wheelbase_m,
                                  self._turn_tan_max_1_m, self.observer)
 
+    def _schedule_speed(self, ref_speed_m_s: float, curvature_1_m: float, along_m: float,
+                        speed_gain_1_s: float, steer_rate_rad_s: float = 0.0
+                        ) -> tuple[CrabFeedForward, float]:
+        """The feed-forward and the speed v = v_ff − k_v·e_along (at least the turn's floor).
+
+        ``along_m``: the along-track error (negative: behind the schedule) [m]. Where the
+        schedule stands (v_d = 0: the path's end, a hold) and the robot, with the observer,
+        has not arrived (``finish.tolerance_m``), it keeps the feed-forward of the schedule's
+        last moving step: the crab that holds the line at the speed it drives.
+        """
+        crab = self._feed_forward(ref_speed_m_s, curvature_1_m, steer_rate_rad_s)
+        moving = self._moving_ff
+        if ref_speed_m_s > 0.0:
+            self._moving_ff = crab
+        elif moving is not None and -along_m > self._arrived_m:
+            held = replace(moving, steer_rate_rad_s=crab.steer_rate_rad_s)
+            return held, max(held.speed_m_s, held.speed_floor_m_s)
+        return crab, max(crab.speed_m_s - speed_gain_1_s * along_m, crab.speed_floor_m_s)
+
     def _observe(self, q: FloatArray, dt_s: float) -> None:
         # the observer is a filter of the odometry itself: it takes the measurement (on the
         # estimator's pose its own lag would add to the estimator's)
@@ -136,6 +161,12 @@ class ObservedController(ControllerBase):
     def _on_finished(self) -> None:
         self._applied(0.0, 0.0)
 
+    def set_path(self, path: ReferencePath) -> None:
+        """Track ``path`` from now on (the last moving feed-forward was another path's)."""
+        super().set_path(path)
+        self._moving_ff = None
+
     def _reset_state(self) -> None:
+        self._moving_ff = None
         if self.observer is not None:
             self.observer.reset()

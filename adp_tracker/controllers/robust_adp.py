@@ -46,7 +46,13 @@ from adp_tracker.controllers.turn_margin import (
     speed_floor_m_s,
     turn_tan_max_1_m,
 )
-from adp_tracker.controllers.warm_start import OperatingPoint, riccati_weights, warm_start_weights
+from adp_tracker.controllers.warm_start import (
+    ROBUST_Q_DIAG,
+    ROBUST_R_DIAG,
+    OperatingPoint,
+    riccati_warm_start,
+    warm_start_weights,
+)
 from adp_tracker.core.angles import wrap_angle
 from adp_tracker.core.scalar import clamp
 
@@ -56,26 +62,11 @@ if TYPE_CHECKING:
 __all__ = ['ROBUST_Q_DIAG', 'ROBUST_R_DIAG', 'RobustAdpController', 'linearized_error_model',
            'riccati_warm_start']
 
-#: robust formulation defaults: errors [along m, cross m, heading rad, steering rad],
-#: inputs [speed deviation m/s, steering-rate deviation rad/s]
-ROBUST_Q_DIAG = (1.0, 20.0, 1.0, 0.1)
-ROBUST_R_DIAG = (1.0, 0.5)
 _PSI_MAX_RAD = 1.3      # largest crab angle the feed-forward asks for (~75 deg)
 _DENOM_MIN = 0.1        # floor of 1 − κ·e_c (the along-track rate's denominator)
 _CATCH_UP_GAIN_1_S = 1.0   # how fast the robot closes an along-track lag, for the crab [1/s]
 _CATCH_UP_DEADBAND_M = 0.25   # ... once it is this far behind the schedule [m]
 _CRAB_RATE_S = 0.1      # smoothing of the crab angle's rate for the preview [s]
-
-
-def riccati_warm_start(config: ControllerConfig) -> FloatArray:
-    """Critic weights from the discounted LQR of the linearized path-frame error model.
-
-    Straight path at ``robust.design_speed_m_s``: ė_s = u₁, ė_c = v·e_ψ, ė_ψ = v/L·e_δ,
-    ė_δ = u₂. Discount γ enters as A − γ/2·I; P maps to W by W_ii = P_ii, W_ij = 2P_ij.
-    """
-    return riccati_weights(config.robust.design_speed_m_s, config.model.wheelbase_m,
-                           config.critic.q_diag or ROBUST_Q_DIAG,
-                           config.critic.r_diag or ROBUST_R_DIAG, config.critic.gamma)
 
 
 class RobustAdpController(AdpController):
@@ -142,6 +133,7 @@ class RobustAdpController(AdpController):
         self._crab_rad = math.nan          # the crab angle of the last step [rad]
         self._crab_rate_rad_s = 0.0        # its rate, smoothed [rad/s]
         self._arrived_m = config.finish.tolerance_m   # this close to a standing schedule: there
+        self._moving: tuple[float, float, float, float] | None = None   # v, δ, ψ, floor ff
         self._steer_tan_max = (math.tan(min(model.limits.steer_max_rad, 1.5)))
         self._steer_rate_max_rad_s = model.limits.steer_rate_max_rad_s
 
@@ -178,6 +170,7 @@ class RobustAdpController(AdpController):
         self._du_preview.fill(0.0)
         self._crab_rad = math.nan
         self._crab_rate_rad_s = 0.0
+        self._moving = None
         self.slip_limit = ''
 
     def set_path(self, path: ReferencePath) -> None:
@@ -187,6 +180,7 @@ class RobustAdpController(AdpController):
         path's typical speed (:class:`OperatingPoint`); what was learned stays on it.
         """
         super().set_path(path)
+        self._moving = None
         self.preview.set_path(self._path)
         self._rebase(self.design.for_path(path))
 
@@ -257,7 +251,8 @@ class RobustAdpController(AdpController):
         slip vx at least the floor of :func:`speed_floor_m_s` (the steering the turn may
         take derived from κ and δmax), faster than the schedule if need be; the steering
         tan δ = L·(κ·V/vx − c) with the yaw slip c. Behind the schedule the crab is set for
-        the faster catching-up speed.
+        the faster catching-up speed. Where the schedule stands (the path's end, a hold) and
+        the robot is not there yet (``finish.tolerance_m``) it is the last moving step's.
         Returns the speed [m/s], steering rate [rad/s], steering angle [rad], crab angle
         [rad] and the lowest speed that still makes the turn [m/s] (-inf: no floor).
         """
@@ -276,29 +271,30 @@ class RobustAdpController(AdpController):
             if vx_floor > vx_ff:
                 vx_ff = vx_floor
         rate_ff = ref.q_dot.item(3) - self.observer.slip_steer_rate_rad_s
-        if v_d > 0.0 or -along_m > self._arrived_m:
+        if v_d > 0.0:
             # behind the schedule the robot catches up faster (about v_d − e_s/s, as the warm
             # start's along-track gain): the crab for that speed, the slip velocity turns a
-            # faster velocity over ground less; so too where the schedule stands (path end,
-            # hold) and the robot has not arrived (no crab: the slip drifts it across the path)
+            # faster velocity over ground less
             vx = vx_ff
-            lag = -along_m - (_CATCH_UP_DEADBAND_M if v_d > 0.0 else 0.0)
+            lag = -along_m - _CATCH_UP_DEADBAND_M
             if lag > 0.0:
                 v_up = v_d + _CATCH_UP_GAIN_1_S * lag
                 top = self._speed_max_m_s + d_fwd
                 if top < v_up:
                     v_up = top
                 up_sq = v_up * v_up - d_left * d_left
-                floor_up_sq = 0.04 * v_up * v_up
-                vx_up = math.sqrt(floor_up_sq if floor_up_sq > up_sq else up_sq)
+                vx_up = math.sqrt(0.0 if 0.0 > up_sq else up_sq)
                 if vx_up > vx:
                     vx = vx_up
-            if vx > 0.0:
-                v_path = math.sqrt(vx * vx + d_left * d_left)
-                psi_ff = clamp(-math.atan2(d_left, vx), -_PSI_MAX_RAD, _PSI_MAX_RAD)
-                delta_ff = math.atan(self._wheelbase_m * (kappa * v_path / vx
-                                                          - self.observer.slip_curvature_1_m))
-                return vx_ff - d_fwd, rate_ff, delta_ff, psi_ff, vx_floor - d_fwd
+            v_path = math.sqrt(vx * vx + d_left * d_left)
+            psi_ff = clamp(-math.atan2(d_left, vx), -_PSI_MAX_RAD, _PSI_MAX_RAD)
+            delta_ff = math.atan(self._wheelbase_m * (kappa * v_path / vx
+                                                      - self.observer.slip_curvature_1_m))
+            self._moving = (vx_ff - d_fwd, delta_ff, psi_ff, vx_floor - d_fwd)
+            return vx_ff - d_fwd, rate_ff, delta_ff, psi_ff, vx_floor - d_fwd
+        if -along_m > self._arrived_m and self._moving is not None:   # stands, not reached:
+            v_ff, delta_ff, psi_ff, v_floor = self._moving            # as it drove (the crab)
+            return v_ff, rate_ff, delta_ff, psi_ff, v_floor
         return 0.0, rate_ff, ref.q.item(3), 0.0, vx_floor - d_fwd
 
     def _path_frame_errors(self, x: float, y: float, theta: float, delta: float,

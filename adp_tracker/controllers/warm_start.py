@@ -28,8 +28,14 @@ if TYPE_CHECKING:
     from adp_tracker.controllers.config import ControllerConfig
     from adp_tracker.path.reference import ReferencePath
 
-__all__ = ['DESIGN_SPEED_QUANTUM_M_S', 'OperatingPoint', 'path_design_speed_m_s',
-           'riccati_weights', 'speed_designed', 'warm_start_weights']
+__all__ = ['DESIGN_SPEED_QUANTUM_M_S', 'ROBUST_Q_DIAG', 'ROBUST_R_DIAG', 'OperatingPoint',
+           'path_design_speed_m_s', 'riccati_warm_start', 'riccati_weights', 'speed_designed',
+           'warm_start_weights']
+
+#: robust formulation defaults: errors [along m, cross m, heading rad, steering rad],
+#: inputs [speed deviation m/s, steering-rate deviation rad/s]
+ROBUST_Q_DIAG = (1.0, 20.0, 1.0, 0.1)
+ROBUST_R_DIAG = (1.0, 0.5)
 
 #: design speeds are rounded to this [m/s] (a path's speed noise re-solves nothing)
 DESIGN_SPEED_QUANTUM_M_S = 0.01
@@ -175,3 +181,14 @@ class OperatingPoint:
             return None
         step = self._crab_rate_rad_s * dt_s
         return self._move_to(self.speed_m_s, self.crab_rad + clamp(change, -step, step))
+
+
+def riccati_warm_start(config: ControllerConfig) -> FloatArray:
+    """Critic weights from the discounted LQR of the linearized path-frame error model.
+
+    Straight path at ``robust.design_speed_m_s``: ė_s = u₁, ė_c = v·e_ψ, ė_ψ = v/L·e_δ,
+    ė_δ = u₂. Discount γ enters as A − γ/2·I; P maps to W by W_ii = P_ii, W_ij = 2P_ij.
+    """
+    return riccati_weights(config.robust.design_speed_m_s, config.model.wheelbase_m,
+                           config.critic.q_diag or ROBUST_Q_DIAG,
+                           config.critic.r_diag or ROBUST_R_DIAG, config.critic.gamma)
