@@ -138,9 +138,9 @@ class ObservedController(ControllerBase):
         """The feed-forward and the speed v = v_ff − k_v·e_along (at least the turn's floor).
 
         ``along_m``: the along-track error (negative: behind the schedule) [m]. Where the
-        schedule stands (v_d = 0: the path's end, a hold) and the robot, with the observer,
-        has not arrived (``finish.tolerance_m``), it keeps the feed-forward of the schedule's
-        last moving step: the crab that holds the line at the speed it drives.
+        schedule stands (v_d = 0: the path's end, a hold) and the robot has not arrived
+        (farther behind than ``finish.tolerance_m``) the feed-forward is the schedule's last
+        moving step's, speed and crab: the robot closes its lag as it drove.
         """
         crab = self._feed_forward(ref_speed_m_s, curvature_1_m, steer_rate_rad_s)
         moving = self._moving_ff
