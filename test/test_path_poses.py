@@ -244,3 +244,30 @@ def test_example_waypoints_file_builds():
     assert check_feasible(path, 0.6) == []
 
 
+
+
+def _surveyed_sine(seed: int) -> dict[str, np.ndarray]:
+    """200 points of y = 0.5·sin x at random x in [0, 8] m, rounded to 0.1 mm (a survey)."""
+    x = np.sort(np.random.default_rng(seed).uniform(0.0, 8.0, 200))
+    return {'x_m': np.round(x, 4), 'y_m': np.round(0.5 * np.sin(x), 4)}
+
+
+@pytest.mark.parametrize('seed', [3, 8, 13])
+def test_near_repeated_points_are_merged_before_the_spline(seed):
+    # points down to 0.08 mm apart, rounded to 0.1 mm: the spline through them had curvature
+    # spikes of 53-225 1/m on a path whose true curvature is at most 0.5 1/m
+    arrays = _surveyed_sine(seed)
+    path = path_from_arrays(arrays)
+    s = np.linspace(0.0, path.length_m, 4000)
+    kappa = np.array([path.point_s(float(v))[3] for v in s])
+    assert np.abs(kappa).max() < 1.0
+    assert any('merged' in w and 'closer than 0.01 m' in w for w in path.warnings)
+    # the ends stay where the survey put them
+    assert path.point_s(0.0)[0] == pytest.approx(arrays['x_m'][0])
+    assert path.point_s(path.length_m)[0] == pytest.approx(arrays['x_m'][-1])
+    assert path_from_arrays(arrays, min_spacing_m=0.0).warnings == ()
+
+
+def test_evenly_spaced_points_are_kept_as_they_are():
+    arrays = {'x_m': np.linspace(0.0, 2.0, 201), 'y_m': np.zeros(201)}   # 1 cm apart
+    assert path_from_arrays(arrays).warnings == ()

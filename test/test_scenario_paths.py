@@ -88,3 +88,20 @@ def test_a_path_of_ones_own_gives_the_same_metrics_in_batch_and_demo(kind, ros_c
     batch = evaluate(scenario).metrics
     assert_same_metrics(metrics, batch)
     assert np.isfinite(batch['windows']['during_slip']['errors']['cross_track']['rmse'])
+
+
+def test_a_surveyed_waypoints_file_with_near_repeats_is_tracked(tmp_path):
+    # 200 points of a sine at random x, some 0.08 mm apart, rounded to 0.1 mm: the spline
+    # through all of them had curvature spikes of 225 1/m and robust_adp was lost (mpc 4.6 cm)
+    x = np.sort(np.random.default_rng(3).uniform(0.0, 8.0, 200))
+    csv = tmp_path / 'survey.csv'
+    csv.write_text('x_m,y_m\n' + ''.join(f'{a:.4f},{0.5 * math.sin(a):.4f}\n' for a in x))
+    scenario = load_scenario([CONFIG / 'vineyard.yaml'], {
+        'path.waypoints_file': str(csv), 'path.speed_m_s': 0.3, 'duration_s': 40.0,
+        'sim.initial_x_m': float(x[0]) - 0.3, 'sim.initial_y_m': 0.2,
+        'sim.initial_heading_rad': 0.3, 'sim.slip_start_s': 5.0, 'sim.slip_stop_s': 40.0,
+        'analysis.windows.tracking': [0.0, 40.0]})
+    result = evaluate(scenario, stop_when_lost=True)
+    assert not result.lost
+    assert result.row()['cross_track_rmse_m'] < 0.04
+    assert any('merged' in w for w in scenario.reference().warnings)   # the reference's build

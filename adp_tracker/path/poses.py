@@ -20,10 +20,14 @@ from adp_tracker.path.geometry import SampledGeometry
 from adp_tracker.path.profiles import SpeedProfile, StampProfile, TimeProfile
 from adp_tracker.path.reference import ReferencePath
 
-__all__ = ['DUPLICATE_TOL_M', 'path_from_arrays', 'path_is_stamped']
+__all__ = ['DUPLICATE_TOL_M', 'MIN_SPACING_M', 'path_from_arrays', 'path_is_stamped']
 
 #: consecutive positions closer than this [m] are repeated points (dropped with a warning)
 DUPLICATE_TOL_M = 1e-6
+#: on an unstamped path, positions closer than this [m] to the last one kept are merged into
+#: it: a spline through them turns their rounding or noise into curvature (0.1 mm of
+#: rounding on points 0.1 mm apart made 225 1/m)
+MIN_SPACING_M = 0.01
 
 FloatArray = NDArray[np.float64]
 
@@ -131,6 +135,35 @@ def _drop_repeats(poses: _Poses, stamped: bool, warnings: list[str]) -> _Nodes:
     return _Nodes(x[keep], y[keep], yaw, np.cumsum(keep) - 1)
 
 
+def _merge_close(nodes: _Nodes, min_spacing_m: float, warnings: list[str]) -> _Nodes:
+    """Positions closer than ``min_spacing_m`` to the last one kept merged into it.
+
+    The path's two ends stay where they are: a last position too close to the one before
+    replaces it.
+    """
+    x, y = nodes.x, nodes.y
+    min_spacing_m -= 1e-9          # (points exactly min_spacing_m apart are kept)
+    if np.all(np.hypot(np.diff(x), np.diff(y)) >= min_spacing_m):
+        return nodes
+    keep = np.zeros(len(x), dtype=bool)
+    keep[0] = True
+    last = 0
+    for i in range(1, len(x)):
+        if math.hypot(x[i] - x[last], y[i] - y[last]) >= min_spacing_m:
+            keep[i] = True
+            last = i
+    if not keep[-1]:
+        if last > 0:
+            keep[last] = False
+        keep[-1] = True
+    if np.sum(keep) < 2:
+        raise PathError(f'a path needs at least two positions {min_spacing_m:.3g} m apart')
+    warnings.append(f'merged {int(np.sum(~keep))} pose(s) closer than {min_spacing_m:.3g} m to '
+                    f'the one before (first at index {int(np.flatnonzero(~keep)[0])})')
+    yaw = None if nodes.yaw is None else nodes.yaw[keep]
+    return _Nodes(x[keep], y[keep], yaw, np.cumsum(keep)[nodes.node_of] - 1)
+
+
 def _headings_from_poses(x: FloatArray, y: FloatArray, yaw: FloatArray, strict: bool,
                          warnings: list[str]) -> FloatArray | None:
     """Unwrapped pose headings, or None (auto mode) when they disagree with the travel."""
@@ -207,7 +240,8 @@ def _stamp_profile(t: FloatArray, s_node: FloatArray) -> StampProfile:
 def path_from_arrays(arrays: Mapping[str, ArrayLike | None], wheelbase_m: float = 0.8,
                      speed_m_s: float = 0.5, stamped: bool | None = None, *,
                      t_start_s: float = 0.0, headings: str = 'auto',
-                     max_spacing_m: float = 0.25, resample_m: float = 0.05) -> ReferencePath:
+                     max_spacing_m: float = 0.25, resample_m: float = 0.05,
+                     min_spacing_m: float = MIN_SPACING_M) -> ReferencePath:
     """A reference from pose arrays ``t_s``, ``x_m``, ``y_m``, ``yaw_rad`` (t_s, yaw optional).
 
     ``stamped`` None = stamped when ``t_s`` is present and any stamp is non-zero. Stamped paths
@@ -217,12 +251,15 @@ def path_from_arrays(arrays: Mapping[str, ArrayLike | None], wheelbase_m: float 
     the direction of travel, else tangents, with a warning). Poses further apart than
     ``max_spacing_m`` are first resampled every ``resample_m`` along a cubic (Hermite, when
     headings are known) spline. Consecutive repeated positions are dropped (listed in
-    ``warnings``; a stamped repeat keeps its time: the reference waits there).
+    ``warnings``; a stamped repeat keeps its time: the reference waits there); on an
+    unstamped path so are positions closer than ``min_spacing_m`` to the last one kept.
     """
     poses = _read_poses(arrays)
     stamped = _is_stamped(poses, stamped, headings, speed_m_s)
     warnings: list[str] = []
     nodes = _drop_repeats(poses, stamped, warnings)
+    if not stamped and min_spacing_m > 0.0:
+        nodes = _merge_close(nodes, min_spacing_m, warnings)
     xk, yk = nodes.x, nodes.y
     th = None
     if nodes.yaw is not None and headings != 'tangents':
