@@ -271,3 +271,19 @@ def test_near_repeated_points_are_merged_before_the_spline(seed):
 def test_evenly_spaced_points_are_kept_as_they_are():
     arrays = {'x_m': np.linspace(0.0, 2.0, 201), 'y_m': np.zeros(201)}   # 1 cm apart
     assert path_from_arrays(arrays).warnings == ()
+
+
+@pytest.mark.parametrize('length_m', [0.1207, 0.346, 0.4796, 1.0, 2.5])
+@pytest.mark.parametrize('direction_rad', [0.0, 0.7, math.pi, -2.0])
+def test_two_points_are_the_straight_line_between_them(length_m, direction_rad):
+    # the two-point spline was clamped (zero slope at both ends): its end tangents were a
+    # round-off's sign, heading ±π, and e.g. 0 → 0.346 m along x was refused as a cusp
+    end = (round(length_m * math.cos(direction_rad), 4),
+           round(length_m * math.sin(direction_rad), 4))
+    path = path_from_arrays({'x_m': [0.0, end[0]], 'y_m': [0.0, end[1]]})
+    assert path.length_m == pytest.approx(math.hypot(*end), abs=1e-9)
+    for s in np.linspace(0.0, path.length_m, 7):
+        x, y, theta, kappa = path.point_s(float(s))
+        assert wrap_angle(theta - math.atan2(end[1], end[0])) == pytest.approx(0.0, abs=1e-9)
+        assert kappa == pytest.approx(0.0, abs=1e-9)
+        assert -math.sin(theta) * x + math.cos(theta) * y == pytest.approx(0.0, abs=1e-9)

@@ -207,8 +207,9 @@ def _spline_resample(u: FloatArray, x: FloatArray, y: FloatArray, th: FloatArray
         spl = CubicSpline(u, pts, bc_type='not-a-knot')
     elif len(u) == 3:
         spl = CubicSpline(u, pts, bc_type='natural')
-    else:
-        spl = CubicSpline(u, pts, bc_type='clamped')
+    else:   # two points: the straight line between them (a clamped spline stops at each end)
+        chord = (pts[1] - pts[0]) / (u[1] - u[0])
+        spl = CubicHermiteSpline(u, pts, np.vstack((chord, chord)))
     if resample_m is None:
         u_new = u
     else:
