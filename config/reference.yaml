@@ -21,6 +21,7 @@ reference:
     waypoints_file: ''
     bag: ''                     # a rosbag2 bag whose last nav_msgs/Path is the reference
     bag_topic: ''               # its Path topic (empty: the only one there is)
+    waypoints_noise_m: 0.0      # their position noise: > 0 smooths within it (docs/reference.md)
     publish_reference_pose: false
     reference_pose_rate_hz: 10.0
     frame_prefix: ''            # a fleet's robot1/: the path in robot1/odom (docs/fleets.md)

@@ -133,6 +133,26 @@ def test_waypoints_file(executor, ros_context, tmp_path):
     assert example.path.length_m > 5.0
 
 
+def test_a_recorded_drive_with_its_noise_declared(executor, ros_context, tmp_path):
+    # 2 cm of noise every 5 cm: refused as a cusp when interpolated, smoothed with the noise
+    rng = np.random.default_rng(0)
+    x = np.arange(0.0, 12.0, 0.05)
+    xn, yn = x + rng.normal(0.0, 0.02, x.size), 0.5 * np.sin(x) + rng.normal(0.0, 0.02, x.size)
+    csv = tmp_path / 'drive.csv'
+    csv.write_text('x_m,y_m\n' + ''.join(f'{a:.4f},{b:.4f}\n'
+                                         for a, b in zip(xn, yn, strict=True)))
+    with pytest.raises(ValueError, match='cusps'):
+        ReferenceNode(context=ros_context,
+                      parameter_overrides=[Parameter('waypoints_file', value=str(csv))])
+    node = make_node(executor, ros_context, waypoints_file=str(csv), waypoints_noise_m=0.02)
+    kappa = [abs(node.path.point_s(float(s))[3]) for s in np.linspace(0.0, node.path.length_m,
+                                                                        500)]
+    assert max(kappa) < 1.2
+    result = node.set_parameters([Parameter('waypoints_noise_m', value=-0.1)])
+    assert not result[0].successful
+    assert node.get_parameter('waypoints_noise_m').value == 0.02
+
+
 def test_bad_startup_parameters_raise(ros_context):
     with pytest.raises(ValueError, match='turn_diameter_m'):
         ReferenceNode(context=ros_context,

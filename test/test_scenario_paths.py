@@ -105,3 +105,31 @@ def test_a_surveyed_waypoints_file_with_near_repeats_is_tracked(tmp_path):
     assert not result.lost
     assert result.row()['cross_track_rmse_m'] < 0.04
     assert any('merged' in w for w in scenario.reference().warnings)   # the reference's build
+
+
+def test_a_recorded_drive_is_tracked_once_its_noise_is_declared(tmp_path):
+    # a sine logged every 5 cm with 2 cm of noise: interpolated it is refused (a cusp); with
+    # path.waypoints_noise_m the spline smooths within that noise and robust_adp tracks it
+    rng = np.random.default_rng(0)
+    x = np.arange(0.0, 12.0, 0.05)
+    xn, yn = x + rng.normal(0.0, 0.02, x.size), 0.5 * np.sin(x) + rng.normal(0.0, 0.02, x.size)
+    csv = tmp_path / 'drive.csv'
+    csv.write_text('x_m,y_m\n' + ''.join(f'{a:.4f},{b:.4f}\n'
+                                         for a, b in zip(xn, yn, strict=True)))
+    base = {'path.waypoints_file': str(csv), 'path.speed_m_s': 0.5, 'duration_s': 32.0,
+            'sim.initial_x_m': 0.0, 'sim.initial_y_m': 0.0, 'sim.initial_heading_rad': 0.46,
+            'sim.slip_start_s': 5.0, 'sim.slip_stop_s': 32.0,
+            'analysis.windows.tracking': [5.0, 32.0]}
+    with pytest.raises((ScenarioError, PathError), match='cusps'):
+        evaluate(load_scenario([CONFIG / 'vineyard.yaml'], base))
+    scenario = load_scenario([CONFIG / 'vineyard.yaml'], {**base, 'path.waypoints_noise_m': 0.02})
+    result = evaluate(scenario, stop_when_lost=True)
+    assert not result.lost
+    # as well as on the noise-free sine (2.90 cm against 3.04; mpc 2.37 against 2.65)
+    exact = tmp_path / 'exact.csv'
+    exact.write_text('x_m,y_m\n' + ''.join(f'{a:.4f},{0.5 * math.sin(a):.4f}\n' for a in x))
+    reference = evaluate(load_scenario([CONFIG / 'vineyard.yaml'],
+                                       {**base, 'path.waypoints_file': str(exact)}))
+    assert result.row()['cross_track_rmse_m'] < reference.row()['cross_track_rmse_m'] + 0.005
+    with pytest.raises(ScenarioError, match='waypoints_noise_m'):
+        load_scenario([CONFIG / 'vineyard.yaml'], {**base, 'path.waypoints_noise_m': -0.1})

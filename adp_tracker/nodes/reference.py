@@ -81,6 +81,9 @@ PARAMS: tuple[Param, ...] = (
     Param('bag', '', 'rosbag2 bag whose (last) nav_msgs/Path is the reference; wins over '
           'waypoints_file; empty = none'),
     Param('bag_topic', '', 'the Path topic in the bag (empty: the only Path topic there is)'),
+    Param('waypoints_noise_m', 0.0, "the unstamped waypoints' (or bag path's) position noise "
+          'sigma: > 0 fits a smoothing spline within it (a recorded drive); 0 = interpolate',
+          0.0, 1.0, unit='m'),
     Param('publish_reference_pose', False, 'also publish the current reference pose'),
     Param('reference_pose_rate_hz', 10.0, 'rate of the reference pose', 0.1, 1000.0, unit='Hz'),
     Param('frame_prefix', '', "prepended to the path's frame odom (a fleet's robot1/: "

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 import math
+import warnings
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -28,6 +29,7 @@ DUPLICATE_TOL_M = 1e-6
 #: it: a spline through them turns their rounding or noise into curvature (0.1 mm of
 #: rounding on points 0.1 mm apart made 225 1/m)
 MIN_SPACING_M = 0.01
+_ORDER_SIGMAS = 3.0    # with a position noise σ, points closer than this many σ: no order
 
 FloatArray = NDArray[np.float64]
 
@@ -228,6 +230,41 @@ def _spline_resample(u: FloatArray, x: FloatArray, y: FloatArray, th: FloatArray
     return p[:, 0], p[:, 1], heading, u_new
 
 
+def _smoothing_resample(u: FloatArray, x: FloatArray, y: FloatArray, noise_m: float,
+                        resample_m: float
+                        ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """A smoothing cubic spline of each coordinate over the chord u, every ``resample_m``.
+
+    FITPACK's smoothing condition Σ((p − g)/σ)² ≤ n with σ = ``noise_m``: the smoothest
+    curve that stays within the positions' noise. Returns x, y, the unwrapped tangent
+    headings and the new chord parameters (as :func:`_spline_resample`).
+    """
+    from scipy.interpolate import UnivariateSpline
+
+    if not (math.isfinite(resample_m) and resample_m > 0.0):
+        raise PathError(f'resample_m: must be > 0, got {resample_m}')
+    weight = np.full(len(u), 1.0 / noise_m)
+    # Σ((p − g)/σ)² of the noise alone is n ± √(2n): allowing n + 2√(2n), the true curve
+    # qualifies (97.7 %) and the fit need not follow the noise
+    budget = len(u) + 2.0 * math.sqrt(2.0 * len(u))
+    with warnings.catch_warnings():   # FITPACK: s not met exactly on a few points, still fit
+        warnings.simplefilter('ignore', UserWarning)
+        for _ in range(2):   # the chord of noisy points is a noisy parameter: refit on the
+            spl_x = UnivariateSpline(u, x, w=weight, k=3, s=budget)   # fit's arc
+            spl_y = UnivariateSpline(u, y, w=weight, k=3, s=budget)
+            fine = np.linspace(u[0], u[-1], 20 * len(u))
+            speed = np.hypot(spl_x(fine, 1), spl_y(fine, 1))
+            arc = np.concatenate(([0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1])
+                                                   * np.diff(fine))))
+            u_arc = np.interp(u, fine, arc)
+            if not np.all(np.diff(u_arc) > 0.0):
+                break
+            u = u_arc
+    u_new = np.linspace(u[0], u[-1], max(2, math.ceil((u[-1] - u[0]) / resample_m) + 1))
+    heading = np.unwrap(np.arctan2(spl_y(u_new, 1), spl_x(u_new, 1)))
+    return spl_x(u_new), spl_y(u_new), heading, u_new
+
+
 def _stamp_profile(t: FloatArray, s_node: FloatArray) -> StampProfile:
     """Time knots: every original pose (repeats included, as waits) at its node's s."""
     t_kn, s_kn = [float(t[0])], [float(s_node[0])]
@@ -242,7 +279,8 @@ def path_from_arrays(arrays: Mapping[str, ArrayLike | None], wheelbase_m: float 
                      speed_m_s: float = 0.5, stamped: bool | None = None, *,
                      t_start_s: float = 0.0, headings: str = 'auto',
                      max_spacing_m: float = 0.25, resample_m: float = 0.05,
-                     min_spacing_m: float = MIN_SPACING_M) -> ReferencePath:
+                     min_spacing_m: float = MIN_SPACING_M,
+                     noise_m: float = 0.0) -> ReferencePath:
     """A reference from pose arrays ``t_s``, ``x_m``, ``y_m``, ``yaw_rad`` (t_s, yaw optional).
 
     ``stamped`` None = stamped when ``t_s`` is present and any stamp is non-zero. Stamped paths
@@ -254,20 +292,28 @@ def path_from_arrays(arrays: Mapping[str, ArrayLike | None], wheelbase_m: float 
     headings are known) spline. Consecutive repeated positions are dropped (listed in
     ``warnings``; a stamped repeat keeps its time: the reference waits there); on an
     unstamped path so are positions closer than ``min_spacing_m`` to the last one kept.
+    ``noise_m`` > 0 (the positions' noise σ [m], an unstamped path of ≥ 4 positions): a
+    smoothing spline within that noise instead, its tangents the headings (yaws unused).
     """
+    if not (math.isfinite(noise_m) and noise_m >= 0.0):
+        raise PathError(f'noise_m: must be finite and >= 0, got {noise_m!r}')
     poses = _read_poses(arrays)
     stamped = _is_stamped(poses, stamped, headings, speed_m_s)
     warnings: list[str] = []
     nodes = _drop_repeats(poses, stamped, warnings)
-    if not stamped and min_spacing_m > 0.0:
-        nodes = _merge_close(nodes, min_spacing_m, warnings)
+    if not stamped and max(min_spacing_m, noise_m) > 0.0:
+        # positions closer than their noise allows to order are merged too
+        nodes = _merge_close(nodes, max(min_spacing_m, _ORDER_SIGMAS * noise_m), warnings)
     xk, yk = nodes.x, nodes.y
+    smooth = noise_m > 0.0 and not stamped and len(xk) >= 4
     th = None
-    if nodes.yaw is not None and headings != 'tangents':
+    if nodes.yaw is not None and headings != 'tangents' and not smooth:
         th = _headings_from_poses(xk, yk, nodes.yaw, headings == 'poses', warnings)
     chord = np.hypot(np.diff(xk), np.diff(yk))
     u = np.concatenate(([0.0], np.cumsum(chord)))
-    if chord.max() > max_spacing_m or th is None:
+    if smooth:
+        xk, yk, th, u_new = _smoothing_resample(u, xk, yk, noise_m, resample_m)
+    elif chord.max() > max_spacing_m or th is None:
         xk, yk, th, u_new = _spline_resample(u, xk, yk, th, resample_m
                                              if chord.max() > max_spacing_m else None)
     else:

@@ -88,9 +88,10 @@ def reference_from_settings(settings: Mapping[str, object], wheelbase_m: float) 
     t_start = float(settings.get('t_start_s', _DEFAULT.t_start_s))  # type: ignore[arg-type]
     arrays = source_arrays(settings)
     if arrays is not None:
+        noise = float(settings.get('waypoints_noise_m', 0.0))  # type: ignore[arg-type]
         return path_from_arrays(arrays, wheelbase_m=wheelbase_m,
                                 speed_m_s=float(settings['speed_m_s']),  # type: ignore[arg-type]
-                                stamped='t_s' in arrays, t_start_s=t_start)
+                                stamped='t_s' in arrays, t_start_s=t_start, noise_m=noise)
     kwargs: dict[str, object] = {}
     for name in VINEYARD_FIELDS:
         value = settings.get(name, getattr(_DEFAULT, name))

@@ -11,7 +11,8 @@ are the `vineyard.yaml` values)::
       unbounded_commands: false    # true: no command limits (the paper's method; never a robot)
       tracking_mode: auto          # time | path (following) | auto (time for a stamped path)
       path:        {<VineyardConfig fields>, spacing_m: 0.05,
-                    waypoints_file: FILE | bag: BAG [bag_topic: TOPIC]}  # or a path of one's own
+                    waypoints_file: FILE | bag: BAG [bag_topic: TOPIC],  # or a path of one's own
+                    waypoints_noise_m: 0.0}                # > 0: smoothed within that noise
       vehicle:     {wheelbase_m, steer_max_rad, steer_rate_max_rad_s, speed_min_m_s,
                     speed_max_m_s, accel_max_m_s2}   # the robot: simulator AND controller model
       sim:         {<sim node parameters: slip_*, noise_*, initial_*, ...>}
@@ -72,7 +73,7 @@ TOP_DEFAULTS: dict[str, Any] = {'name': 'vineyard', 'duration_s': 170.0,
 #: own instead of the generator — a waypoints file (CSV/YAML, optional stamps) or the last
 #: nav_msgs/Path of a rosbag2 bag (paths relative to the scenario file that names them)
 PATH_EXTRA_DEFAULTS: dict[str, Any] = {'spacing_m': 0.05, 'waypoints_file': '', 'bag': '',
-                                       'bag_topic': ''}
+                                       'bag_topic': '', 'waypoints_noise_m': 0.0}
 #: vehicle key -> (the sim parameter it sets, the controller model setting it defaults)
 VEHICLE_KEYS: dict[str, tuple[str, str]] = {
     'wheelbase_m': ('wheelbase_m', 'model.wheelbase_m'),
@@ -92,6 +93,8 @@ _SPECS: dict[str, FieldSpec] = {
                                  min_exclusive=True),
     'path.spacing_m': FieldSpec('pose spacing of the published path', 'm', 0.0, None,
                                 min_exclusive=True, finite=True),
+    'path.waypoints_noise_m': FieldSpec("the waypoints' position noise (> 0: smoothed within "
+                                        'it)', 'm', 0.0, 1.0),
     'tracking_mode': FieldSpec('the reference on the clock or waiting for the robot',
                                choices=('auto', 'time', 'path')),
 }
