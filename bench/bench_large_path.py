@@ -166,7 +166,7 @@ def one_run(n_poses: int, before_s: float, after_s: float, pythonpath: str,
         text = log.read()
     published = float(re.search(r'published ([0-9.]+)', out).group(1))
     applied = [float(m.group(1)) for m in re.finditer(
-        r'\[INFO\] \[([0-9.]+)\] \[controller\]: reference: ([0-9.]+) m', text)
+        r'\[INFO\] \[([0-9.]+)\] \[controller\]: (?:reference|replan): ([0-9.]+) m', text)
         if float(m.group(2)) > 1000.0]
     period = 1.0 / RATE_HZ
     gaps = [(b - a, b) for a, b in zip(arrivals, arrivals[1:], strict=False)]

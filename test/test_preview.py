@@ -246,3 +246,23 @@ def test_preview_term_equals_the_sum_over_the_cells() -> None:
         w -= np.diff((rate / omega) * np.exp(-omega * offsets))
         np.testing.assert_allclose(preview.term(float(s), v, kappa, rate, omega), w @ kernel,
                                    rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize('sampled', [True, False])
+def test_curvature_piece_arrays_are_the_pieces(sampled: bool) -> None:
+    # the preview's heading table reads the arrays (a 100 000-pose path: 87 → 11 ms in
+    # set_path, on the control thread); they must be the pieces, value for value
+    if sampled:
+        s = np.arange(2000) * 0.05
+        x, y = 0.5 * np.sin(s / 20.0), s
+        path = path_from_arrays({'x_m': x, 'y_m': y,
+                                 'yaw_rad': np.arctan2(np.gradient(y), np.gradient(x))})
+    else:
+        path = vineyard_path(VineyardConfig())
+    s_start, s_end, kappa = path.curvature_piece_arrays()
+    pieces = np.asarray(path.curvature_pieces(), dtype=float)
+    assert np.array_equal(np.column_stack((s_start, s_end, kappa)), pieces)
+    s_tab, theta_tab = heading_table(path)
+    assert np.array_equal(s_tab, np.concatenate((pieces[:1, 0], pieces[:, 1])))
+    assert np.array_equal(theta_tab, np.concatenate(
+        ([0.0], np.cumsum((pieces[:, 1] - pieces[:, 0]) * pieces[:, 2]))))

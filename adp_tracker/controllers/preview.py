@@ -125,12 +125,11 @@ def heading_table(path: ReferencePath) -> tuple[FloatArray, FloatArray]:
 
     Θ is piecewise linear in s between the breaks, so ``np.interp`` of it is exact.
     """
-    pieces = path.curvature_pieces()
-    if not pieces:
+    s_start, s_end, kappa = path.curvature_piece_arrays()
+    if not len(s_start):
         return np.array([0.0, max(path.length_m, 1e-9)]), np.zeros(2)
-    arr = np.asarray(pieces, dtype=float)
-    s = np.concatenate((arr[:1, 0], arr[:, 1]))
-    theta = np.concatenate(([0.0], np.cumsum((arr[:, 1] - arr[:, 0]) * arr[:, 2])))
+    s = np.concatenate((s_start[:1], s_end))
+    theta = np.concatenate(([0.0], np.cumsum((s_end - s_start) * kappa)))
     return s, theta
 
 
@@ -144,8 +143,8 @@ def curvature_changes(s_tab: FloatArray, theta_tab: FloatArray
     ds = np.diff(s_tab)
     kappa = np.divide(np.diff(theta_tab), ds, out=np.zeros_like(ds), where=ds > 0.0)
     change = np.flatnonzero(np.abs(np.diff(kappa)) > 1e-12) + 1
-    changes = [float(s_tab[i]) for i in change] + [float(s_tab[-1])]
-    pieces = [float(kappa[0])] + [float(kappa[i]) for i in change] + [0.0]
+    changes = s_tab[change].tolist() + [float(s_tab[-1])]
+    pieces = [float(kappa[0])] + kappa[change].tolist() + [0.0]
     return changes, pieces
 
 

@@ -50,6 +50,11 @@ class Geometry(Protocol):
         """(s_start, s_end, curvature) of every constant-curvature piece."""
         ...
 
+    def piece_arrays(self) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                    NDArray[np.float64]]:
+        """:meth:`pieces` as three arrays (s_start, s_end, curvature), for long paths."""
+        ...
+
     def eval(self, s: float) -> GeometryPoint:
         """x, y, θ, κ, dκ/ds at arc length s (clamped to [0, length])."""
         ...
@@ -74,6 +79,12 @@ class SegmentGeometry:
     def pieces(self) -> list[CurvaturePiece]:
         """(s_start, s_end, curvature) of every constant-curvature piece."""
         return [(s0, s0 + ln, k) for s0, ln, _, _, _, k in self.segs]
+
+    def piece_arrays(self) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                    NDArray[np.float64]]:
+        """:meth:`pieces` as three arrays (s_start, s_end, curvature)."""
+        arr = np.asarray(self.pieces(), dtype=float).reshape(-1, 3)
+        return arr[:, 0], arr[:, 1], arr[:, 2]
 
     def _seg(self, s: float) -> int:
         i = bisect.bisect_right(self.s0, s) - 1
@@ -199,6 +210,11 @@ class SampledGeometry:
     def pieces(self) -> list[CurvaturePiece]:
         """(s_start, s_end, curvature) of every interval between two nodes."""
         return [(self.s[i], self.s[i + 1], self.k[i]) for i in range(self.n - 1)]
+
+    def piece_arrays(self) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                    NDArray[np.float64]]:
+        """:meth:`pieces` as three arrays (views of the node arrays: not to be written)."""
+        return self.s_arr[:-1], self.s_arr[1:], self.k_arr
 
     def _interval(self, s: float) -> int:
         i = bisect.bisect_right(self.s, s) - 1

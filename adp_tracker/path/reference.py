@@ -264,6 +264,11 @@ class ReferencePath:
         """(s_start, s_end, κ) of the constant-curvature pieces [m, m, 1/m]."""
         return self._geo.pieces()
 
+    def curvature_piece_arrays(self) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                              NDArray[np.float64]]:
+        """:meth:`curvature_pieces` as arrays (s_start, s_end, κ), cheap on long paths."""
+        return self._geo.piece_arrays()
+
 
 def tracking_errors(q: NDArray[np.float64], ref: ReferenceSample,
                     proj: Projection) -> NDArray[np.float64]:
