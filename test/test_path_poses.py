@@ -310,8 +310,8 @@ def test_a_recorded_drive_is_smoothed_within_its_noise(noise_m):
     arrays = _recorded_sine(noise_m)
     path = path_from_arrays(arrays, noise_m=noise_m)
     kappa_max, error_max = _curvature_and_error(path)
-    assert kappa_max < 1.2                       # seeds 0-7: 0.54 / 0.57 / 0.92 1/m
-    assert error_max < 0.01 + 3.0 * noise_m      # seeds 0-7: 3.3 / 13 / 44 mm
+    assert kappa_max < 1.2                       # seeds 0-7: 0.54 / 0.58 / 0.92 1/m
+    assert error_max < 0.01 + 3.0 * noise_m      # seeds 0-7: 3.4 / 13 / 56 mm
     if noise_m < 0.02:
         assert _curvature_and_error(path_from_arrays(arrays))[0] > 3.0
     else:

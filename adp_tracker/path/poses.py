@@ -235,9 +235,9 @@ def _smoothing_resample(u: FloatArray, x: FloatArray, y: FloatArray, noise_m: fl
                         ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """A smoothing cubic spline of each coordinate over the chord u, every ``resample_m``.
 
-    FITPACK's smoothing condition Σ((p − g)/σ)² ≤ n with σ = ``noise_m``: the smoothest
-    curve that stays within the positions' noise. Returns x, y, the unwrapped tangent
-    headings and the new chord parameters (as :func:`_spline_resample`).
+    FITPACK's smoothing condition Σ((p − g)/σ)² ≤ n + 2√(2n) with σ = ``noise_m``: a smooth
+    curve within the positions' noise. Fitted over the chord, then once more over the first
+    fit's arc length. Returns x, y, the unwrapped tangent headings and the parameters.
     """
     from scipy.interpolate import UnivariateSpline
 
@@ -249,9 +249,11 @@ def _smoothing_resample(u: FloatArray, x: FloatArray, y: FloatArray, noise_m: fl
     budget = len(u) + 2.0 * math.sqrt(2.0 * len(u))
     with warnings.catch_warnings():   # FITPACK: s not met exactly on a few points, still fit
         warnings.simplefilter('ignore', UserWarning)
-        for _ in range(2):   # the chord of noisy points is a noisy parameter: refit on the
-            spl_x = UnivariateSpline(u, x, w=weight, k=3, s=budget)   # fit's arc
-            spl_y = UnivariateSpline(u, y, w=weight, k=3, s=budget)
+        for refit in (True, False):   # the chord of noisy points is a noisy parameter:
+            spl_x = UnivariateSpline(u, x, w=weight, k=3, s=budget)   # refit on the fit's
+            spl_y = UnivariateSpline(u, y, w=weight, k=3, s=budget)   # arc length
+            if not refit:
+                break
             fine = np.linspace(u[0], u[-1], 20 * len(u))
             speed = np.hypot(spl_x(fine, 1), spl_y(fine, 1))
             arc = np.concatenate(([0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1])
