@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from recorded_paths import recorded_sine
 
 from adp_tracker.core.angles import wrap_angle
 from adp_tracker.path import (
@@ -289,14 +290,6 @@ def test_two_points_are_the_straight_line_between_them(length_m, direction_rad):
         assert -math.sin(theta) * x + math.cos(theta) * y == pytest.approx(0.0, abs=1e-9)
 
 
-def _recorded_sine(noise_m: float, seed: int = 0) -> dict[str, np.ndarray]:
-    """The sine y = 0.5·sin x every 5 cm over 12 m, ``noise_m`` of white noise on x and y."""
-    rng = np.random.default_rng(seed)
-    x = np.arange(0.0, 12.0, 0.05)
-    return {'x_m': x + rng.normal(0.0, noise_m, x.size),
-            'y_m': 0.5 * np.sin(x) + rng.normal(0.0, noise_m, x.size)}
-
-
 def _curvature_and_error(path) -> tuple[float, float]:
     s = np.linspace(0.0, path.length_m, 3000)
     pts = np.array([path.point_s(float(v)) for v in s])
@@ -307,7 +300,7 @@ def _curvature_and_error(path) -> tuple[float, float]:
 def test_a_recorded_drive_is_smoothed_within_its_noise(noise_m):
     # interpolated, 1 / 5 mm of noise at 5 cm spacing gave curvature of 4.4 / 10 1/m (the true
     # curve at most 0.5) and 2 cm was refused as a cusp
-    arrays = _recorded_sine(noise_m)
+    arrays = recorded_sine(noise_m)
     path = path_from_arrays(arrays, noise_m=noise_m)
     kappa_max, error_max = _curvature_and_error(path)
     assert kappa_max < 1.2                       # seeds 0-7: 0.54 / 0.58 / 0.92 1/m
@@ -320,7 +313,7 @@ def test_a_recorded_drive_is_smoothed_within_its_noise(noise_m):
 
 
 def test_smoothing_leaves_exact_and_stamped_paths_alone():
-    arrays = _recorded_sine(0.0)
+    arrays = recorded_sine(0.0)
     assert _curvature_and_error(path_from_arrays(arrays, noise_m=0.001))[0] < 0.55
     stamped = dict(arrays, t_s=np.arange(arrays['x_m'].size) * 0.1)
     plain = path_from_arrays(stamped)

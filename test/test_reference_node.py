@@ -8,6 +8,7 @@ from pathlib import Path as FilePath
 from conftest import spin_until
 import numpy as np
 import pytest
+from recorded_paths import recorded_sine, write_csv
 
 pytest.importorskip('rclpy')
 
@@ -135,12 +136,7 @@ def test_waypoints_file(executor, ros_context, tmp_path):
 
 def test_a_recorded_drive_with_its_noise_declared(executor, ros_context, tmp_path):
     # 2 cm of noise every 5 cm: refused as a cusp when interpolated, smoothed with the noise
-    rng = np.random.default_rng(0)
-    x = np.arange(0.0, 12.0, 0.05)
-    xn, yn = x + rng.normal(0.0, 0.02, x.size), 0.5 * np.sin(x) + rng.normal(0.0, 0.02, x.size)
-    csv = tmp_path / 'drive.csv'
-    csv.write_text('x_m,y_m\n' + ''.join(f'{a:.4f},{b:.4f}\n'
-                                         for a, b in zip(xn, yn, strict=True)))
+    csv = write_csv(tmp_path / 'drive.csv', recorded_sine(0.02))
     with pytest.raises(ValueError, match='cusps'):
         ReferenceNode(context=ros_context,
                       parameter_overrides=[Parameter('waypoints_file', value=str(csv))])

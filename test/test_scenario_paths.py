@@ -8,6 +8,7 @@ from pathlib import Path
 from bag_messages import path_msg
 import numpy as np
 import pytest
+from recorded_paths import recorded_sine, write_csv
 
 from adp_tracker.bag import BagWriter
 from adp_tracker.path import PathError, VineyardConfig, vineyard_path
@@ -110,12 +111,8 @@ def test_a_surveyed_waypoints_file_with_near_repeats_is_tracked(tmp_path):
 def test_a_recorded_drive_is_tracked_once_its_noise_is_declared(tmp_path):
     # a sine logged every 5 cm with 2 cm of noise: interpolated it is refused (a cusp); with
     # path.waypoints_noise_m the spline smooths within that noise and robust_adp tracks it
-    rng = np.random.default_rng(0)
+    csv = write_csv(tmp_path / 'drive.csv', recorded_sine(0.02))
     x = np.arange(0.0, 12.0, 0.05)
-    xn, yn = x + rng.normal(0.0, 0.02, x.size), 0.5 * np.sin(x) + rng.normal(0.0, 0.02, x.size)
-    csv = tmp_path / 'drive.csv'
-    csv.write_text('x_m,y_m\n' + ''.join(f'{a:.4f},{b:.4f}\n'
-                                         for a, b in zip(xn, yn, strict=True)))
     base = {'path.waypoints_file': str(csv), 'path.speed_m_s': 0.5, 'duration_s': 32.0,
             'sim.initial_x_m': 0.0, 'sim.initial_y_m': 0.0, 'sim.initial_heading_rad': 0.46,
             'sim.slip_start_s': 5.0, 'sim.slip_stop_s': 32.0,
