@@ -91,12 +91,11 @@ class ObservedController(ControllerBase):
         self._wheelbase_m = model.wheelbase_m
         self.observer: SlipObserver | None = (
             SlipObserver(config.robust, model.limits.steer_rate_max_rad_s,
-                         odometry=getattr(config, 'estimator', None))
+                         odometry=config.estimator)
             if slip_compensation == 'observer' else None)
         turn_steer_rad = min(config.robust.turn_steer_margin * model.limits.steer_max_rad,
                              _TURN_STEER_MAX_RAD)
         self._turn_tan_max_1_m = math.tan(turn_steer_rad) / model.wheelbase_m
-        self._arrived_m = config.finish.tolerance_m
         self._moving_ff: CrabFeedForward | None = None
 
     @property
@@ -146,7 +145,7 @@ class ObservedController(ControllerBase):
         moving = self._moving_ff
         if ref_speed_m_s > 0.0:
             self._moving_ff = crab
-        elif moving is not None and -along_m > self._arrived_m:
+        elif moving is not None and -along_m > self.config.finish.tolerance_m:
             held = replace(moving, steer_rate_rad_s=crab.steer_rate_rad_s)
             return held, max(held.speed_m_s, held.speed_floor_m_s)
         return crab, max(crab.speed_m_s - speed_gain_1_s * along_m, crab.speed_floor_m_s)

@@ -118,7 +118,7 @@ class RobustAdpController(AdpController):
                                      wheelbase_m=model.wheelbase_m,
                                      steer_max_rad=model.limits.steer_max_rad,
                                      frame=getattr(robust, 'slip_frame', 'body'),
-                                     odometry=getattr(config, 'estimator', None))
+                                     odometry=config.estimator)
         self._g = np.zeros((N_ERRORS, 2))
         self._g[3, 1] = 1.0
         self._e = np.zeros(N_ERRORS)
@@ -132,7 +132,6 @@ class RobustAdpController(AdpController):
         self._du_preview = np.zeros(2)
         self._crab_rad = math.nan          # the crab angle of the last step [rad]
         self._crab_rate_rad_s = 0.0        # its rate, smoothed [rad/s]
-        self._arrived_m = config.finish.tolerance_m   # this close to a standing schedule: there
         self._moving: tuple[float, float, float, float] | None = None   # v, δ, ψ, floor ff
         self._steer_tan_max = (math.tan(min(model.limits.steer_max_rad, 1.5)))
         self._steer_rate_max_rad_s = model.limits.steer_rate_max_rad_s
@@ -292,8 +291,8 @@ class RobustAdpController(AdpController):
                                                       - self.observer.slip_curvature_1_m))
             self._moving = (vx_ff - d_fwd, delta_ff, psi_ff, vx_floor - d_fwd)
             return vx_ff - d_fwd, rate_ff, delta_ff, psi_ff, vx_floor - d_fwd
-        if -along_m > self._arrived_m and self._moving is not None:   # stands, not reached:
-            v_ff, delta_ff, psi_ff, v_floor = self._moving            # as it drove (the crab)
+        if self._moving is not None and -along_m > self.config.finish.tolerance_m:   # stands,
+            v_ff, delta_ff, psi_ff, v_floor = self._moving   # not there yet: as it drove
             return v_ff, rate_ff, delta_ff, psi_ff, v_floor
         return 0.0, rate_ff, ref.q.item(3), 0.0, vx_floor - d_fwd
 

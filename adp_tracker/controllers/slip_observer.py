@@ -70,8 +70,7 @@ class SlipObserver:
         if frame not in OBSERVER_FRAMES:
             raise ValueError(f'frame: must be one of {list(OBSERVER_FRAMES)}, got {frame!r}')
         self._bandwidth_min_rad_s = settings.slip_observer_bandwidth_rad_s
-        self._bandwidth_max_rad_s = getattr(settings, 'slip_observer_bandwidth_max_rad_s',
-                                            self._bandwidth_min_rad_s)
+        self._bandwidth_max_rad_s = settings.slip_observer_bandwidth_max_rad_s
         self._odometry = odometry
         self._bandwidth_dt_s = math.nan          # the step the bandwidth was derived for
         self.bandwidth_rad_s = self._bandwidth_min_rad_s
