@@ -25,7 +25,7 @@ from sim_node.slip import (
 )
 
 __all__ = ['INF', 'PAPER_INITIAL_STATE', 'SIM_PARAMETER_DEFAULTS', 'SIM_PARAMETER_RANGES',
-           'SimConfig', 'sim_config_from_params']
+           'SimConfig', 'physics_step_problem', 'sim_config_from_params']
 
 
 #: the paper's initial posture q(0) = [-0.8, -1.2, 4π/9, 0]
@@ -173,6 +173,21 @@ SIM_PARAMETER_RANGES: Mapping[str, FieldSpec] = MappingProxyType({
 #: a parameter's name in SimConfig's errors where the field is not named as the parameter
 _FIELD_NAMES = {key: f'initial_state[{i}]' for i, key in enumerate(
     ('initial_x_m', 'initial_y_m', 'initial_heading_rad', 'initial_steer_rad'))}
+
+
+def physics_step_problem(physics_dt_s: float, period_s: float, period_name: str) -> str:
+    """Why the RK4 step ``physics_dt_s`` [s] does not fit the period [s], or ''.
+
+    The simulator advances whole physics steps, so the step must divide the period (30 Hz
+    and the default 1 ms do not). The reason names the largest step that does, at most the
+    one given.
+    """
+    steps = period_s / physics_dt_s
+    if steps >= 1.0 - 1e-9 and abs(steps - round(steps)) <= 1e-6:
+        return ''
+    n = max(1, math.ceil(steps - 1e-6))
+    return (f'physics_dt_s: {physics_dt_s:g} s must divide {period_name} = {period_s:.6g} s; '
+            f'e.g. physics_dt_s {period_s / n:.9g} s ({n} steps a period)')
 
 
 def _parameter_values(cfg: SimConfig) -> dict[str, object]:

@@ -34,6 +34,7 @@ from sim_node.config import (
     SIM_PARAMETER_DEFAULTS,
     SIM_PARAMETER_RANGES,
     SimConfig,
+    physics_step_problem,
     sim_config_from_params,
 )
 from sim_node.odometry_noise import NOISE_MODELS, OdometryNoise
@@ -49,7 +50,8 @@ from sim_node.slip import (
 __all__ = ['SLIP_MODELS', 'SLIP_SHAPES', 'NOISE_MODELS', 'PAPER_INITIAL_STATE',
            'SIM_PARAMETER_DEFAULTS', 'SIM_PARAMETER_RANGES', 'StateLike', 'SlipConfig',
            'SlipSegment', 'SimConfig', 'DivergedError', 'Simulator', 'input_matrix',
-           'parse_slip_profile', 'slip_rates', 'state_derivative', 'sim_config_from_params']
+           'parse_slip_profile', 'physics_step_problem', 'slip_rates', 'state_derivative',
+           'sim_config_from_params']
 
 #: a state q = [x, y, θ, δ] as an array or a sequence of floats
 StateLike = Sequence[float] | NDArray[np.float64]

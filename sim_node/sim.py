@@ -56,7 +56,12 @@ from adp_tracker.ros.rate_gate import RateGate
 from adp_tracker.ros.raw_messages import command_from_data
 from adp_tracker.ros.spin import spin_node
 from sim_node.clock_follow import ClockFleet
-from sim_node.model import DivergedError, Simulator, sim_config_from_params
+from sim_node.model import (
+    DivergedError,
+    Simulator,
+    physics_step_problem,
+    sim_config_from_params,
+)
 from sim_node.params import PARAMS
 from sim_node.sim_output import SimOutput
 
@@ -87,10 +92,9 @@ class SimNode(ClockFleet, SimOutput, Node):
         self.add_on_set_parameters_callback(
             on_set_validator(self, PARAMS, self._validate))
         self._period_s = 1.0 / self._values['odom_rate_hz']
-        steps = self._period_s / self._values['physics_dt_s']
-        if steps < 1.0 - 1e-9 or abs(steps - round(steps)) > 1e-6:
-            raise ValueError(f'physics_dt_s: {self._values["physics_dt_s"]} s must divide the '
-                             f'odometry period 1/odom_rate_hz = {self._period_s:.6g} s')
+        if problem := physics_step_problem(self._values['physics_dt_s'], self._period_s,
+                                           'the odometry period 1/odom_rate_hz'):
+            raise ValueError(problem)
         self.command_type: str = self._values['command_type']
         #: the topic commands are read from
         self.cmd_topic = COMMAND_TOPICS[self.command_type]

@@ -71,6 +71,16 @@ def test_large_slip_is_reported_lost():
     assert result.metrics['t1_s'] < 30.0
 
 
+@pytest.mark.parametrize(('rate_hz', 'duration_s'), [(200.0 / 3.0, 2.0), (50.0, 2.01)])
+def test_a_run_whose_period_does_not_divide_the_duration_is_not_lost(rate_hz, duration_s):
+    # before, the run's last whole period (1.995 s at 66.7 Hz; 2.0 s for 2.01 s at 50 Hz)
+    # counted as "ended early": every such run was reported lost
+    result = evaluate(build_scenario({'duration_s': duration_s, 'control_rate_hz': rate_hz,
+                                      'sim': {'slip_amplitude': 0.0}}))
+    assert abs(result.run.t_s[-1] - duration_s) < 1.0 / rate_hz
+    assert not result.lost and not result.row()['lost']
+
+
 def test_cli_writes_the_table(tmp_path, capsys):
     config = Path(__file__).resolve().parents[1] / 'config' / 'vineyard.yaml'
     assert main(['--scenario', str(config), '--set', 'duration_s=10.0', '--sweep',

@@ -79,6 +79,17 @@ def test_bad_scenario_file_names_the_field(tmp_path, text, match):
         load_scenario([write(tmp_path, text)])
 
 
+@pytest.mark.parametrize('rate_hz', [30.0, 60.0, 7.0])
+def test_a_rate_the_physics_step_does_not_divide_names_one_that_does(rate_hz):
+    # 30 or 60 Hz with the default 1 ms RK4 step: the reason says which step would fit
+    with pytest.raises(ScenarioError, match=r'sim\.physics_dt_s: .*e\.g\. physics_dt_s') as info:
+        build_scenario({'control_rate_hz': rate_hz})
+    step = float(str(info.value).split('e.g. physics_dt_s ')[1].split(' s')[0])
+    assert 0.0 < step <= 0.001
+    scenario = build_scenario({'control_rate_hz': rate_hz, 'sim': {'physics_dt_s': step}})
+    assert scenario.sim_config().physics_dt_s == step
+
+
 def test_missing_file_and_bad_set(tmp_path):
     with pytest.raises(ScenarioError, match='not found'):
         load_scenario([tmp_path / 'nope.yaml'])

@@ -205,6 +205,9 @@ def test_bad_startup_parameter_is_refused(ros_context):
     with pytest.raises(ValueError, match=r'slip_profile\[0\]\.t1_s'):
         SimNode(context=ros_context, parameter_overrides=[Parameter(
             'slip_profile', value='[{t0_s: 1, t1_s: 0.5, model: lateral, amplitude: 0.1}]')])
+    with pytest.raises(ValueError, match=r'physics_dt_s: 0\.001 s must divide .*1/odom_rate_hz'
+                       r'.*e\.g\. physics_dt_s 0\.000980392157 s \(34 steps'):
+        SimNode(context=ros_context, parameter_overrides=[Parameter('odom_rate_hz', value=30.0)])
 
 
 def test_lockstep_republishes_an_unanswered_state_without_advancing(ros_context, executor):

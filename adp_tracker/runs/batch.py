@@ -234,8 +234,11 @@ def evaluate(scenario: Scenario, label: Mapping[str, Any] | None = None,
     run = run_scenario(scenario, stop_when_lost=stop_when_lost)
     errors = run_errors(run)
     metrics = compute_metrics(run, scenario.windows, errors)
+    # the run's last step is the last whole control period (n_steps of them), which is not
+    # duration_s itself when the period does not divide it (140 s at 66.7 Hz ends at 139.995)
     lost = is_lost(run, errors, metrics['completion'], after_s=scenario.sim_config().slip.onset_s,
-                   cross_track_max_m=LOST_CROSS_TRACK_M, duration_s=scenario.duration_s)
+                   cross_track_max_m=LOST_CROSS_TRACK_M,
+                   duration_s=scenario.n_steps * scenario.period_s)
     metrics['warnings'] = list(run.warnings)
     return RunResult(dict(label or {}), metrics, lost, time.perf_counter() - t0, run)
 

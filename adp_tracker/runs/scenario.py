@@ -56,6 +56,7 @@ from sim_node.model import (
     SIM_PARAMETER_DEFAULTS,
     SIM_PARAMETER_RANGES,
     SimConfig,
+    physics_step_problem,
     sim_config_from_params,
 )
 from sim_node.slip import format_slip_profile, parse_slip_profile
@@ -340,11 +341,9 @@ def build_scenario(data: Mapping[str, Any], source: str = '<dict>') -> Scenario:
             build()
         except ValueError as exc:
             raise ScenarioError(f'{section}.{exc}') from exc
-    period = scenario.period_s
-    physics = scenario.sim['physics_dt_s']
-    if abs(period / physics - round(period / physics)) > 1e-6:
-        raise ScenarioError(f'sim.physics_dt_s: {physics} s does not divide the control '
-                            f'period {period} s')
+    if problem := physics_step_problem(scenario.sim['physics_dt_s'], scenario.period_s,
+                                       'the control period 1/control_rate_hz'):
+        raise ScenarioError(f'sim.{problem}')
     return scenario
 
 
