@@ -18,7 +18,7 @@ from adp_tracker.controllers.warm_start import (
     riccati_weights,
 )
 from adp_tracker.path import VineyardConfig, path_from_arrays, vineyard_path
-from adp_tracker.runs.batch import control_loop, reference_path
+from adp_tracker.runs.batch import control_loop, evaluate, reference_path
 from adp_tracker.runs.scenario import Scenario, load_scenario
 from sim_node.model import Simulator
 
@@ -47,6 +47,27 @@ def test_the_rows_speed_wins_where_the_rows_take_most_of_the_time() -> None:
     path = vineyard_path(VineyardConfig(n_rows=4, row_length_m=40.0, speed_m_s=0.7,
                                         turn_speed_m_s=0.3))
     assert path_design_speed_m_s(path) == pytest.approx(0.7, abs=1e-9)
+
+
+def test_slow_turns_that_take_most_of_the_time_do_not_set_the_design() -> None:
+    # rows at 0.5 m/s, turns at 0.1 m/s: the turns take 2 x 78 s against 3 x 20 s of rows.
+    # Before, the median (0.1 m/s) was the design, and the critic was unstable on the rows
+    path = vineyard_path(VineyardConfig(n_rows=3, speed_m_s=0.5, turn_speed_m_s=0.1))
+    assert path_design_speed_m_s(path) == pytest.approx(0.5, abs=1e-9)
+
+
+@pytest.mark.parametrize('controller', ['robust_adp', 'frozen_adp'])
+def test_fast_rows_with_slow_turns_are_tracked(controller: str) -> None:
+    # before (the median speed, 0.1 m/s, designed): robust_adp 18.6 cm RMSE during slip and
+    # 81 cm max on the rows, frozen_adp 6.6 / 24.5 cm; now 5.6 / 9.3 cm both
+    scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml']).with_overrides({
+        'duration_s': 125.0, 'path.n_rows': 2, 'path.speed_m_s': 0.5,
+        'path.turn_speed_m_s': 0.1, 'sim.slip_start_s': 10.0, 'sim.slip_stop_s': 125.0,
+        'sim.slip_amplitude': 0.05, 'controller.controller': controller})
+    result = evaluate(scenario)
+    row = result.row()
+    assert not result.lost and row['completed']
+    assert row['cross_track_max_m'] < 0.15 and row['cross_track_rmse_m'] < 0.08
 
 
 class _Waiting:

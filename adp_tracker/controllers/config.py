@@ -149,8 +149,9 @@ class RobustSettings(CheckedSection):
         0.5, 'speed of the linearization used for the Riccati warm start (before a path, or '
         'always with design_speed_from_path false)', 'm/s', min_value=0.0, min_exclusive=True)
     design_speed_from_path: bool = setting(
-        True, "robust: the Riccati warm start (riccati, scaled) at the path's typical speed "
-        '(the median speed of its schedule) instead of design_speed_m_s')
+        True, "robust: the Riccati warm start (riccati, scaled) at the path's top sustained "
+        'speed (the 95th percentile of its schedule speed over time) instead of '
+        'design_speed_m_s')
     design_for_crab: bool = setting(
         False, 'robust: the Riccati warm start (riccati, scaled) linearized at the crab angle '
         'the slip estimate asks for, designed again as the crab changes (off: it loses the '

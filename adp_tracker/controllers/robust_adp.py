@@ -176,7 +176,7 @@ class RobustAdpController(AdpController):
         """Track ``path`` from now on; the preview reads the path the controller tracks.
 
         With ``robust.design_speed_from_path`` the Riccati warm start is re-designed at the
-        path's typical speed (:class:`OperatingPoint`); what was learned stays on it.
+        path's top sustained speed (:class:`OperatingPoint`); what was learned stays on it.
         """
         super().set_path(path)
         self._moving = None

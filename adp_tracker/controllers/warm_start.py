@@ -6,7 +6,7 @@ start: 0.5, 0.2); 'wrong_model': the Riccati solution of another robot
 (``critic.warm_start_design_speed_m_s``, ``critic.warm_start_wheelbase_m``: a critic designed
 for the wrong machine); 'zero'; 'identity' (V̂ = ‖e‖²). An explicit ``critic.w0`` wins.
 
-The design speed of 'riccati' and 'scaled' is the path's typical speed
+The design speed of 'riccati' and 'scaled' is the path's top sustained speed
 (:func:`path_design_speed_m_s`, ``robust.design_speed_from_path``) once a path is known,
 ``robust.design_speed_m_s`` before (or always, with the option off).
 """
@@ -39,8 +39,9 @@ ROBUST_R_DIAG = (1.0, 0.5)
 
 #: design speeds are rounded to this [m/s] (a path's speed noise re-solves nothing)
 DESIGN_SPEED_QUANTUM_M_S = 0.01
-_SPEED_SAMPLES = 2000      # schedule samples a path's typical speed is taken from
+_SPEED_SAMPLES = 2000      # schedule samples a path's design speed is taken from
 _MOVING_M_S = 1e-3         # slower than this is a wait, not a speed [m/s]
+_DESIGN_PERCENTILE = 95.0  # of the moving speed over time: the speed the schedule keeps up
 _CRAB_STEP_RAD = 0.02      # the crab design is solved again once the crab moved this far [rad]
 _SPEED_HEADROOM_M_S = 0.05   # the speed acts across the path this far below the top speed
 
@@ -63,11 +64,13 @@ def riccati_weights(design_speed_m_s: float, wheelbase_m: float, q_diag: tuple[f
 
 
 def path_design_speed_m_s(path: ReferencePath) -> float | None:
-    """The speed ``path``'s schedule is driven at most of the time [m/s]; None if it never moves.
+    """The fastest speed ``path``'s schedule keeps up [m/s]; None if it never moves.
 
-    The median of the schedule's speed over equal time steps while moving (waits left out),
-    rounded to :data:`DESIGN_SPEED_QUANTUM_M_S`: a row speed with slower turns is the row
-    speed when the rows take most of the time.
+    The 95th percentile of the schedule's speed over equal time steps while moving (waits
+    left out), rounded to :data:`DESIGN_SPEED_QUANTUM_M_S`: rows at 0.5 m/s with turns at
+    0.1 m/s are designed at 0.5 m/s even where the turns take most of the time. A critic
+    designed slower than the robot drives is unstable there (the couplings v·e_ψ, v/L·e_δ
+    outgrow its gains), one designed faster only a little stiff in the slow parts.
     """
     t0_s, t1_s = path.t_start_s, path.t_end_s
     if not (math.isfinite(t0_s) and math.isfinite(t1_s) and t1_s > t0_s):
@@ -77,7 +80,7 @@ def path_design_speed_m_s(path: ReferencePath) -> float | None:
     moving = speed[speed > _MOVING_M_S]
     if moving.size == 0:
         return None
-    quanta = round(float(np.median(moving)) / DESIGN_SPEED_QUANTUM_M_S)
+    quanta = round(float(np.percentile(moving, _DESIGN_PERCENTILE)) / DESIGN_SPEED_QUANTUM_M_S)
     return round(max(quanta, 1) * DESIGN_SPEED_QUANTUM_M_S, 9)
 
 
@@ -117,7 +120,7 @@ def warm_start_weights(config: ControllerConfig, q_diag: tuple[float, ...],
 class OperatingPoint:
     """Where ``robust_adp``'s Riccati warm start is linearized: path speed and crab angle.
 
-    ``speed_m_s``: ``robust.design_speed_m_s``, then the path's typical speed
+    ``speed_m_s``: ``robust.design_speed_m_s``, then the path's top sustained speed
     (``robust.design_speed_from_path``, :meth:`for_path`); ``crab_rad``: 0, or the crab the
     slip feed-forward holds (``robust.design_for_crab``, :meth:`follow_crab`). Both answer the
     new warm start when the point moved (None when not); the caller rebases the critic on it.
@@ -148,7 +151,7 @@ class OperatingPoint:
         return warm_start_weights(self.config, self._q, self._r, speed_m_s, crab_rad)
 
     def for_path(self, path: ReferencePath) -> FloatArray | None:
-        """The warm start at ``path``'s typical speed, if that is another one."""
+        """The warm start at ``path``'s design speed, if that is another one."""
         speed = path_design_speed_m_s(path) if self._speed_from_path else None
         if speed is None:
             return None
