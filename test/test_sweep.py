@@ -56,6 +56,11 @@ def test_list_keys_names_every_section_with_defaults_and_units(capsys):
         assert key in text, key
     line = next(li for li in text.splitlines() if li.startswith('vehicle.wheelbase_m'))
     assert '0.8' in line and ' m' in line
+    units = {li.split()[0]: li for li in text.splitlines()}
+    # the drift's σ per √m was listed in metres (the name's last suffix)
+    assert 'rad/√m' in units['sim.drift_heading_rad_per_sqrt_m']
+    assert 'm/√m' in units['sim.drift_position_m_per_sqrt_m']
+    assert 'm/s' in units['sim.slip_amplitude'] and 'rad' in units['sim.slip_amplitude']
 
 
 def test_group_statistics_match_a_hand_computation():

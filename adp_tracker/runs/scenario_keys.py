@@ -8,11 +8,17 @@ from adp_tracker.runs.scenario import TOP_DEFAULTS, VEHICLE_KEYS, section_defaul
 __all__ = ['describe_keys']
 
 #: unit of a key from its name's suffix (the package's naming rule: names say their unit)
-_UNIT_SUFFIXES = (('_m_s2', 'm/s²'), ('_rad_s', 'rad/s'), ('_m_s', 'm/s'), ('_1_s', '1/s'),
-                  ('_1_m', '1/m'), ('_hz', 'Hz'), ('_rad', 'rad'), ('_s', 's'), ('_m', 'm'))
+_UNIT_SUFFIXES = (('_m_per_sqrt_m', 'm/√m'), ('_rad_per_sqrt_m', 'rad/√m'), ('_m_s2', 'm/s²'),
+                  ('_rad_s', 'rad/s'), ('_m_s', 'm/s'), ('_1_s', '1/s'), ('_1_m', '1/m'),
+                  ('_hz', 'Hz'), ('_rad', 'rad'), ('_s', 's'), ('_m', 'm'))
+#: keys whose unit their name cannot say (as the sim node's parameter descriptions)
+_UNITS = {'slip_amplitude': 'm/s (paper, lateral), rad (sideslip)', 'slip_ratio': '1',
+          'steer_gain': '1'}
 
 
 def _unit(key: str) -> str:
+    if key in _UNITS:
+        return _UNITS[key]
     return next((unit for suffix, unit in _UNIT_SUFFIXES if key.endswith(suffix)), '')
 
 
