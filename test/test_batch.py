@@ -168,3 +168,14 @@ def test_batch_cli_help_imports_no_controller_or_plotting():
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True, cwd=Path(__file__).resolve().parents[1]).stdout
     assert out.strip().splitlines()[-1] == '[]'
+
+
+def test_a_run_without_slip_that_leaves_the_path_is_lost():
+    # a steering that turns a fifth of what it is told: 1.5 m off the row, still moving.
+    # Without slip this was "lost: False" (only a stall counted), however far it went
+    result = evaluate(build_scenario({
+        'duration_s': 30.0, 'sim': {'slip_amplitude': 0.0, 'steer_gain': 0.2},
+        'controller': {'controller': 'pure_pursuit'}}))
+    assert result.metrics['errors']['cross_track']['max_abs'] > 1.0
+    assert not result.metrics['completion']['stalled']
+    assert result.lost

@@ -153,3 +153,21 @@ def test_without_a_path_nothing_is_completed_or_stalled():
     run = RunData(t_s=np.arange(0.0, 10.0, DT), q=np.zeros((500, 4)))
     comp = compute_metrics(run)['completion']
     assert not comp['completed'] and not comp['stalled'] and math.isnan(comp['progress'])
+
+
+def test_without_slip_straying_after_joining_is_lost_and_a_far_start_is_not():
+    # before, a run without slip (after_s = inf) was never lost unless it stalled: batch
+    # rows said "lost: False" for a robot 2.2 m off its path
+    def far_start(t: float) -> tuple[float, float]:   # 1.5 m off, joins at 1 m/s, stays on
+        return -max(1.5 - t, 0.0), STRAIGHT.sample(t).s_m
+
+    def strays(t: float) -> tuple[float, float]:      # on the path, 3 m off by 15 s
+        return -0.3 * max(t - 5.0, 0.0), STRAIGHT.sample(t).s_m
+
+    for xy, lost in ((far_start, False), (strays, True), (lambda t: (-2.0, t * 0.5), True)):
+        run = _run(xy, 15.0)
+        errors = run_errors(run)
+        comp = completion_metrics(run, errors)
+        assert not comp['stalled']
+        assert is_lost(run, errors, comp, after_s=None, cross_track_max_m=1.0) is lost
+        assert not is_lost(run, errors, comp, after_s=math.inf, cross_track_max_m=1.0)

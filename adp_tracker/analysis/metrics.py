@@ -244,14 +244,16 @@ def completion_metrics(run: RunData, errors: Mapping[str, np.ndarray] | None = N
 
 
 def is_lost(run: RunData, errors: Mapping[str, np.ndarray], completion: Mapping[str, Any], *,
-            after_s: float, cross_track_max_m: float = NEAR_PATH_M,
+            after_s: float | None, cross_track_max_m: float = NEAR_PATH_M,
             duration_s: float | None = None) -> bool:
     """Whether the run lost the path: stalled, ended early, or strayed off the path.
 
     Lost = it stalled, or ended before ``duration_s``, or was more than ``cross_track_max_m``
     off the path after ``after_s`` and before it completed (a finished robot standing at the
-    end is not tracking any more). ``completion`` is :func:`completion_metrics` of the run;
-    times [s], distances [m].
+    end is not tracking any more). ``after_s`` None (a run without slip): after the robot
+    first came within ``cross_track_max_m`` of the path (a start farther off is no loss),
+    and a robot that never did is lost. ``completion`` is :func:`completion_metrics` of the
+    run; times [s], distances [m].
     """
     if completion.get('stalled'):
         return True
@@ -261,11 +263,18 @@ def is_lost(run: RunData, errors: Mapping[str, np.ndarray], completion: Mapping[
     if cross is None:
         return False
     t_done = completion.get('t_complete_s', math.nan)
-    window = run.t_s >= after_s
+    cross = np.abs(np.asarray(cross, dtype=float))
+    if after_s is None:
+        near = np.flatnonzero(cross <= cross_track_max_m)
+        if near.size == 0:
+            return True
+        window = np.arange(run.t_s.size) >= near[0]
+    else:
+        window = run.t_s >= after_s
     if math.isfinite(t_done):
         window &= run.t_s <= t_done
     with np.errstate(invalid='ignore'):
-        return bool(np.any(np.abs(np.asarray(cross)[window]) > cross_track_max_m))
+        return bool(np.any(cross[window] > cross_track_max_m))
 
 
 def headline_errors(metrics: Mapping[str, Any]) -> dict[str, Any]:

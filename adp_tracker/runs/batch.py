@@ -236,7 +236,9 @@ def evaluate(scenario: Scenario, label: Mapping[str, Any] | None = None,
     metrics = compute_metrics(run, scenario.windows, errors)
     # the run's last step is the last whole control period (n_steps of them), which is not
     # duration_s itself when the period does not divide it (140 s at 66.7 Hz ends at 139.995)
-    lost = is_lost(run, errors, metrics['completion'], after_s=scenario.sim_config().slip.onset_s,
+    onset_s = scenario.sim_config().slip.onset_s   # inf without slip: after joining the path
+    lost = is_lost(run, errors, metrics['completion'],
+                   after_s=onset_s if math.isfinite(onset_s) else None,
                    cross_track_max_m=LOST_CROSS_TRACK_M,
                    duration_s=scenario.n_steps * scenario.period_s)
     metrics['warnings'] = list(run.warnings)
