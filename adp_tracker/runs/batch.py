@@ -234,9 +234,9 @@ def evaluate(scenario: Scenario, label: Mapping[str, Any] | None = None,
     run = run_scenario(scenario, stop_when_lost=stop_when_lost)
     errors = run_errors(run)
     metrics = compute_metrics(run, scenario.windows, errors)
-    # the run's last step is the last whole control period (n_steps of them), which is not
-    # duration_s itself when the period does not divide it (140 s at 66.7 Hz ends at 139.995)
     onset_s = scenario.sim_config().slip.onset_s   # inf without slip: after joining the path
+    # the run ends at its last whole control period (n_steps of them), not at duration_s
+    # when the period does not divide it (140 s at 66.7 Hz ends at 139.995 s)
     lost = is_lost(run, errors, metrics['completion'],
                    after_s=onset_s if math.isfinite(onset_s) else None,
                    cross_track_max_m=LOST_CROSS_TRACK_M,
