@@ -7,7 +7,8 @@ ADP controllers design their warm start once, at the path's design speed
 which is the row speed here). The other rule, the median of the schedule speed over time
 (the rule before 2026-12-25), is the turn speed wherever the turns take most of the time;
 it is run as a fixed design at that speed (``robust.design_speed_from_path: false``). mpc
-alongside. Prints one Markdown table: cross-track RMSE / max during slip [cm], L = lost.
+alongside. Prints two Markdown tables: cross-track RMSE / max during slip [cm] (L = lost), and
+the commands' steering-rate sign changes per second and median speed change per step.
 
     PYTHONPATH=. .venv/bin/python bench/design_speed.py [--jobs 2] [--wheelbase 0.8]
 """
@@ -19,9 +20,7 @@ import itertools
 from pathlib import Path
 import time
 
-import numpy as np
-
-from adp_tracker.controllers.warm_start import DESIGN_SPEED_QUANTUM_M_S, path_design_speed_m_s
+from adp_tracker.controllers.warm_start import path_design_speed_m_s
 from adp_tracker.runs import sweep as sweeps
 from adp_tracker.runs.batch import evaluate, reference_path
 from adp_tracker.runs.scenario import Scenario, load_scenario
@@ -36,15 +35,6 @@ COLUMNS = (('robust_adp, 95th pct', 'robust_adp', 'p95'),
            ('frozen_adp, median', 'frozen_adp', 'median'), ('mpc', 'mpc', 'p95'))
 
 
-def median_design_speed_m_s(scenario: Scenario) -> float:
-    """The median of the schedule speed over equal time steps while moving [m/s] (0.01)."""
-    path = reference_path(scenario)
-    t_s = np.linspace(path.t_start_s, path.t_end_s, 2001)
-    speed = np.diff(path.schedule_many(t_s)) / np.diff(t_s)
-    quanta = round(float(np.median(speed[speed > 1e-3])) / DESIGN_SPEED_QUANTUM_M_S)
-    return round(max(quanta, 1) * DESIGN_SPEED_QUANTUM_M_S, 9)
-
-
 def case(row_m_s: float, ratio: float, wheelbase_m: float) -> Scenario:
     """The two-speed vineyard, run to its schedule's end + 5 s."""
     base = load_scenario([ROOT / 'config' / 'vineyard.yaml']).with_overrides({
@@ -55,11 +45,13 @@ def case(row_m_s: float, ratio: float, wheelbase_m: float) -> Scenario:
 
 
 def run_case(spec: sweeps.RunSpec) -> tuple[dict[str, object], dict[str, float]]:
-    """One run (in a worker): RMSE and max during slip [m], lost."""
+    """One run (in a worker): RMSE and max during slip [m], lost, the commands' smoothness."""
     result = evaluate(spec.scenario, spec.label)
     row = result.row()
     return dict(spec.label), {'rmse': row['cross_track_rmse_m'],
-                              'max': row['cross_track_max_m'], 'lost': float(result.lost)}
+                              'max': row['cross_track_max_m'], 'lost': float(result.lost),
+                              'flips': row['steer_rate_sign_changes_per_s'],
+                              'dv': row['dv_step_p50_m_s']}
 
 
 def main() -> None:
@@ -70,8 +62,9 @@ def main() -> None:
     specs, designs = [], {}
     for row_m_s, ratio in itertools.product(ROW_SPEEDS_M_S, TURN_RATIOS):
         scenario = case(row_m_s, ratio, args.wheelbase)
-        median = median_design_speed_m_s(scenario)
-        designs[(row_m_s, ratio)] = (path_design_speed_m_s(reference_path(scenario)), median)
+        path = reference_path(scenario)
+        median = path_design_speed_m_s(path, percentile=50.0)
+        designs[(row_m_s, ratio)] = (path_design_speed_m_s(path), median)
         for column, controller, rule in COLUMNS:
             over: dict[str, object] = {'controller.controller': controller}
             if rule == 'median':
@@ -85,19 +78,23 @@ def main() -> None:
                    for lab, entry in pool.map(run_case, specs)}
     print(f'{len(specs)} runs in {time.perf_counter() - t0:.0f} s (wheelbase {args.wheelbase} m)')
     print()
-    print('| rows m/s | turns m/s | design: 95th pct / median m/s | '
-          + ' | '.join(c for c, _, _ in COLUMNS) + ' |')
-    print('|---|---|---|' + '---|' * len(COLUMNS))
-    for row_m_s, ratio in itertools.product(ROW_SPEEDS_M_S, TURN_RATIOS):
-        p95, median = designs[(row_m_s, ratio)]
-        cells = []
-        for column, _, _ in COLUMNS:
-            e = results[(row_m_s, ratio, column)]
-            cells.append(f'{100 * e["rmse"]:.2f} / {100 * e["max"]:.1f}'
-                         + (' L' if e['lost'] else ''))
-        print(f'| {row_m_s:g} | {row_m_s * ratio:g} | {p95:g} / {median:g} | '
-              + ' | '.join(cells) + ' |')
-
+    tables = (('cross-track RMSE / max during slip [cm], L = lost',
+               lambda e: f'{100 * e["rmse"]:.2f} / {100 * e["max"]:.1f}'
+               + (' L' if e['lost'] else '')),
+              ('steering-rate sign changes per s / median |Δv| per step [m/s], during slip',
+               lambda e: f'{e["flips"]:.2f} / {e["dv"]:.4f}'))
+    for title, cell in tables:
+        print(title)
+        print()
+        print('| rows m/s | turns m/s | design: 95th pct / median m/s | '
+              + ' | '.join(c for c, _, _ in COLUMNS) + ' |')
+        print('|---|---|---|' + '---|' * len(COLUMNS))
+        for row_m_s, ratio in itertools.product(ROW_SPEEDS_M_S, TURN_RATIOS):
+            p95, median = designs[(row_m_s, ratio)]
+            cells = [cell(results[(row_m_s, ratio, column)]) for column, _, _ in COLUMNS]
+            print(f'| {row_m_s:g} | {row_m_s * ratio:g} | {p95:g} / {median:g} | '
+                  + ' | '.join(cells) + ' |')
+        print()
 
 if __name__ == '__main__':
     main()

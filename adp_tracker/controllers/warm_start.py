@@ -28,9 +28,9 @@ if TYPE_CHECKING:
     from adp_tracker.controllers.config import ControllerConfig
     from adp_tracker.path.reference import ReferencePath
 
-__all__ = ['DESIGN_SPEED_QUANTUM_M_S', 'ROBUST_Q_DIAG', 'ROBUST_R_DIAG', 'OperatingPoint',
-           'path_design_speed_m_s', 'riccati_warm_start', 'riccati_weights', 'speed_designed',
-           'warm_start_weights']
+__all__ = ['DESIGN_PERCENTILE', 'DESIGN_SPEED_QUANTUM_M_S', 'ROBUST_Q_DIAG', 'ROBUST_R_DIAG',
+           'OperatingPoint', 'path_design_speed_m_s', 'riccati_warm_start', 'riccati_weights',
+           'speed_designed', 'warm_start_weights']
 
 #: robust formulation defaults: errors [along m, cross m, heading rad, steering rad],
 #: inputs [speed deviation m/s, steering-rate deviation rad/s]
@@ -39,9 +39,11 @@ ROBUST_R_DIAG = (1.0, 0.5)
 
 #: design speeds are rounded to this [m/s] (a path's speed noise re-solves nothing)
 DESIGN_SPEED_QUANTUM_M_S = 0.01
+#: the design speed is this percentile of the moving schedule speed over time (50: the median,
+#: the rule before 2026-12-25, which designed for slow turns that take most of the time)
+DESIGN_PERCENTILE = 95.0
 _SPEED_SAMPLES = 2000      # schedule samples a path's design speed is taken from
 _MOVING_M_S = 1e-3         # slower than this is a wait, not a speed [m/s]
-_DESIGN_PERCENTILE = 95.0  # of the moving speed over time: the speed the schedule keeps up
 _CRAB_STEP_RAD = 0.02      # the crab design is solved again once the crab moved this far [rad]
 _SPEED_HEADROOM_M_S = 0.05   # the speed acts across the path this far below the top speed
 
@@ -63,14 +65,16 @@ def riccati_weights(design_speed_m_s: float, wheelbase_m: float, q_diag: tuple[f
     return weights_from_quadratic_form(0.5 * (p + p.T))
 
 
-def path_design_speed_m_s(path: ReferencePath) -> float | None:
+def path_design_speed_m_s(path: ReferencePath,
+                          percentile: float = DESIGN_PERCENTILE) -> float | None:
     """The fastest speed ``path``'s schedule keeps up [m/s]; None if it never moves.
 
-    The 95th percentile of the schedule's speed over equal time steps while moving (waits
-    left out), rounded to :data:`DESIGN_SPEED_QUANTUM_M_S`: rows at 0.5 m/s with turns at
-    0.1 m/s are designed at 0.5 m/s even where the turns take most of the time. A critic
-    designed slower than the robot drives is unstable there (the couplings v·e_ψ, v/L·e_δ
-    outgrow its gains), one designed faster only a little stiff in the slow parts.
+    The ``percentile`` (:data:`DESIGN_PERCENTILE`, 95) of the schedule's speed over equal time
+    steps while moving (waits left out), rounded to :data:`DESIGN_SPEED_QUANTUM_M_S`: rows at
+    0.5 m/s with turns at 0.1 m/s are designed at 0.5 m/s even where the turns take most of
+    the time. A critic designed slower than the robot drives is unstable there (the
+    couplings v·e_ψ, v/L·e_δ outgrow its gains), one designed faster only a little stiff in
+    the slow parts.
     """
     t0_s, t1_s = path.t_start_s, path.t_end_s
     if not (math.isfinite(t0_s) and math.isfinite(t1_s) and t1_s > t0_s):
@@ -80,7 +84,7 @@ def path_design_speed_m_s(path: ReferencePath) -> float | None:
     moving = speed[speed > _MOVING_M_S]
     if moving.size == 0:
         return None
-    quanta = round(float(np.percentile(moving, _DESIGN_PERCENTILE)) / DESIGN_SPEED_QUANTUM_M_S)
+    quanta = round(float(np.percentile(moving, percentile)) / DESIGN_SPEED_QUANTUM_M_S)
     return round(max(quanta, 1) * DESIGN_SPEED_QUANTUM_M_S, 9)
 
 
