@@ -8,9 +8,11 @@ sideslip (up to 0.15 rad) from 5-40 s to the end, odometry noise 0-2 cm, steerin
 s, speed lag 0-0.2 s, steering gain 0.9-1.1, control at 20-100 Hz, a start up to 1 m off.
 The run lasts the schedule + 10 s. Prints one Markdown row per seed: what was drawn, then each
 controller's cross-track RMSE during slip (the whole run without slip) [cm], L = lost, and
-``<`` where robust_adp is lost or more than 1.5 × (and 2 cm above) the best tracking peer.
+``<`` where robust_adp is lost or more than 1.5 × (and 2 cm above) the best tracking peer;
+then per controller how often it is lost, how often it has the lowest RMSE and its median /
+p90 ratio to the lowest where it tracks, and the seeds only robust_adp or only mpc keeps.
 
-    PYTHONPATH=. .venv/bin/python bench/random_scenarios.py [--seeds 100-129]
+    PYTHONPATH=. .venv/bin/python bench/random_scenarios.py [--seeds 100:240]
         [--controllers robust_adp,mpc,lqr_i,pure_pursuit] [--jobs 2]
 """
 
@@ -85,20 +87,50 @@ def run_case(spec: sweeps.RunSpec) -> tuple[dict[str, object], dict[str, float]]
                               'finite': float(bool(np.all(np.isfinite(cmd))))}
 
 
-def _seeds(text: str) -> list[int]:
-    lo, _, hi = text.partition('-')
-    return list(range(int(lo), int(hi or lo) + 1))
+def summary(results: dict[tuple[int, str], dict[str, float]], seeds: list[int],
+            controllers: list[str]) -> list[str]:
+    """Per controller: lost, lowest RMSE, median / p90 × the lowest; who keeps what."""
+    lost = {c: 0 for c in controllers}
+    best = {c: 0 for c in controllers}
+    ratios: dict[str, list[float]] = {c: [] for c in controllers}
+    tracked_by_some = 0
+    for seed in seeds:
+        rmse = {c: math.inf if results[(seed, c)]['lost'] else results[(seed, c)]['rmse']
+                for c in controllers}
+        for c in controllers:
+            lost[c] += rmse[c] == math.inf
+        lowest = min(rmse.values())
+        if lowest == math.inf:
+            continue
+        tracked_by_some += 1
+        for c in controllers:
+            best[c] += rmse[c] == lowest
+            if rmse[c] < math.inf and lowest > 0.0:
+                ratios[c].append(rmse[c] / lowest)
+    lines = [f'| controller | lost (of {len(seeds)}) | lowest RMSE (of {tracked_by_some}) '
+             '| median / p90 × the lowest, where tracked |', '|---|---|---|---|']
+    for c in controllers:
+        r = np.asarray(ratios[c])
+        cell = (f'{np.median(r):.2f} / {np.percentile(r, 90):.2f}' if r.size else '-')
+        lines.append(f'| {c} | {lost[c]} | {best[c]} | {cell} |')
+    if 'robust_adp' in controllers and 'mpc' in controllers:
+        for mine, other in (('robust_adp', 'mpc'), ('mpc', 'robust_adp')):
+            only = [s for s in seeds if not results[(s, mine)]['lost']
+                    and results[(s, other)]['lost']]
+            lines.append(f'only {mine} keeps the robot (not {other}): {len(only)} seeds '
+                         f'{", ".join(map(str, only))}')
+    return lines
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--seeds', default='100-129', help='a seed or a range a-b')
+    parser.add_argument('--seeds', default='100:240', help='START:STOP[:STEP] or N1,N2,...')
     parser.add_argument('--controllers', default='robust_adp,mpc,lqr_i,pure_pursuit')
     parser.add_argument('--jobs', type=int, default=2, help='processes')
     args = parser.parse_args()
     controllers = args.controllers.split(',')
     specs, drawn, refused = [], {}, {}
-    for seed in _seeds(args.seeds):
+    for seed in sweeps.parse_seeds(args.seeds):
         try:
             scenario = scenario_of(seed)
         except ScenarioError as exc:     # a draw the scenario checks refuse: say so
@@ -139,6 +171,8 @@ def main() -> None:
               f'| {o["control_rate_hz"]:g} | ' + ' | '.join(cells) + f' | {flag} |')
     for seed, why in refused.items():
         print(f'seed {seed}: refused by the scenario checks: {why}')
+    print()
+    print('\n'.join(summary(results, list(drawn), controllers)))
 
 
 if __name__ == '__main__':
