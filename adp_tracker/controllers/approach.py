@@ -11,7 +11,10 @@ back to the tracking law once within ``join_distance_m`` of the path with the di
 travel within ``join_heading_rad`` of it. Under slip the pursuit steers the velocity over
 ground, not the heading: its own :class:`~adp_tracker.controllers.slip_observer.SlipObserver`
 (configured by ``robust.*``, restarted with each manoeuvre) gives the crab angle χ between
-them, and the arc of curvature κ over ground needs tan δ = L·κ·|V| / v_x.
+them, and the arc of curvature κ over ground needs tan δ = L·κ·|V| / v_x. So each plan
+starts along the course (heading + χ at ``speed_m_s``) with the radius that crab allows,
+1 / cos χ wider than without slip (a plan along the heading with the slip-free radius left a
+0.45 m/s slip at 0.5 m/s at full lock off the plan, planning again and again).
 
 It starts when the robot is more than ``leave_distance_m`` off the path or heading more than
 ``leave_heading_rad`` off it, and when the tracking law keeps less than half the schedule's
@@ -206,10 +209,26 @@ class Approach:
         return d2 > limit * limit
 
     # --- planning ---------------------------------------------------------------------
+    def _plan_crab_rad(self) -> float:
+        """The crab χ [rad] at ``speed_m_s`` under the estimated slip: the plan's heading offset.
+
+        The plan is the path over ground. Under a lateral slip d the robot moves at χ =
+        atan2(d, v_x) off its heading, and its course turns at the yaw rate v_x·tan δ / L, so
+        the tightest turn over ground is |V| / v_x = 1 / cos χ times the one without slip.
+        """
+        obs = self.observer
+        return math.atan2(obs.slip_left_m_s,
+                          max(self.settings.speed_m_s + obs.slip_forward_m_s, 0.05))
+
     def _start(self, q: FloatArray, path: ReferencePath, s_from_m: float) -> None:
-        """Plan a joining path from ``q`` to the path beyond arc length ``s_from_m``."""
-        start = (float(q[0]), float(q[1]), float(q[2]))
-        radius = self._radius_m
+        """Plan a joining path from ``q`` to the path beyond arc length ``s_from_m``.
+
+        From the robot's course (heading + the crab at the joining speed) with the turning
+        radius that crab allows (``_plan_crab_rad``); without slip the heading and the radius.
+        """
+        chi = self._plan_crab_rad()
+        start = (float(q[0]), float(q[1]), float(q[2]) + chi)
+        radius = self._radius_m / math.cos(chi)
         s_from = min(max(s_from_m, 0.0), path.length_m)
         best: tuple[float, SegmentGeometry] | None = None
         for step in _TARGET_STEPS:
