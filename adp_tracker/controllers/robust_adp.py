@@ -66,6 +66,10 @@ _PSI_MAX_RAD = 1.3      # largest crab angle the feed-forward asks for (~75 deg)
 _DENOM_MIN = 0.1        # floor of 1 − κ·e_c (the along-track rate's denominator)
 _CATCH_UP_GAIN_1_S = 1.0   # how fast the robot closes an along-track lag, for the crab [1/s]
 _CATCH_UP_DEADBAND_M = 0.25   # ... once it is this far behind the schedule [m]
+#: behind a moving schedule the speed command is at least this share of its speed: a car-like
+#: robot that stands cannot turn, and the critic (local in e) asks one heading away from the
+#: path to stand (docs/controller.md, robust_adp item 11)
+_BEHIND_SPEED_SHARE = 0.4
 _CRAB_RATE_S = 0.1      # smoothing of the crab angle's rate for the preview [s]
 
 
@@ -231,7 +235,11 @@ class RobustAdpController(AdpController):
         cos_psi, sin_psi, tan_delta = math.cos(psi), math.sin(psi), math.tan(delta)
         self._input_matrix(cos_psi, sin_psi, denom, tan_delta, kappa)
         self._preview_input(proj.s_m, ref.speed_m_s, kappa, psi_ff, dt_s)
-        v_cmd, rate_cmd = self._policy(v_ff, rate_ff, v_floor)
+        if ref.speed_m_s > 0.0 and self._e.item(0) < 0.0:   # behind a moving schedule
+            creep = _BEHIND_SPEED_SHARE * ref.speed_m_s
+            v_cmd, rate_cmd = self._policy(v_ff, rate_ff, creep if creep > v_floor else v_floor)
+        else:
+            v_cmd, rate_cmd = self._policy(v_ff, rate_ff, v_floor)
         v, rate, saturated = self._limits.clip_command(v_cmd, rate_cmd, delta, dt_s)
         observer.last_speed_m_s, observer.last_steer_rate_rad_s = v, rate
         if (self._adapting and dt_s > 0.0 and (self._adapt_when_saturated or not saturated)
@@ -361,7 +369,11 @@ class RobustAdpController(AdpController):
             du.fill(0.0)
 
     def _policy(self, v_ff: float, rate_ff: float, v_floor: float) -> tuple[float, float]:
-        """Stage 4, feed-forward + Û over the augmented critic (Eq. 14 and the preview)."""
+        """Stage 4, feed-forward + Û over the augmented critic (Eq. 14 and the preview).
+
+        The speed is at least ``v_floor`` [m/s]: a turn's floor under slip, or behind a moving
+        schedule :data:`_BEHIND_SPEED_SHARE` of its speed.
+        """
         du = self.critic.control(self._e, self._g)
         v_cmd = v_ff + float(du[0]) + float(self._du_preview[0])
         rate_cmd = rate_ff + float(du[1]) + float(self._du_preview[1])
