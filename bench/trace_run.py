@@ -8,7 +8,8 @@ the schedule (ground truth; the time-tracking errors of the batch's verdicts are
 the schedule's point, so a robot far behind it in a turn counts as off), the observer's lateral
 slip and yaw slip c (mean, min, max), the speed floor of a turn under that slip (the slowest
 speed whose crab fits the steering, ``turn_margin.turn_speed_floor_m_s``: min / max where
-there is one, and the share of steps it exists) and the statuses seen. The numbers of
+there is one, and the share of steps it exists), the statuses seen and the joining
+manoeuvre's plans made by the window's end. The numbers of
 docs/controller.md and docs/comparison.md on the slow-turn and steering-edge cases.
 
     PYTHONPATH=. .venv/bin/python bench/trace_run.py --seed 178 --window 130,180
@@ -74,16 +75,17 @@ def main() -> None:
                                          model.limits.steer_max_rad, model.wheelbase_m,
                                          headroom) if observer is not None else -math.inf
             ahead = proj.s_m - path.sample(t).s_m    # along the path, of the schedule [m]
+            approach = getattr(loop.controller, 'approach', None)
             rows.append((t, step.speed_m_s, abs(proj.cross_track_m), d_left, c, floor,
-                         ahead, step.status))
+                         ahead, step.status, approach.n_plans if approach is not None else 0))
         sim.advance(step.speed_m_s, step.steer_rate_rad_s, scenario.period_s)
     print(f'{scenario.name} ({"seed " + str(args.seed) if args.seed is not None else "--set"}),'
           f' {args.controller}, windows of {args.every:g} s')
     print()
     print('| window s | v cmd mean / sd m/s | max off path cm | ahead of schedule m '
           '| lateral slip m/s | yaw slip c 1/m mean [min, max] '
-          '| speed floor m/s [min, max] (share) | statuses |')
-    print('|---|---|---|---|---|---|---|---|')
+          '| speed floor m/s [min, max] (share) | statuses | plans |')
+    print('|---|---|---|---|---|---|---|---|---|')
     t = np.array([r[0] for r in rows])
     for a in np.arange(t0, min(t1, t[-1] if t.size else t0), args.every):
         sel = [r for r, tk in zip(rows, t, strict=True) if a <= tk < a + args.every]
@@ -97,7 +99,8 @@ def main() -> None:
         print(f'| {a:g}–{a + args.every:g} | {v.mean():.3f} / {v.std():.3f} '
               f'| {100 * off.max():.1f} | {ahead.mean():+.2f} | {dl.mean():+.3f} '
               f'| {c.mean():+.4f} '
-              f'[{c.min():+.4f}, {c.max():+.4f}] | {floor_cell} | {statuses} |')
+              f'[{c.min():+.4f}, {c.max():+.4f}] | {floor_cell} | {statuses} '
+              f'| {sel[-1][8]} |')
 
 
 if __name__ == '__main__':
