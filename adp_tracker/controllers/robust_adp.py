@@ -291,6 +291,12 @@ class RobustAdpController(AdpController):
                     v_up = top
                 up_sq = v_up * v_up - d_left * d_left
                 vx_up = math.sqrt(0.0 if 0.0 > up_sq else up_sq)
+                # ... but never for more than the robot drove at the last step (the loop's
+                # catch-up cap, the drive's acceleration): a crab set for a speed not driven
+                # leaves the robot off the path (10 cm under 0.2 m/s slip, capped at 0.6)
+                driven = self.observer.last_speed_m_s + d_fwd
+                if driven < vx_up:
+                    vx_up = driven
                 if vx_up > vx:
                     vx = vx_up
             v_path = math.sqrt(vx * vx + d_left * d_left)
