@@ -66,10 +66,7 @@ _PSI_MAX_RAD = 1.3      # largest crab angle the feed-forward asks for (~75 deg)
 _DENOM_MIN = 0.1        # floor of 1 − κ·e_c (the along-track rate's denominator)
 _CATCH_UP_GAIN_1_S = 1.0   # how fast the robot closes an along-track lag, for the crab [1/s]
 _CATCH_UP_DEADBAND_M = 0.25   # ... once it is this far behind the schedule [m]
-#: behind a moving schedule the speed command is at least this share of its speed: a car-like
-#: robot that stands cannot turn, and the critic (local in e) asks one heading away from the
-#: path to stand (docs/controller.md, robust_adp item 11)
-_BEHIND_SPEED_SHARE = 0.4
+_BEHIND_SPEED_SHARE = 0.4   # least speed behind a moving schedule, × its (docs: item 11)
 _CRAB_RATE_S = 0.1      # smoothing of the crab angle's rate for the preview [s]
 
 
@@ -235,11 +232,9 @@ class RobustAdpController(AdpController):
         cos_psi, sin_psi, tan_delta = math.cos(psi), math.sin(psi), math.tan(delta)
         self._input_matrix(cos_psi, sin_psi, denom, tan_delta, kappa)
         self._preview_input(proj.s_m, ref.speed_m_s, kappa, psi_ff, dt_s)
-        if ref.speed_m_s > 0.0 and self._e.item(0) < 0.0:   # behind a moving schedule
-            creep = _BEHIND_SPEED_SHARE * ref.speed_m_s
-            v_cmd, rate_cmd = self._policy(v_ff, rate_ff, creep if creep > v_floor else v_floor)
-        else:
-            v_cmd, rate_cmd = self._policy(v_ff, rate_ff, v_floor)
+        creep = (_BEHIND_SPEED_SHARE * ref.speed_m_s if self._e.item(0) < 0.0
+                 and ref.speed_m_s > 0.0 else v_floor)   # behind a moving schedule
+        v_cmd, rate_cmd = self._policy(v_ff, rate_ff, creep if creep > v_floor else v_floor)
         v, rate, saturated = self._limits.clip_command(v_cmd, rate_cmd, delta, dt_s)
         observer.last_speed_m_s, observer.last_steer_rate_rad_s = v, rate
         if (self._adapting and dt_s > 0.0 and (self._adapt_when_saturated or not saturated)
@@ -291,12 +286,8 @@ class RobustAdpController(AdpController):
                     v_up = top
                 up_sq = v_up * v_up - d_left * d_left
                 vx_up = math.sqrt(0.0 if 0.0 > up_sq else up_sq)
-                # ... but never for more than the robot drove at the last step (the loop's
-                # catch-up cap, the drive's acceleration): a crab set for a speed not driven
-                # leaves the robot off the path (10 cm under 0.2 m/s slip, capped at 0.6)
-                driven = self.observer.last_speed_m_s + d_fwd
-                if driven < vx_up:
-                    vx_up = driven
+                # ... but not above what it drives (the loop's catch-up cap, the acceleration)
+                vx_up = min(vx_up, self.observer.last_speed_m_s + d_fwd)
                 if vx_up > vx:
                     vx = vx_up
             v_path = math.sqrt(vx * vx + d_left * d_left)
@@ -375,11 +366,7 @@ class RobustAdpController(AdpController):
             du.fill(0.0)
 
     def _policy(self, v_ff: float, rate_ff: float, v_floor: float) -> tuple[float, float]:
-        """Stage 4, feed-forward + Û over the augmented critic (Eq. 14 and the preview).
-
-        The speed is at least ``v_floor`` [m/s]: a turn's floor under slip, or behind a moving
-        schedule :data:`_BEHIND_SPEED_SHARE` of its speed.
-        """
+        """Stage 4, feed-forward + Û over the augmented critic; the speed ≥ ``v_floor`` [m/s]."""
         du = self.critic.control(self._e, self._g)
         v_cmd = v_ff + float(du[0]) + float(self._du_preview[0])
         rate_cmd = rate_ff + float(du[1]) + float(self._du_preview[1])
