@@ -191,11 +191,14 @@ class Approach:
                  + math.sin(hp) * (float(q[1]) - proj.y_m))
         return min(along, 0.0) if proj.s_m <= 0.0 else max(along, 0.0)
 
-    def _crab_rad(self) -> float:
-        """Direction of the velocity over ground relative to the heading, χ [rad]."""
+    def _crab_rad(self, speed_m_s: float | None = None) -> float:
+        """Direction of the velocity over ground relative to the heading, χ [rad].
+
+        At the commanded ``speed_m_s`` [m/s] under the estimated slip (None: the last one).
+        """
         obs = self.observer
-        return math.atan2(obs.slip_left_m_s, max(obs.last_speed_m_s + obs.slip_forward_m_s,
-                                                 0.05))
+        v = obs.last_speed_m_s if speed_m_s is None else speed_m_s
+        return math.atan2(obs.slip_left_m_s, max(v + obs.slip_forward_m_s, 0.05))
 
     def _off_plan(self, q: FloatArray, proj: Projection) -> bool:
         """Farther than ``replan_distance_m`` from the plan (or from the path after it)."""
@@ -209,24 +212,15 @@ class Approach:
         return d2 > limit * limit
 
     # --- planning ---------------------------------------------------------------------
-    def _plan_crab_rad(self) -> float:
-        """The crab χ [rad] at ``speed_m_s`` under the estimated slip: the plan's heading offset.
-
-        The plan is the path over ground. Under a lateral slip d the robot moves at χ =
-        atan2(d, v_x) off its heading, and its course turns at the yaw rate v_x·tan δ / L, so
-        the tightest turn over ground is |V| / v_x = 1 / cos χ times the one without slip.
-        """
-        obs = self.observer
-        return math.atan2(obs.slip_left_m_s,
-                          max(self.settings.speed_m_s + obs.slip_forward_m_s, 0.05))
-
     def _start(self, q: FloatArray, path: ReferencePath, s_from_m: float) -> None:
         """Plan a joining path from ``q`` to the path beyond arc length ``s_from_m``.
 
-        From the robot's course (heading + the crab at the joining speed) with the turning
-        radius that crab allows (``_plan_crab_rad``); without slip the heading and the radius.
+        From the robot's course (heading + the crab χ at the joining speed) with the turning
+        radius that crab allows: the plan is the path over ground, and under a lateral slip the
+        course turns at the yaw rate v_x·tan δ / L, so the tightest turn over ground is
+        |V| / v_x = 1 / cos χ times the one without slip. Without slip the heading and radius.
         """
-        chi = self._plan_crab_rad()
+        chi = self._crab_rad(self.settings.speed_m_s)
         start = (float(q[0]), float(q[1]), float(q[2]) + chi)
         radius = self._radius_m / math.cos(chi)
         s_from = min(max(s_from_m, 0.0), path.length_m)
