@@ -187,6 +187,8 @@ class Critic:
         self._q = np.asarray(config.q_diag, dtype=float)
         self._r = np.asarray(config.r_diag, dtype=float)
         self._r_inv_half = 0.5 / self._r
+        self._pairs = tuple(zip(self._i_idx.tolist(), self._j_idx.tolist(), strict=True))
+        self._q_list, self._r_list = self._q.tolist(), self._r.tolist()
         self._lhs = np.empty((k, k))
         self._eye = np.eye(k)
         # M = ∇²V̂ from W in one product: M_ii = 2W_ii, M_ij = M_ji = W_ij (one term each)
@@ -283,13 +285,22 @@ class Critic:
 
     def regressor(self, e: FloatArray, e_dot: FloatArray) -> FloatArray:
         """A = −γφ(e) + ∇φ(e)·ė (Eq. 16) with ė = f + g u the model error rate (n,)."""
-        i, j = self._i_idx, self._j_idx
-        e_i, e_j = e[i], e[j]        # (each gathered once: the same products, fewer calls)
-        return -self.config.gamma * (e_i * e_j) + e_i * e_dot[j] + e_j * e_dot[i]
+        # on floats: the same products in the same order as the array expression
+        # −γ·(e_i·e_j) + e_i·ė_j + e_j·ė_i, without ~10 small array operations
+        g = -self.config.gamma
+        el, dl = e.tolist(), e_dot.tolist()
+        return np.array([g * (el[i] * el[j]) + el[i] * dl[j] + el[j] * dl[i]
+                         for i, j in self._pairs])
 
     def target(self, e: FloatArray, u: FloatArray) -> float:
         """B = γ_z²(e) + eᵀQe + uᵀRu (Eq. 17)."""
-        cost = float(np.dot(self._q * e, e) + np.dot(self._r * u, u))
+        cost = 0.0
+        for q_i, e_i in zip(self._q_list, e.tolist(), strict=True):
+            cost += (q_i * e_i) * e_i
+        cost_u = 0.0
+        for r_i, u_i in zip(self._r_list, u.tolist(), strict=True):
+            cost_u += (r_i * u_i) * u_i
+        cost += cost_u
         mode = self.config.bound_mode
         if mode == 'constant':
             cost += self.config.bound_coeff
