@@ -89,6 +89,23 @@ def test_regressor_and_target_match_eq16_17():
     assert critic.target(e, u) == pytest.approx(b)
 
 
+def test_float_regressor_and_target_equal_the_array_expressions_bit_for_bit():
+    # the law's A and B are computed on floats for speed; the runs stay bit-identical only
+    # if every number is the array expression's, and one input weight still serves all inputs
+    cfg = CriticConfig(gamma=0.5, q_diag=(1.0, 20.0, 1.0, 0.1), r_diag=(1.0, 0.5))
+    critic = Critic(cfg, np.zeros(10))
+    one_r = Critic(CriticConfig(q_diag=(1.0, 20.0, 1.0, 0.1), r_diag=(0.5,)), np.zeros(10))
+    i, j = np.triu_indices(4)
+    rng = np.random.default_rng(7)
+    q, r = np.array(cfg.q_diag), np.array(cfg.r_diag)
+    for _ in range(200):
+        e, e_dot, u = rng.normal(size=4), rng.normal(size=4), rng.normal(size=2)
+        a = -0.5 * (e[i] * e[j]) + e[i] * e_dot[j] + e[j] * e_dot[i]
+        assert np.array_equal(critic.regressor(e, e_dot), a)
+        assert critic.target(e, u) == float(np.dot(q * e, e) + np.dot(r * u, u))
+        assert one_r.target(e, u) == float(np.dot(q * e, e) + np.dot(0.5 * u, u))
+
+
 def test_update_with_the_target_handed_in_is_the_same_step():
     rng = np.random.default_rng(4)
     critics = [Critic(CriticConfig(gamma=0.5), np.ones(10)) for _ in range(3)]

@@ -294,13 +294,18 @@ class Critic:
 
     def target(self, e: FloatArray, u: FloatArray) -> float:
         """B = γ_z²(e) + eᵀQe + uᵀRu (Eq. 17)."""
-        cost = 0.0
-        for q_i, e_i in zip(self._q_list, e.tolist(), strict=True):
-            cost += (q_i * e_i) * e_i
-        cost_u = 0.0
-        for r_i, u_i in zip(self._r_list, u.tolist(), strict=True):
-            cost_u += (r_i * u_i) * u_i
-        cost += cost_u
+        # on floats, summed in order as np.dot does these few terms (runs bit-identical)
+        el, ul = e.tolist(), u.tolist()
+        if len(el) != len(self._q_list) or len(ul) != len(self._r_list):
+            cost = float(np.dot(self._q * e, e) + np.dot(self._r * u, u))   # broadcast Q, R
+        else:
+            cost = 0.0
+            for q_i, e_i in zip(self._q_list, el, strict=True):
+                cost += (q_i * e_i) * e_i
+            cost_u = 0.0
+            for r_i, u_i in zip(self._r_list, ul, strict=True):
+                cost_u += (r_i * u_i) * u_i
+            cost += cost_u
         mode = self.config.bound_mode
         if mode == 'constant':
             cost += self.config.bound_coeff
