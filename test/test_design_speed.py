@@ -16,6 +16,7 @@ from adp_tracker.controllers.warm_start import (
     OperatingPoint,
     path_design_speed_m_s,
     riccati_weights,
+    speed_room_short,
 )
 from adp_tracker.path import VineyardConfig, path_from_arrays, vineyard_path
 from adp_tracker.runs.batch import control_loop, evaluate, reference_path
@@ -26,6 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 WHEELBASE_M = 0.8
 GAMMA = 0.5
+LEVER = RobustSettings().design_crab_lever   # the crabbed design's share of sin ψ₀
 
 
 def _riccati(speed_m_s: float) -> np.ndarray:
@@ -181,7 +183,7 @@ def test_the_design_follows_the_crab_at_its_rate() -> None:
         if w0 is not None:
             np.testing.assert_allclose(
                 w0, riccati_weights(0.5, WHEELBASE_M, ROBUST_Q_DIAG, ROBUST_R_DIAG, GAMMA,
-                                    point.crab_rad), rtol=1e-12)
+                                    point.crab_rad, LEVER), rtol=1e-12)
         crabs.append(point.crab_rad)
     steps = np.diff([0.0, *crabs])
     assert steps.max() <= 0.5 * 0.02 + 1e-12
@@ -222,5 +224,42 @@ def test_the_crab_design_is_off_by_default_and_on_when_asked() -> None:
         else:
             assert ctrl.design.crab_rad == 0.0
         np.testing.assert_allclose(ctrl.critic.warm_start, riccati_weights(
-            0.5, WHEELBASE_M, ROBUST_Q_DIAG, ROBUST_R_DIAG, GAMMA, ctrl.design.crab_rad),
+            0.5, WHEELBASE_M, ROBUST_Q_DIAG, ROBUST_R_DIAG, GAMMA, ctrl.design.crab_rad, LEVER),
             rtol=1e-12)
+
+
+def test_the_lever_scales_the_speeds_reach_across_the_path() -> None:
+    """1: the Jacobian above (a slip velocity); 0: a slip angle, no reach; between: a share."""
+    for lever in (0.0, 0.5, 1.0):
+        a_mat, b_mat = linearized_error_model(0.5, WHEELBASE_M, 0.4, lever)
+        exact_a, exact_b = linearized_error_model(0.5, WHEELBASE_M, 0.4)
+        assert b_mat[1, 0] == pytest.approx(lever * math.sin(0.4))
+        np.testing.assert_array_equal(a_mat, exact_a)
+        np.testing.assert_array_equal(np.delete(b_mat, 1, axis=0), np.delete(exact_b, 1, axis=0))
+    with pytest.raises(ValueError, match='design_crab_lever'):
+        RobustSettings(design_crab_lever=1.5)
+
+
+@pytest.mark.parametrize(('along_speed', 'floor', 'short'), [
+    (0.1, -math.inf, False),   # ahead: 0.1 m/s slower fits below a 0.3 m/s feed-forward
+    (0.4, -math.inf, True),    # ... 0.4 does not (the floor is at least 0)
+    (0.1, 0.25, True),         # a turn's floor at 0.25 leaves 0.05
+    (-0.6, -math.inf, False),  # behind: 0.6 m/s faster fits under the 1 m/s top
+    (-0.8, -math.inf, True)])
+def test_the_speed_room_is_what_the_feed_forward_leaves(along_speed: float, floor: float,
+                                                       short: bool) -> None:
+    assert speed_room_short(along_speed, 0.3, floor, 1.0) is short
+
+
+def test_the_crab_design_keeps_the_robot_at_045_m_s_slip() -> None:
+    """Before the speed-room guard the crabbed design lost the robot there.
+
+    After the first U-turn the turn's speed floor had put the robot 1.5-1.7 m ahead of the
+    schedule; the design followed the crab on the next row, where the speed had no room to
+    act across the path as the design assumes, and the robot left the path at ~35 s.
+    """
+    scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml'], {
+        'sim.slip_amplitude': 0.45, 'controller.robust.design_for_crab': True})
+    result = evaluate(scenario, stop_when_lost=True)
+    assert not result.lost
+    assert result.metrics['windows']['during_slip']['errors']['cross_track']['rmse'] < 0.1

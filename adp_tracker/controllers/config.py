@@ -154,11 +154,16 @@ class RobustSettings(CheckedSection):
         'design_speed_m_s')
     design_for_crab: bool = setting(
         False, 'robust: the Riccati warm start (riccati, scaled) linearized at the crab angle '
-        'the slip estimate asks for, designed again as the crab changes (off: it loses the '
-        'robot at 0.45 m/s lateral slip on vineyard.yaml, docs/controller.md)')
+        'the slip estimate asks for, designed again as the crab changes (off by default: it '
+        'loses two of bench/random_scenarios.py\'s robots more, docs/controller.md)')
     design_crab_rate_rad_s: float = setting(
         0.3, 'robust: how fast the crab of design_for_crab follows the feed-forward crab',
         'rad/s', min_value=0.0, min_exclusive=True, finite=True)
+    design_crab_lever: float = setting(
+        0.5, "robust: share of the speed's lever across the path, sin(crab), that "
+        'design_for_crab assumes (1: a slip velocity that does not change with the speed, '
+        '0: a slip angle, whose slip grows with the speed)', '-', min_value=0.0,
+        max_value=1.0)
     slip_compensation: str = setting(
         'observer', 'online slip estimate feeding the crab angle and speed',
         choices=SLIP_COMPENSATIONS)

@@ -60,8 +60,8 @@ _SPEED_MIN_M_S = 0.02
 _N_ERRORS = 4
 
 
-def linearized_error_model(speed_m_s: float, wheelbase_m: float, crab_rad: float = 0.0
-                           ) -> tuple[FloatArray, FloatArray]:
+def linearized_error_model(speed_m_s: float, wheelbase_m: float, crab_rad: float = 0.0,
+                           lever: float = 1.0) -> tuple[FloatArray, FloatArray]:
     """(A, B) of the path-frame error model linearized on a straight path at path speed V.
 
     No crab (the default): ė_s = u₁, ė_c = V·e_ψ, ė_ψ = V/L·e_δ, ė_δ = u₂ (inputs: speed and
@@ -69,7 +69,8 @@ def linearized_error_model(speed_m_s: float, wheelbase_m: float, crab_rad: float
     a lateral slip d asks for; body speed v_x = V·cos ψ₀, d = −V·sin ψ₀) the linearization of
     the model the policy's g(e) is exact for: ė_s = cos ψ₀·u₁, ė_c = V·e_ψ + sin ψ₀·u₁,
     ė_ψ = v_x/L·e_δ (∂ṡ/∂e_ψ = −ė_c = 0 on the crab): a speed change moves the robot across
-    the path.
+    the path. ``lever`` scales that sin ψ₀ (1: exact for a slip velocity that does not change
+    with the speed; 0: a slip angle, where a speed change does not move the robot across).
     """
     cos_crab = math.cos(crab_rad)
     a_mat = np.zeros((_N_ERRORS, _N_ERRORS))
@@ -77,7 +78,7 @@ def linearized_error_model(speed_m_s: float, wheelbase_m: float, crab_rad: float
     a_mat[2, 3] = speed_m_s * cos_crab / wheelbase_m
     b_mat = np.zeros((_N_ERRORS, 2))
     b_mat[0, 0] = cos_crab
-    b_mat[1, 0] = math.sin(crab_rad)
+    b_mat[1, 0] = lever * math.sin(crab_rad)
     b_mat[3, 1] = 1.0
     return a_mat, b_mat
 

@@ -1,14 +1,12 @@
 """``robust_adp`` (default) and ``frozen_adp``: the path-frame ADP formulation (ROS-free).
 
 Path-frame errors [along-track, cross-track, heading relative to the (crab) reference heading,
-steering relative to the feed-forward], reference feed-forward (speed, steering rate),
-actuator limits, the critic warm-started from the discounted Riccati solution of the
-linearized error model and adapted by the paper's law every step, and an online slip
-estimate (:class:`~adp_tracker.controllers.slip_observer.SlipObserver`) that sets the crab
-angle and speed the robot needs to stay on the line under slip, and the preview of the path
-ahead (:class:`~adp_tracker.controllers.preview.PathPreview`: the critic over the error and
-the reference exosystem). ``frozen_adp`` is the same with adaptation off (the ablation).
-See docs/controller.md.
+steering relative to the feed-forward], reference feed-forward, actuator limits, the critic
+warm-started from the discounted Riccati solution of the linearized error model and adapted
+by the paper's law every step, an online slip estimate (:class:`SlipObserver`) that sets the
+crab and speed the robot needs under slip, and the preview of the path ahead
+(:class:`PathPreview`: the critic over the error and the reference exosystem). ``frozen_adp``
+is the same with adaptation off (the ablation). See docs/controller.md.
 """
 
 from __future__ import annotations
@@ -51,6 +49,7 @@ from adp_tracker.controllers.warm_start import (
     ROBUST_R_DIAG,
     OperatingPoint,
     riccati_warm_start,
+    speed_room_short,
     warm_start_weights,
 )
 from adp_tracker.core.angles import wrap_angle
@@ -113,8 +112,7 @@ class RobustAdpController(AdpController):
         self._adapt_error_sq_max = settings.adapt_error_norm_max ** 2
         # in a turn under slip the feed-forward takes this share of the steering headroom
         self._headroom_share = getattr(robust, 'turn_headroom_share', HEADROOM_SHARE)
-        self._turn_kappa = math.nan        # the curvature tan(δ_turn)/L was last set for
-        self._turn_tan_1_m = 0.0
+        self._turn_kappa, self._turn_tan_1_m = math.nan, 0.0   # tan(δ_turn)/L, and its κ
         self.observer = SlipObserver(robust, model.limits.steer_rate_max_rad_s,
                                      wheelbase_m=model.wheelbase_m,
                                      steer_max_rad=model.limits.steer_max_rad,
@@ -225,8 +223,11 @@ class RobustAdpController(AdpController):
             ref.speed_m_s, kappa, d_left, observer.slip_curvature_1_m,
             observer.slip_steer_rate_rad_s, self._steer_tan_max, self._steer_rate_max_rad_s,
             self._wheelbase_m, _PSI_MAX_RAD)
-        if self.design.for_crab:
-            self._rebase(self.design.follow_crab(psi_ff, v_ff + d_fwd, v_floor >= v_ff, dt_s))
+        if self.design.for_crab:   # no crab design where the speed cannot act across the path
+            short = speed_room_short(self.critic.weights.item(0) * self._r_inv.item(0)
+                                     * self._e.item(0), v_ff, v_floor, self._speed_max_m_s)
+            self._rebase(self.design.follow_crab(psi_ff, v_ff + d_fwd, v_floor >= v_ff or short,
+                                                 dt_s))
         psi, denom = self._path_frame_errors(x, y, theta, delta, proj, ref.s_m, psi_ff,
                                              delta_ff)
         cos_psi, sin_psi, tan_delta = math.cos(psi), math.sin(psi), math.tan(delta)
@@ -387,9 +388,8 @@ class RobustAdpController(AdpController):
         The e-block of the augmented Riccati equation is the original one (docs/controller.md,
         "Preview"), so the law fits Ŵ to the sample without the preview input u_p:
         (e, ė − B·u_p, u − u_p). learning.mode 'model' (ė from the model): every step;
-        'measured' (the residual from the observed error increment,
-        :class:`~adp_tracker.controllers.learning.MeasuredLearner`): only while the path
-        ahead is as here (the observed increment holds the anticipation's effect).
+        'measured' (:class:`MeasuredLearner`, the residual from the observed error increment):
+        only while the path ahead is as here (the increment holds the anticipation's effect).
         ``vx`` is the forward speed over ground (command + forward slip) [m/s].
         """
         guard = self.guard

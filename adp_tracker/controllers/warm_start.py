@@ -30,7 +30,7 @@ if TYPE_CHECKING:
 
 __all__ = ['DESIGN_PERCENTILE', 'DESIGN_SPEED_QUANTUM_M_S', 'ROBUST_Q_DIAG', 'ROBUST_R_DIAG',
            'OperatingPoint', 'path_design_speed_m_s', 'riccati_warm_start', 'riccati_weights',
-           'speed_designed', 'warm_start_weights']
+           'speed_designed', 'speed_room_short', 'warm_start_weights']
 
 #: robust formulation defaults: errors [along m, cross m, heading rad, steering rad],
 #: inputs [speed deviation m/s, steering-rate deviation rad/s]
@@ -49,15 +49,16 @@ _SPEED_HEADROOM_M_S = 0.05   # the speed acts across the path this far below the
 
 
 def riccati_weights(design_speed_m_s: float, wheelbase_m: float, q_diag: tuple[float, ...],
-                    r_diag: tuple[float, ...], gamma_1_s: float, crab_rad: float = 0.0
-                    ) -> FloatArray:
+                    r_diag: tuple[float, ...], gamma_1_s: float, crab_rad: float = 0.0,
+                    lever: float = 1.0) -> FloatArray:
     """Critic weights of the discounted LQR of the linearized error model.
 
     Straight path at ``design_speed_m_s``: ė_s = u₁, ė_c = v·e_ψ, ė_ψ = v/L·e_δ, ė_δ = u₂;
-    crabbed by ``crab_rad`` as :func:`~adp_tracker.controllers.preview.linearized_error_model`.
+    crabbed by ``crab_rad`` (the speed's lever across the path ``lever``·sin ψ₀) as
+    :func:`~adp_tracker.controllers.preview.linearized_error_model`.
     Discount γ enters as A − γ/2·I; P maps to W by W_ii = P_ii, W_ij = 2P_ij.
     """
-    a_mat, b_mat = linearized_error_model(design_speed_m_s, wheelbase_m, crab_rad)
+    a_mat, b_mat = linearized_error_model(design_speed_m_s, wheelbase_m, crab_rad, lever)
     n = a_mat.shape[0]
     shifted = a_mat - 0.5 * gamma_1_s * np.eye(n)
     p = np.asarray(scipy.linalg.solve_continuous_are(shifted, b_mat, np.diag(q_diag),
@@ -117,8 +118,23 @@ def warm_start_weights(config: ControllerConfig, q_diag: tuple[float, ...],
         return riccati_weights(critic.warm_start_design_speed_m_s,
                                critic.warm_start_wheelbase_m, q, r, critic.gamma)
     speed = config.robust.design_speed_m_s if design_speed_m_s is None else design_speed_m_s
-    w = riccati_weights(speed, config.model.wheelbase_m, q, r, critic.gamma, crab_rad)
+    w = riccati_weights(speed, config.model.wheelbase_m, q, r, critic.gamma, crab_rad,
+                        config.robust.design_crab_lever)
     return critic.warm_start_scale * w if kind == 'scaled' else w
+
+
+def speed_room_short(along_speed_m_s: float, speed_ff_m_s: float, speed_floor_m_s: float,
+                     speed_max_m_s: float) -> bool:
+    """Whether the law's along-track speed correction exceeds the room its speed has.
+
+    ``along_speed_m_s``: what the critic's along-track gain asks for the along-track error
+    (> 0: slower, the robot is ahead); the room is from the feed-forward speed down to its
+    floor (at least 0) or up to the top speed [m/s]. Beyond it the speed cannot act across
+    the path as the crabbed design assumes (docs/controller.md, "The warm start at the crab").
+    """
+    if along_speed_m_s > 0.0:
+        return along_speed_m_s > speed_ff_m_s - max(speed_floor_m_s, 0.0)
+    return -along_speed_m_s > speed_max_m_s - speed_ff_m_s
 
 
 class OperatingPoint:
@@ -169,7 +185,8 @@ class OperatingPoint:
         key = (self.model_speed_m_s, self.crab_rad)
         if self._model is None or key != self._model_key:
             self._model_key = key
-            self._model = linearized_error_model(key[0], self.config.model.wheelbase_m, key[1])
+            self._model = linearized_error_model(key[0], self.config.model.wheelbase_m, key[1],
+                                                 self.config.robust.design_crab_lever)
         return self._model
 
     def follow_crab(self, crab_rad: float, vx_m_s: float, floored: bool, dt_s: float
