@@ -9,7 +9,7 @@ frozen Riccati critic's over the same window (target: within 10 %); the frozen p
 ``--guard off`` runs the same without the learning guard (today's law).
 
     PYTHONPATH=. .venv/bin/python bench/learning_guard.py [--seeds 3] [--jobs 1]
-        [--guard on|off] [--mode model|measured] [--part 1|2|both]
+        [--guard on|off] [--mode model|measured] [--part 1|2|both] [--set KEY=VALUE ...]
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import statistics
 import time
 
 from learning_suite import cases
+import yaml
 
 from adp_tracker.controllers import riccati_warm_start
 from adp_tracker.runs import sweep as sweeps
@@ -67,8 +68,13 @@ def main() -> None:
     parser.add_argument('--part', choices=('1', '2', 'both'), default='both')
     parser.add_argument('--criterion', choices=('residual', 'cost'), default='residual',
                         help="the learning guard's verdict (learning_guard.criterion)")
+    parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
+                        help='an override of every run (a YAML value), e.g. '
+                        'controller.robust.design_for_crab=true')
     args = parser.parse_args()
-    common = {'controller.learning.mode': args.mode,
+    common = {**{key: yaml.safe_load(value)
+                 for key, value in (item.split('=', 1) for item in args.set)},
+              'controller.learning.mode': args.mode,
               'controller.learning_guard.enabled': args.guard == 'on',
               'controller.learning_guard.criterion': args.criterion,
               'analysis.windows.late': list(LATE_WINDOW_S)}

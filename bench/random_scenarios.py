@@ -13,7 +13,7 @@ then per controller how often it is lost, how often it has the lowest RMSE and i
 p90 ratio to the lowest where it tracks, and the seeds only robust_adp or only mpc keeps.
 
     PYTHONPATH=. .venv/bin/python bench/random_scenarios.py [--seeds 100:240]
-        [--controllers robust_adp,mpc,lqr_i,pure_pursuit] [--jobs 2]
+        [--controllers robust_adp,mpc,lqr_i,pure_pursuit] [--jobs 2] [--set KEY=VALUE ...]
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ import time
 from typing import Any
 
 import numpy as np
+import yaml
 
 from adp_tracker.runs import sweep as sweeps
 from adp_tracker.runs.batch import evaluate
@@ -127,7 +128,12 @@ def main() -> None:
     parser.add_argument('--seeds', default='100:240', help='START:STOP[:STEP] or N1,N2,...')
     parser.add_argument('--controllers', default='robust_adp,mpc,lqr_i,pure_pursuit')
     parser.add_argument('--jobs', type=int, default=2, help='processes')
+    parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
+                        help='an override of every run (a YAML value), after the draw, e.g. '
+                        'controller.robust.design_for_crab=true')
     args = parser.parse_args()
+    extra = {key: yaml.safe_load(value)
+             for key, value in (item.split('=', 1) for item in args.set)}
     controllers = args.controllers.split(',')
     specs, drawn, refused = [], {}, {}
     for seed in sweeps.parse_seeds(args.seeds):
@@ -140,7 +146,7 @@ def main() -> None:
         for controller in controllers:
             specs.append(sweeps.RunSpec(len(specs), {'seed': seed, 'controller': controller},
                                         scenario.with_overrides(
-                                            {'controller.controller': controller})))
+                                            {**extra, 'controller.controller': controller})))
     t0 = time.perf_counter()
     with sweeps.process_pool(min(args.jobs, max(len(specs), 1))) as pool:
         results = {(lab['seed'], lab['controller']): entry
