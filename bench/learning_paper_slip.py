@@ -8,7 +8,7 @@ has a signal. Prints one Markdown table: cross-track RMSE / max during slip, los
 1 m off the path after the slip starts) and the weights' relative change ‖ΔW‖/‖W₀‖.
 
     PYTHONPATH=. .venv/bin/python bench/learning_paper_slip.py [--rates 50,100,200,1000]
-        [--durations 60,140] [--jobs 0] [--mpc]
+        [--durations 60,140] [--jobs 0] [--mpc] [--set SECTION.KEY=VALUE ...]
 
 ``--mpc`` adds mpc on the same runs (issue 24's rate sweep: robust_adp, frozen_adp and mpc at
 20–1000 Hz, ``--rates 20,25,40,50,100,125,200,250,500,1000 --durations 140 --mpc``).
@@ -21,6 +21,7 @@ from pathlib import Path
 import time
 
 import numpy as np
+import yaml
 
 from adp_tracker.runs import sweep as sweeps
 from adp_tracker.runs.batch import evaluate
@@ -48,7 +49,12 @@ def main() -> None:
     parser.add_argument('--durations', default='60,140', help='run lengths [s]')
     parser.add_argument('--jobs', type=int, default=0, help='processes (0 = one per run)')
     parser.add_argument('--mpc', action='store_true', help='mpc on the same runs too')
+    parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
+                        help='an override of every run (a YAML value), e.g. '
+                        'controller.robust.design_for_crab=true')
     args = parser.parse_args()
+    common = {key: yaml.safe_load(value)
+              for key, value in (item.split('=', 1) for item in args.set)}
     controllers = CONTROLLERS + (('mpc',) if args.mpc else ())
     rates = [float(r) for r in args.rates.split(',')]
     durations = [float(d) for d in args.durations.split(',')]
@@ -59,7 +65,7 @@ def main() -> None:
             for controller in controllers:
                 label = {'duration_s': duration, 'control_rate_hz': rate,
                          'controller': controller}
-                scenario = base.with_overrides({'duration_s': duration,
+                scenario = base.with_overrides({**common, 'duration_s': duration,
                                                 'control_rate_hz': rate,
                                                 'controller.controller': controller})
                 specs.append(sweeps.RunSpec(len(specs), label, scenario))

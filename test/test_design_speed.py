@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from adp_tracker.controllers import ControllerConfig, make_controller
+from adp_tracker.controllers import ControllerConfig, make_controller, warm_start
 from adp_tracker.controllers.config import CriticSettings, RobustSettings
 from adp_tracker.controllers.preview import linearized_error_model
 from adp_tracker.controllers.robust_adp import ROBUST_Q_DIAG, ROBUST_R_DIAG, RobustAdpController
@@ -175,20 +175,53 @@ def _point(**robust: object) -> OperatingPoint:
     return OperatingPoint(config, ROBUST_Q_DIAG, ROBUST_R_DIAG)
 
 
-def test_the_design_follows_the_crab_at_its_rate() -> None:
+def test_the_design_follows_the_crab_at_its_rate_on_a_grid() -> None:
     point = _point(design_crab_rate_rad_s=0.5)
-    crabs = []
+    crabs, solved = [], []
     for _ in range(100):                     # 2 s toward a 0.6 rad crab at 0.5 rad/s
         w0 = point.follow_crab(0.6, 0.4, False, 0.02)
         if w0 is not None:
             np.testing.assert_allclose(
                 w0, riccati_weights(0.5, WHEELBASE_M, ROBUST_Q_DIAG, ROBUST_R_DIAG, GAMMA,
                                     point.crab_rad, LEVER), rtol=1e-12)
+            solved.append(point.crab_rad)
         crabs.append(point.crab_rad)
-    steps = np.diff([0.0, *crabs])
-    assert steps.max() <= 0.5 * 0.02 + 1e-12
-    assert 0.6 - 0.02 <= crabs[-1] <= 0.6    # within one redesign step of the crab
-    assert point.follow_crab(crabs[-1] + 0.01, 0.4, False, 0.02) is None   # small: kept
+    np.testing.assert_allclose(np.diff([0.0, *solved]), 0.02, atol=1e-12)  # node by node
+    assert crabs[29] == pytest.approx(0.3)   # 0.5 rad/s: 0.3 rad after 0.6 s (30 periods)
+    assert crabs[-1] == pytest.approx(0.6)
+    assert point.follow_crab(0.61, 0.4, False, 0.02) is None   # within a node: kept
+
+
+def test_a_crab_visited_again_reuses_its_design(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each grid node is solved once: a crab swinging back and forth costs no Riccati."""
+    point = _point(design_crab_rate_rad_s=100.0)
+    calls = []
+    real = warm_start.warm_start_weights
+
+    def counted(*args: object, **kwargs: object) -> np.ndarray:
+        calls.append(args)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(warm_start, 'warm_start_weights', counted)
+    first = [point.follow_crab(crab, 0.4, False, 0.02) for crab in (0.3, 0.4, 0.3, 0.4, 0.3)]
+    assert len(calls) == 2
+    np.testing.assert_array_equal(first[0], first[2])
+    first[0][0] = 1e6                        # the caller's copy, not the cache's
+    assert point.follow_crab(0.4, 0.4, False, 0.02) is not None
+    assert point.follow_crab(0.3, 0.4, False, 0.02)[0] != 1e6
+
+
+def test_the_design_model_follows_the_crab_under_any_warm_start() -> None:
+    """A warm start from another robot stays; the model the law learns with is crabbed."""
+    config = ControllerConfig(robust=RobustSettings(design_for_crab=True,
+                                                    design_crab_rate_rad_s=100.0),
+                              critic=CriticSettings(warm_start='wrong_model'))
+    point = OperatingPoint(config, ROBUST_Q_DIAG, ROBUST_R_DIAG)
+    assert not point.for_crab and point.follows_crab
+    assert point.follow_crab(0.4, 0.4, False, 0.02) is None
+    assert point.crab_rad == pytest.approx(0.4)
+    np.testing.assert_array_equal(point.model()[1],
+                                  linearized_error_model(0.5, WHEELBASE_M, 0.4, LEVER)[1])
 
 
 @pytest.mark.parametrize(('vx_m_s', 'floored'), [(0.97, False), (0.4, True)])

@@ -150,3 +150,30 @@ def test_another_model_is_another_answer() -> None:
     for speed_m_s, model in ((0.3, slow), (1.0, fast), (0.3, slow)):
         np.testing.assert_allclose(experience.policy_value(_riccati(speed_m_s), *model),
                                    _riccati(speed_m_s), rtol=1e-8, atol=1e-9)
+
+
+
+def test_a_model_seen_before_reuses_its_parts_and_gives_the_same_value(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Crabbed designs swing between a few models: each is prepared once, never mixed up."""
+    models = [linearized_error_model(0.5, WHEELBASE_M, crab, 0.5) for crab in (0.2, 0.4)]
+    w = 0.7 * _riccati(0.5)
+    exp = _experience()
+    first = [exp.policy_value(w, *m) for m in models]
+    for got, m in zip(first, models, strict=True):
+        np.testing.assert_array_equal(got, _experience().policy_value(w, *m))
+    prepared = []
+    real_stack = np.stack
+
+    def counted(*args: object, **kwargs: object) -> np.ndarray:
+        prepared.append(1)
+        return real_stack(*args, **kwargs)
+
+    monkeypatch.setattr(np, 'stack', counted)
+    again = [exp.policy_value(w, *m) for m in reversed(models)]
+    assert not prepared                                     # both kept
+    for got, want in zip(again, reversed(first), strict=True):
+        np.testing.assert_array_equal(got, want)
+    copy = (models[1][0].copy(), models[1][1].copy())       # equal, but other objects
+    np.testing.assert_array_equal(exp.policy_value(w, *copy), first[1])
+    assert prepared                                         # prepared anew, not by id

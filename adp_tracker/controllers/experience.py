@@ -34,6 +34,9 @@ from adp_tracker.controllers.critic import basis_pairs, quadratic_form_from_weig
 
 __all__ = ['ModelExperience', 'experience_points']
 
+#: models whose parts :class:`ModelExperience` keeps (one per crab the design visited)
+_PREPARED_MAX = 256
+
 
 def experience_points(n_states: int) -> FloatArray:
     """The extrapolation errors (n(n+1)/2, n): unit errors, then the sums of two of them.
@@ -69,7 +72,11 @@ class ModelExperience:
         self._phi = p[:, self._i] * p[:, self._j]          # φ(e_k), (N, k)
         self._cost_q = (p * p) @ np.asarray(q_diag, dtype=float)   # e_kᵀQe_k, (N,)
         k = self._phi.shape[1]
-        self._n = n
+        # ∇V̂ at the points for each unit weight l (∇V̂ = 2P e), (k, N, n): model-free
+        hessians = np.stack([2.0 * quadratic_form_from_weights(unit, n) for unit in np.eye(k)])
+        self._grads = np.einsum('nj,ljk->lnk', p, hessians)
+        #: the parts of models seen before, by the models' identity (which they hold)
+        self._prepared: dict[tuple[int, int], tuple[FloatArray, ...]] = {}
         self._model_a: FloatArray | None = None      # the (A, B) the parts below are for
         self._model_b: FloatArray | None = None
         self._a_model = np.zeros((k, k))
@@ -77,28 +84,34 @@ class ModelExperience:
         self._a_basis = np.zeros((k, k * k))
 
     def _prepare(self, a_mat: FloatArray, b_mat: FloatArray) -> None:
-        """The samples' parts that depend on the model only (kept while (A, B) are the same).
+        """The samples' parts that depend on the model only (kept per (A, B) objects).
 
         Û(e_k) and so a_k are linear in the weights: Û = Σ_l w_l·U_l, a = a_A + Σ_l w_l·A_l.
         """
         if a_mat is self._model_a and b_mat is self._model_b:
             return
+        key = (id(a_mat), id(b_mat))
+        kept = self._prepared.get(key)
+        if kept is not None and kept[0] is a_mat and kept[1] is b_mat:
+            self._model_a, self._model_b, self._a_model, self._u_basis, self._a_basis = kept
+            return
         p, i, j = self._points, self._i, self._j
-        n, k = self._n, self._phi.shape[1]
+        k = self._phi.shape[1]
 
         def rates_basis(e_dot: FloatArray) -> FloatArray:       # ∇φ(e_k)·ė_k, (N, k)
             return e_dot[:, i] * p[:, j] + p[:, i] * e_dot[:, j]
 
         self._a_model = rates_basis(p @ a_mat.T) - self._gamma * self._phi
-        # U_l: the policy at the points for the unit weight l, (k, N, m); ∇V̂ = 2P e
-        hessians = np.stack([2.0 * quadratic_form_from_weights(unit, n) for unit in np.eye(k)])
-        grads = np.einsum('nj,ljk->lnk', p, hessians)
-        u_basis = -(grads @ b_mat) * self._r_inv_half           # (k, N, m)
+        # U_l: the policy at the points for the unit weight l, (k, N, m)
+        u_basis = -(self._grads @ b_mat) * self._r_inv_half     # (k, N, m)
         a_basis = np.stack([rates_basis(u_l @ b_mat.T) for u_l in u_basis])
         # flattened for one product with w each: (k, N·m), (k, N·k)
         self._u_basis = u_basis.reshape(k, -1)
         self._a_basis = a_basis.reshape(k, -1)
         self._model_a, self._model_b = a_mat, b_mat
+        if len(self._prepared) >= _PREPARED_MAX:
+            self._prepared.clear()
+        self._prepared[key] = (a_mat, b_mat, self._a_model, self._u_basis, self._a_basis)
 
     def policy_value(self, w: FloatArray, a_mat: FloatArray, b_mat: FloatArray
                      ) -> FloatArray | None:

@@ -26,7 +26,11 @@ import scipy.linalg
 
 from adp_tracker.controllers.api import FloatArray
 
-__all__ = ['LowGainSchedule', 'lower_gain_margin', 'lqr_design', 'lqr_model', 'saturation_depth']
+__all__ = ['LowGainSchedule', 'lower_gain_margin', 'lqr_design', 'lqr_model', 'riccati_fast',
+           'saturation_depth']
+
+#: largest relative Riccati residual :func:`riccati_fast` takes from the eigenvectors
+_RESIDUAL_MAX = 1e-9
 
 #: the Q scales of the low-gain family: 1, 2^-1/2, … down to 2^-12
 Q_SCALES = tuple(2.0 ** (-0.5 * k) for k in range(25))
@@ -119,6 +123,36 @@ def _care_eig(a_mat: FloatArray, b_mat: FloatArray, q_mat: FloatArray,
     if not np.all(np.isfinite(p)):
         return None
     return np.asarray(p, dtype=float)
+
+
+def riccati_fast(a_mat: FloatArray, b_mat: FloatArray, q_mat: FloatArray,
+                 r_diag: tuple[float, ...]) -> FloatArray:
+    """The stabilizing P of AᵀP + PA − PBR⁻¹BᵀP + Q = 0 with R = diag(``r_diag``).
+
+    From the Hamiltonian's stable eigenvectors (~85 µs for n = 4 against ~600 µs for scipy's
+    QZ): a design inside a control step. Where they are unusable or the residual is above
+    1e-9 of ‖Q‖ + ‖PBR⁻¹BᵀP‖, scipy's ``solve_continuous_are`` solves instead.
+    """
+    n = a_mat.shape[0]
+    r = np.asarray(r_diag, dtype=float)
+    g = (b_mat / r) @ b_mat.T
+    ham = np.block([[a_mat, -g], [-q_mat, -a_mat.T]])
+    w, vecs = np.linalg.eig(ham)
+    stable = vecs[:, w.real < 0.0]
+    p = None
+    if stable.shape[1] == n:
+        try:
+            p = np.real(np.linalg.solve(stable[:n].T, stable[n:].T).T)
+        except np.linalg.LinAlgError:
+            p = None
+    if p is not None and np.all(np.isfinite(p)):
+        p = 0.5 * (p + p.T)
+        quad = p @ g @ p
+        residual = a_mat.T @ p + p @ a_mat - quad + q_mat
+        if np.abs(residual).max() <= _RESIDUAL_MAX * (np.abs(q_mat).max() + np.abs(quad).max()):
+            return np.asarray(p, dtype=float)
+    return np.asarray(scipy.linalg.solve_continuous_are(a_mat, b_mat, q_mat, np.diag(r)),
+                      dtype=float)
 
 
 class LowGainSchedule:

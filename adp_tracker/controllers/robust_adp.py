@@ -223,7 +223,7 @@ class RobustAdpController(AdpController):
             ref.speed_m_s, kappa, d_left, observer.slip_curvature_1_m,
             observer.slip_steer_rate_rad_s, self._steer_tan_max, self._steer_rate_max_rad_s,
             self._wheelbase_m, _PSI_MAX_RAD)
-        if self.design.for_crab:   # no crab design where the speed has no room (last e_s)
+        if self.design.follows_crab:   # no crab design where the speed has no room (last e_s)
             short = speed_room_short(self.critic.weights.item(0) * self._r_inv.item(0)
                                      * self._e.item(0), v_ff, v_floor, self._speed_max_m_s)
             self._rebase(self.design.follow_crab(psi_ff, v_ff + d_fwd, v_floor >= v_ff or short,

@@ -21,6 +21,7 @@ import scipy.linalg
 
 from adp_tracker.controllers.api import FloatArray
 from adp_tracker.controllers.critic import basis_size, weights_from_quadratic_form
+from adp_tracker.controllers.lqr_design import riccati_fast
 from adp_tracker.controllers.preview import linearized_error_model
 from adp_tracker.core.scalar import clamp
 
@@ -44,25 +45,30 @@ DESIGN_SPEED_QUANTUM_M_S = 0.01
 DESIGN_PERCENTILE = 95.0
 _SPEED_SAMPLES = 2000      # schedule samples a path's design speed is taken from
 _MOVING_M_S = 1e-3         # slower than this is a wait, not a speed [m/s]
-_CRAB_STEP_RAD = 0.02      # the crab design is solved again once the crab moved this far [rad]
+_CRAB_STEP_RAD = 0.02      # the crab design's grid: a design per this much crab [rad]
+_SOLVED_MAX = 512          # crabbed designs kept (grid nodes x design speeds)
 _SPEED_HEADROOM_M_S = 0.05   # the speed acts across the path this far below the top speed
 
 
 def riccati_weights(design_speed_m_s: float, wheelbase_m: float, q_diag: tuple[float, ...],
                     r_diag: tuple[float, ...], gamma_1_s: float, crab_rad: float = 0.0,
-                    lever: float = 1.0) -> FloatArray:
+                    lever: float = 1.0, fast: bool = False) -> FloatArray:
     """Critic weights of the discounted LQR of the linearized error model.
 
     Straight path at ``design_speed_m_s``: ė_s = u₁, ė_c = v·e_ψ, ė_ψ = v/L·e_δ, ė_δ = u₂;
     crabbed by ``crab_rad`` (the speed's lever across the path ``lever``·sin ψ₀) as
     :func:`~adp_tracker.controllers.preview.linearized_error_model`.
-    Discount γ enters as A − γ/2·I; P maps to W by W_ii = P_ii, W_ij = 2P_ij.
+    Discount γ enters as A − γ/2·I; P maps to W by W_ii = P_ii, W_ij = 2P_ij. ``fast``: by
+    :func:`~adp_tracker.controllers.lqr_design.riccati_fast` (a design inside a step).
     """
     a_mat, b_mat = linearized_error_model(design_speed_m_s, wheelbase_m, crab_rad, lever)
     n = a_mat.shape[0]
     shifted = a_mat - 0.5 * gamma_1_s * np.eye(n)
-    p = np.asarray(scipy.linalg.solve_continuous_are(shifted, b_mat, np.diag(q_diag),
-                                                     np.diag(r_diag)), dtype=float)
+    if fast:
+        p = riccati_fast(shifted, b_mat, np.diag(q_diag), r_diag)
+    else:
+        p = np.asarray(scipy.linalg.solve_continuous_are(shifted, b_mat, np.diag(q_diag),
+                                                         np.diag(r_diag)), dtype=float)
     return weights_from_quadratic_form(0.5 * (p + p.T))
 
 
@@ -97,11 +103,11 @@ def speed_designed(config: ControllerConfig) -> bool:
 
 def warm_start_weights(config: ControllerConfig, q_diag: tuple[float, ...],
                        r_diag: tuple[float, ...], design_speed_m_s: float | None = None,
-                       crab_rad: float = 0.0) -> FloatArray:
+                       crab_rad: float = 0.0, fast: bool = False) -> FloatArray:
     """Ŵ(0) of ``robust_adp`` by ``critic.warm_start`` (``critic.w0`` if given).
 
     ``design_speed_m_s`` and ``crab_rad``: the operating point of 'riccati' and 'scaled'
-    (default ``robust.design_speed_m_s``, no crab).
+    (default ``robust.design_speed_m_s``, no crab); ``fast``: as :func:`riccati_weights`.
     """
     critic = config.critic
     if critic.w0:
@@ -119,7 +125,7 @@ def warm_start_weights(config: ControllerConfig, q_diag: tuple[float, ...],
                                critic.warm_start_wheelbase_m, q, r, critic.gamma)
     speed = config.robust.design_speed_m_s if design_speed_m_s is None else design_speed_m_s
     w = riccati_weights(speed, config.model.wheelbase_m, q, r, critic.gamma, crab_rad,
-                        config.robust.design_crab_lever)
+                        config.robust.design_crab_lever, fast)
     return critic.warm_start_scale * w if kind == 'scaled' else w
 
 
@@ -161,14 +167,33 @@ class OperatingPoint:
         self.model_speed_m_s = robust.design_speed_m_s
         self._model_key: tuple[float, float] = (math.nan, math.nan)
         self._model: tuple[FloatArray, FloatArray] | None = None
+        #: the crab is followed (``robust.design_for_crab``): by the design model always, by
+        #: the warm start where it is a Riccati design (:attr:`for_crab`)
+        self.follows_crab = robust.design_for_crab
         self.for_crab = robust.design_for_crab and designed
         self._crab_rate_rad_s = robust.design_crab_rate_rad_s
         self._speed_max_m_s = config.model.limits.speed_max_m_s
+        self._follow_rad = 0.0    # the rate-limited crab; the design is at its grid node
+        self._solved: dict[tuple[float, int], FloatArray] = {}
+        self._models: dict[tuple[float, float], tuple[FloatArray, FloatArray]] = {}
 
     def _move_to(self, speed_m_s: float, crab_rad: float) -> FloatArray:
-        """The point moved to (speed [m/s], crab [rad]); the warm start there."""
+        """The point moved to (speed [m/s], crab [rad]); the warm start there.
+
+        Crabbed designs are solved inside a step (``fast``), once per grid node and speed (the
+        crab is a multiple of :data:`_CRAB_STEP_RAD`): a crab visited again costs none.
+        """
         self.speed_m_s, self.crab_rad = speed_m_s, crab_rad
-        return warm_start_weights(self.config, self._q, self._r, speed_m_s, crab_rad)
+        if not self.for_crab:
+            return warm_start_weights(self.config, self._q, self._r, speed_m_s, crab_rad)
+        key = (speed_m_s, round(crab_rad / _CRAB_STEP_RAD))
+        w = self._solved.get(key)
+        if w is None:
+            if len(self._solved) >= _SOLVED_MAX:
+                self._solved.clear()
+            w = self._solved[key] = warm_start_weights(   # no crab: as the first design
+                self.config, self._q, self._r, speed_m_s, crab_rad, fast=crab_rad != 0.0)
+        return w.copy()
 
     def for_path(self, path: ReferencePath) -> FloatArray | None:
         """The warm start at ``path``'s design speed, if that is another one."""
@@ -181,31 +206,49 @@ class OperatingPoint:
         return self._move_to(speed, self.crab_rad)
 
     def model(self) -> tuple[FloatArray, FloatArray]:
-        """(A, B) of the linearized error model at this point (cached; do not modify)."""
+        """(A, B) of the linearized error model at this point (cached; do not modify).
+
+        The same objects for the same point: a crab visited again is the same model to the
+        learning's :class:`~adp_tracker.controllers.experience.Experience` too.
+        """
         key = (self.model_speed_m_s, self.crab_rad)
         if self._model is None or key != self._model_key:
             self._model_key = key
-            self._model = linearized_error_model(key[0], self.config.model.wheelbase_m, key[1],
-                                                 self.config.robust.design_crab_lever)
+            model = self._models.get(key)
+            if model is None:
+                if len(self._models) >= _SOLVED_MAX:
+                    self._models.clear()
+                model = self._models[key] = linearized_error_model(
+                    key[0], self.config.model.wheelbase_m, key[1],
+                    self.config.robust.design_crab_lever)
+            self._model = model
         return self._model
 
     def follow_crab(self, crab_rad: float, vx_m_s: float, floored: bool, dt_s: float
                     ) -> FloatArray | None:
         """One period ``dt_s`` [s] toward the feed-forward's crab ``crab_rad`` [rad].
 
-        At most ``robust.design_crab_rate_rad_s`` fast, and back toward no crab while the
-        speed cannot act across the path (``floored``: held at a turn's speed floor, or the
-        body speed ``vx_m_s`` within :data:`_SPEED_HEADROOM_M_S` of the top speed): the
-        crabbed design steers across the path with the speed too.
+        The followed crab moves at most ``robust.design_crab_rate_rad_s`` fast, and back
+        toward no crab while the speed cannot act across the path (``floored``: held at a
+        turn's speed floor, or the body speed ``vx_m_s`` within :data:`_SPEED_HEADROOM_M_S` of
+        the top speed): the crabbed design steers across the path with the speed too. The
+        design takes the followed crab's node on a :data:`_CRAB_STEP_RAD` grid once it is a
+        step away (0.75 of one: a crab on a node's edge does not flip the design). Returns
+        the new warm start where it is a Riccati design (None otherwise, or unmoved).
         """
         if floored or vx_m_s >= self._speed_max_m_s - _SPEED_HEADROOM_M_S:
             crab_rad = 0.0
-        change = crab_rad - self.crab_rad
-        if not (abs(change) > _CRAB_STEP_RAD and dt_s > 0.0):
+        if not dt_s > 0.0 or not math.isfinite(crab_rad):
             return None
         step = self._crab_rate_rad_s * dt_s
-        return self._move_to(self.speed_m_s, self.crab_rad + clamp(change, -step, step))
-
+        self._follow_rad += clamp(crab_rad - self._follow_rad, -step, step)
+        if abs(self._follow_rad - self.crab_rad) < 0.75 * _CRAB_STEP_RAD:
+            return None
+        node_rad = round(self._follow_rad / _CRAB_STEP_RAD) * _CRAB_STEP_RAD
+        if not self.for_crab:           # the design model follows; the warm start stays
+            self.crab_rad = node_rad
+            return None
+        return self._move_to(self.speed_m_s, node_rad)
 
 def riccati_warm_start(config: ControllerConfig) -> FloatArray:
     """Critic weights from the discounted LQR of the linearized path-frame error model.
