@@ -261,6 +261,25 @@ def test_the_crab_design_is_off_by_default_and_on_when_asked() -> None:
             rtol=1e-12)
 
 
+def test_a_wrong_model_start_keeps_its_weights_and_learns_on_the_crabbed_model() -> None:
+    """Under slip the law's model follows the crab; the warm start stays the other robot's.
+
+    Before, the design model stayed uncrabbed for any warm start but Riccati's, and the
+    wrong-model start ended 41 % behind the frozen Riccati critic (bench/learning_guard.py).
+    """
+    scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml'], {
+        'duration_s': 26.0, 'controller.robust.design_for_crab': True,
+        'controller.critic.warm_start': 'wrong_model'})
+    ctrl = _closed_loop(scenario)
+    assert abs(ctrl.design.crab_rad) > 0.2
+    critic = scenario.controller_config().critic
+    np.testing.assert_array_equal(ctrl.critic.warm_start, riccati_weights(
+        critic.warm_start_design_speed_m_s, critic.warm_start_wheelbase_m, ROBUST_Q_DIAG,
+        ROBUST_R_DIAG, GAMMA))
+    np.testing.assert_array_equal(ctrl.design.model()[1], linearized_error_model(
+        0.5, WHEELBASE_M, ctrl.design.crab_rad, LEVER)[1])
+
+
 def test_the_lever_scales_the_speeds_reach_across_the_path() -> None:
     """1: the Jacobian above (a slip velocity); 0: a slip angle, no reach; between: a share."""
     for lever in (0.0, 0.5, 1.0):
