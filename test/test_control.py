@@ -151,8 +151,9 @@ def test_weights_move_under_slip_and_adaptive_vs_frozen_stay_stable():
     change, cross = {}, {}
     for name, s_cfg in (('robust_adp', slip), ('robust_adp_no_slip', SlipConfig()),
                         ('frozen_adp', slip)):
-        cfg = ControllerConfig(controller=name.removesuffix('_no_slip'),
-                               learning=LearningSettings(experience_rate_1_s=0.0))
+        cfg = ControllerConfig(controller=name.removesuffix('_no_slip'),   # the law alone:
+                               learning=LearningSettings(experience_rate_1_s=0.0),
+                               robust=RobustSettings(design_for_crab=False))  # no redesigns
         t, err, outs, ctrl = _closed_loop(cfg, 2, 50.0, s_cfg)
         w_onset, w_last = outs[int(5.0 / DT)].weights, outs[-1].weights
         change[name] = np.linalg.norm(w_last - w_onset) / np.linalg.norm(w_onset)
@@ -252,11 +253,12 @@ def test_reset_and_set_adaptation():
 
     drive()
     assert not np.allclose(ctrl.weights, warm, rtol=1e-6, atol=0.0)
-    ctrl.reset()
-    np.testing.assert_allclose(ctrl.weights, warm)
+    ctrl.reset()                 # also the design back at no crab (robust.design_for_crab)
+    np.testing.assert_array_equal(ctrl.weights, warm)
+    assert ctrl.design.crab_rad == 0.0
     ctrl.set_adaptation(False)
-    drive()
-    np.testing.assert_allclose(ctrl.weights, warm, rtol=0.0, atol=0.0)
+    drive()                      # nothing learned: the weights are the (crabbed) design's
+    np.testing.assert_allclose(ctrl.weights, ctrl.critic.warm_start, rtol=1e-12, atol=1e-12)
 
 
 # ------------------------------------------------------------------------ config

@@ -18,11 +18,12 @@ from adp_tracker.controllers.critic import (
 from adp_tracker.controllers.experience import ModelExperience, experience_points
 from adp_tracker.controllers.learning import LearningSettings
 from adp_tracker.controllers.preview import linearized_error_model
-from adp_tracker.controllers.robust_adp import ROBUST_Q_DIAG, ROBUST_R_DIAG
+from adp_tracker.controllers.robust_adp import ROBUST_Q_DIAG, ROBUST_R_DIAG, RobustAdpController
 from adp_tracker.controllers.warm_start import riccati_weights
 from adp_tracker.path import path_from_arrays
-from adp_tracker.runs.batch import run_scenario
+from adp_tracker.runs.batch import control_loop, reference_path
 from adp_tracker.runs.scenario import load_scenario
+from sim_node.model import Simulator
 
 ROOT = Path(__file__).resolve().parents[1]
 GAMMA = 0.5
@@ -120,26 +121,57 @@ def test_off_it_is_not_built_and_on_its_model_follows_the_path_speed() -> None:
     assert ctrl.design.model()[0] is a_mat          # cached
 
 
-@pytest.mark.parametrize('start', [
+POOR_STARTS = [
     {'controller.critic.warm_start': 'scaled', 'controller.critic.warm_start_scale': 0.2},
     {'controller.critic.warm_start': 'scaled', 'controller.critic.warm_start_scale': 0.5},
     {'controller.critic.warm_start': 'wrong_model'},
     {'controller.critic.warm_start': 'zero'},
     {'controller.critic.warm_start': 'identity'},
-])
+]
+
+
+def _run_40_s(overrides: dict) -> RobustAdpController:
+    scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml'],
+                             {**overrides, 'duration_s': 40.0})
+    sim = Simulator(scenario.sim_config())
+    loop = control_loop(scenario)
+    assert not loop.set_path(reference_path(scenario))
+    for _ in range(scenario.n_steps):
+        step = loop.step_measured(sim.t_s, sim.measure())
+        assert step is not None
+        sim.advance(step.speed_m_s, step.steer_rate_rad_s, scenario.period_s)
+    assert isinstance(loop.controller, RobustAdpController)
+    return loop.controller
+
+
+@pytest.mark.parametrize('start', POOR_STARTS)
 def test_learning_recovers_the_riccati_critic_from_a_poor_start(start: dict) -> None:
     """Issue 24, item 3: robust_adp from each poor start, 40 s of vineyard.yaml with slip.
 
+    On the design at no crab (``robust.design_for_crab`` false: a design that stays put).
     Without the simulated experience (learning.experience_rate_1_s 0, the law before it) the
     weights end 0.79 / 0.50 / 0.24 × ‖W*‖ off from the first three starts, and learning
     tracked 7.6× worse than the Riccati critic late on from 0.2 × Riccati; from 'zero' and
     'identity' the robot was lost (72 / 80 cm RMSE during slip).
     """
-    scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml'],
-                             {**start, 'duration_s': 40.0})
-    run = run_scenario(scenario)
+    ctrl = _run_40_s({**start, 'controller.robust.design_for_crab': False})
     target = _riccati(0.5)
-    assert np.linalg.norm(run.weights[-1] - target) < 0.02 * np.linalg.norm(target)
+    assert np.linalg.norm(ctrl.weights - target) < 0.02 * np.linalg.norm(target)
+
+
+@pytest.mark.parametrize('start', POOR_STARTS[:4])
+def test_learning_follows_the_crabbed_design_from_a_poor_start(start: dict) -> None:
+    """The same with the design at the slip's crab (the default): the crabbed Riccati critic.
+
+    Measured 0.9 / 0.5 / 0.8 / 1.1 % off at 40 s. Not from 'identity': there the learning
+    guard reverts to a checkpoint verified early on (25 % off in the weights at 40-60 s),
+    whose late tracking is the Riccati critic's (0.305 / 0.307 cm over 80-140 s).
+    """
+    ctrl = _run_40_s(start)
+    crabbed = riccati_weights(0.5, WHEELBASE_M, ROBUST_Q_DIAG, ROBUST_R_DIAG, GAMMA,
+                              ctrl.design.crab_rad, ctrl.config.robust.design_crab_lever)
+    assert abs(ctrl.design.crab_rad) > 0.2
+    assert np.linalg.norm(ctrl.weights - crabbed) < 0.02 * np.linalg.norm(crabbed)
 
 
 def test_another_model_is_another_answer() -> None:

@@ -153,9 +153,9 @@ class RobustSettings(CheckedSection):
         'speed (the 95th percentile of its schedule speed over time) instead of '
         'design_speed_m_s')
     design_for_crab: bool = setting(
-        False, 'robust: the Riccati warm start (riccati, scaled) linearized at the crab angle '
-        'the slip estimate asks for, designed again as the crab changes (off by default: it '
-        'loses two of bench/random_scenarios.py\'s robots more, docs/controller.md)')
+        True, 'robust: the Riccati warm start (riccati, scaled) linearized at the crab angle '
+        'the slip estimate asks for, designed again as the crab changes (false: at no crab, '
+        'the design before 2026-12-25; docs/controller.md)')
     design_crab_rate_rad_s: float = setting(
         0.3, 'robust: how fast the crab of design_for_crab follows the feed-forward crab',
         'rad/s', min_value=0.0, min_exclusive=True, finite=True)

@@ -160,16 +160,15 @@ class RobustAdpController(AdpController):
         self.observer.command_applied(speed_m_s, steer_rate_rad_s)
 
     def _reset_state(self) -> None:
+        self._rebase(self.design.restart())   # the design at no crab, as a fresh start's
         super()._reset_state()
         self.observer.reset()
         self.guard.reset()
         if self.experience is not None:
             self.experience.restart()
         self._du_preview.fill(0.0)
-        self._crab_rad = math.nan
-        self._crab_rate_rad_s = 0.0
-        self._moving = None
-        self.slip_limit = ''
+        self._crab_rad, self._crab_rate_rad_s = math.nan, 0.0
+        self._moving, self.slip_limit = None, ''
 
     def set_path(self, path: ReferencePath) -> None:
         """Track ``path`` from now on; the preview reads the path the controller tracks.

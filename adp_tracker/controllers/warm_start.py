@@ -224,6 +224,16 @@ class OperatingPoint:
             self._model = model
         return self._model
 
+    def restart(self) -> FloatArray | None:
+        """Back to no crab (a reset); the warm start there if it moved (None otherwise)."""
+        self._follow_rad = 0.0
+        if self.crab_rad == 0.0:
+            return None
+        if not self.for_crab:
+            self.crab_rad = 0.0
+            return None
+        return self._move_to(self.speed_m_s, 0.0)
+
     def follow_crab(self, crab_rad: float, vx_m_s: float, floored: bool, dt_s: float
                     ) -> FloatArray | None:
         """One period ``dt_s`` [s] toward the feed-forward's crab ``crab_rad`` [rad].
