@@ -185,27 +185,19 @@ def test_another_model_is_another_answer() -> None:
 
 
 
-def test_a_model_seen_before_reuses_its_parts_and_gives_the_same_value(
-        monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_model_seen_before_reuses_its_parts_and_gives_the_same_value() -> None:
     """Crabbed designs swing between a few models: each is prepared once, never mixed up."""
     models = [linearized_error_model(0.5, WHEELBASE_M, crab, 0.5) for crab in (0.2, 0.4)]
     w = 0.7 * _riccati(0.5)
     exp = _experience()
-    first = [exp.policy_value(w, *m) for m in models]
-    for got, m in zip(first, models, strict=True):
-        np.testing.assert_array_equal(got, _experience().policy_value(w, *m))
-    prepared = []
-    real_stack = np.stack
-
-    def counted(*args: object, **kwargs: object) -> np.ndarray:
-        prepared.append(1)
-        return real_stack(*args, **kwargs)
-
-    monkeypatch.setattr(np, 'stack', counted)
-    again = [exp.policy_value(w, *m) for m in reversed(models)]
-    assert not prepared                                     # both kept
-    for got, want in zip(again, reversed(first), strict=True):
-        np.testing.assert_array_equal(got, want)
+    first, parts = [], []
+    for m in models:
+        first.append(exp.policy_value(w, *m))
+        parts.append(exp._a_basis)                          # the model's prepared parts
+        np.testing.assert_array_equal(first[-1], _experience().policy_value(w, *m))
+    for m, want, kept in zip(reversed(models), reversed(first), reversed(parts), strict=True):
+        np.testing.assert_array_equal(exp.policy_value(w, *m), want)
+        assert exp._a_basis is kept                         # not prepared again
     copy = (models[1][0].copy(), models[1][1].copy())       # equal, but other objects
     np.testing.assert_array_equal(exp.policy_value(w, *copy), first[1])
-    assert prepared                                         # prepared anew, not by id
+    assert exp._a_basis is not parts[1]                     # prepared anew, not by id

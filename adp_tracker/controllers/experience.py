@@ -104,7 +104,8 @@ class ModelExperience:
         self._a_model = rates_basis(p @ a_mat.T) - self._gamma * self._phi
         # U_l: the policy at the points for the unit weight l, (k, N, m)
         u_basis = -(self._grads @ b_mat) * self._r_inv_half     # (k, N, m)
-        a_basis = np.stack([rates_basis(u_l @ b_mat.T) for u_l in u_basis])
+        e_dot = u_basis @ b_mat.T                               # (k, N, n): all l at once
+        a_basis = e_dot[:, :, i] * p[:, j] + p[:, i] * e_dot[:, :, j]   # rates_basis per l
         # flattened for one product with w each: (k, N·m), (k, N·k)
         self._u_basis = u_basis.reshape(k, -1)
         self._a_basis = a_basis.reshape(k, -1)
