@@ -61,7 +61,8 @@ def test_slow_turns_that_take_most_of_the_time_do_not_set_the_design() -> None:
 @pytest.mark.parametrize('controller', ['robust_adp', 'frozen_adp'])
 def test_fast_rows_with_slow_turns_are_tracked(controller: str) -> None:
     # before (the median speed, 0.1 m/s, designed): robust_adp 18.6 cm RMSE during slip and
-    # 81 cm max on the rows, frozen_adp 6.6 / 24.5 cm; now 5.6 / 9.3 cm both
+    # 81 cm max on the rows, frozen_adp 6.6 / 24.5 cm; then 5.6 / 9.3 cm both; 2026-12-25
+    # with the crabbed design 2.8 / 5.9 cm (uncrabbed 4.1 / 7.7)
     scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml']).with_overrides({
         'duration_s': 125.0, 'path.n_rows': 2, 'path.speed_m_s': 0.5,
         'path.turn_speed_m_s': 0.1, 'sim.slip_start_s': 10.0, 'sim.slip_stop_s': 125.0,
