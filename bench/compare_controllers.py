@@ -11,7 +11,7 @@ Each case also has a table of the commands' smoothness during slip (docs/analysi
 total variation per second, the commanded and the robot's jerk.
 
     .venv/bin/python bench/compare_controllers.py [--seeds 0,1,2] [--quick] [--write-docs]
-        [--only robust_adp,frozen_adp] [--set controller.robust.design_for_crab=true]
+        [--only robust_adp,frozen_adp] [--set controller.robust.design_for_crab=false]
     (`make bench` runs it and puts the output into docs/benchmarks.md; --write-docs also
     into docs/comparison.md; ``--only`` / ``--set``: some controllers, an option for every
     run, no bisection and no verdict)
@@ -270,7 +270,7 @@ def main() -> int:
                         help='comma-separated controller labels of the tables (default all)')
     parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
                         help='a scenario override for every run (YAML value), e.g. '
-                        'controller.robust.design_for_crab=true; not with --write-docs')
+                        'controller.robust.design_for_crab=false; not with --write-docs')
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(',')]
     extra = {key: yaml.safe_load(value) for key, _, value in

@@ -70,7 +70,7 @@ def main() -> None:
                         help="the learning guard's verdict (learning_guard.criterion)")
     parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
                         help='an override of every run (a YAML value), e.g. '
-                        'controller.robust.design_for_crab=true')
+                        'controller.robust.design_for_crab=false')
     args = parser.parse_args()
     common = {**{key: yaml.safe_load(value)
                  for key, value in (item.split('=', 1) for item in args.set)},

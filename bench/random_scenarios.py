@@ -130,7 +130,7 @@ def main() -> None:
     parser.add_argument('--jobs', type=int, default=2, help='processes')
     parser.add_argument('--set', action='append', default=[], metavar='SECTION.KEY=VALUE',
                         help='an override of every run (a YAML value), after the draw, e.g. '
-                        'controller.robust.design_for_crab=true')
+                        'controller.robust.design_for_crab=false')
     args = parser.parse_args()
     extra = {key: yaml.safe_load(value)
              for key, value in (item.split('=', 1) for item in args.set)}

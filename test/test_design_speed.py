@@ -247,13 +247,13 @@ def _closed_loop(scenario: Scenario) -> RobustAdpController:
     return loop.controller
 
 
-def test_the_crab_design_is_off_by_default_and_on_when_asked() -> None:
-    """Under a lateral slip the crabbed design moves the warm start; by default it does not."""
-    for on in (False, True):
-        scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml'], {
-            'duration_s': 26.0, 'controller.robust.design_for_crab': on})
+def test_the_crab_design_is_on_by_default_and_off_when_asked() -> None:
+    """Under a lateral slip the crabbed design moves the warm start; asked not to, it stays."""
+    for overrides, crabbed in (({}, True), ({'controller.robust.design_for_crab': False}, False)):
+        scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml'],
+                                 {'duration_s': 26.0, **overrides})
         ctrl = _closed_loop(scenario)
-        if on:
+        if crabbed:
             assert abs(ctrl.design.crab_rad) > 0.2     # 0.2 m/s slip at 0.5 m/s: ~0.41 rad
         else:
             assert ctrl.design.crab_rad == 0.0

@@ -209,7 +209,7 @@ class OperatingPoint:
         """(A, B) of the linearized error model at this point (cached; do not modify).
 
         The same objects for the same point: a crab visited again is the same model to the
-        learning's :class:`~adp_tracker.controllers.experience.Experience` too.
+        learning's :class:`~adp_tracker.controllers.experience.ModelExperience` too.
         """
         key = (self.model_speed_m_s, self.crab_rad)
         if self._model is None or key != self._model_key:
