@@ -137,6 +137,23 @@ def test_preview_settings_are_validated() -> None:
         ControllerConfig.from_mapping({'preview.horizon_s': -1.0})
     with pytest.raises(ValueError, match='preview.step_s'):
         ControllerConfig.from_mapping({'preview.step_s': 0.0})
+    for bad in (0.0, -0.1, math.inf):
+        with pytest.raises(ValueError, match='preview.crab_rate_smoothing_s'):
+            ControllerConfig.from_mapping({'preview.crab_rate_smoothing_s': bad})
+
+
+@pytest.mark.parametrize('tau_s', [0.1, 0.2, 0.5])
+def test_the_crab_rate_is_a_first_order_lag_of_its_smoothing(tau_s: float) -> None:
+    """A crab step of 0.1 rad: the preview takes dt/τ of the step's rate, then it decays."""
+    ctrl = make_controller(ControllerConfig.from_mapping(
+        {'preview.crab_rate_smoothing_s': tau_s}))
+    ctrl.set_path(vineyard_path(VineyardConfig()))
+    dt = 0.02
+    ctrl._preview_input(1.0, 0.5, 0.0, 0.0, dt)
+    ctrl._preview_input(1.0, 0.5, 0.0, 0.1, dt)
+    assert ctrl._crab_rate_rad_s == pytest.approx(dt / tau_s * 0.1 / dt)
+    ctrl._preview_input(1.0, 0.5, 0.0, 0.1, dt)
+    assert ctrl._crab_rate_rad_s == pytest.approx((1.0 - dt / tau_s) * 0.1 / tau_s)
 
 
 def test_paper_adp_ignores_the_preview() -> None:

@@ -93,6 +93,10 @@ class PreviewSettings(CheckedSection):
     step_s: float = setting(0.1, 'robust: cell length of the preview integral (in time at the '
                             'path speed)', 's', min_value=0.0, max_value=1.0,
                             min_exclusive=True, finite=True)
+    crab_rate_smoothing_s: float = setting(
+        0.2, "robust: time constant of the low-pass on the crab angle's rate, which the preview "
+        "takes as the heading reference's change (the slip estimate's noise against its lag)",
+        's', min_value=0.0, max_value=10.0, min_exclusive=True, finite=True)
 
 
 def preview_settings(config: object) -> PreviewSettings:

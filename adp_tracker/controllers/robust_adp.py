@@ -66,7 +66,6 @@ _DENOM_MIN = 0.1        # floor of 1 − κ·e_c (the along-track rate's denomin
 _CATCH_UP_GAIN_1_S = 1.0   # how fast the robot closes an along-track lag, for the crab [1/s]
 _CATCH_UP_DEADBAND_M = 0.25   # ... once it is this far behind the schedule [m]
 _BEHIND_SPEED_SHARE = 0.4   # least speed behind a moving schedule, × its (docs: item 11)
-_CRAB_RATE_S = 0.1      # smoothing of the crab angle's rate for the preview [s]
 
 
 class RobustAdpController(AdpController):
@@ -130,7 +129,8 @@ class RobustAdpController(AdpController):
         self._r_inv = 1.0 / np.asarray(critic.config.r_diag, dtype=float)
         self._du_preview = np.zeros(2)
         self._crab_rad = math.nan          # the crab angle of the last step [rad]
-        self._crab_rate_rad_s = 0.0        # its rate, smoothed [rad/s]
+        self._crab_rate_rad_s = 0.0        # its rate, smoothed [rad/s]; the smoothing [s]
+        self._crab_rate_tau_s = preview_settings(config).crab_rate_smoothing_s
         self._moving: tuple[float, float, float, float] | None = None   # v, δ, ψ, floor ff
         self._steer_tan_max = (math.tan(min(model.limits.steer_max_rad, 1.5)))
         self._steer_rate_max_rad_s = model.limits.steer_rate_max_rad_s
@@ -338,7 +338,7 @@ class RobustAdpController(AdpController):
 
         κ₀, what the feed-forward holds now, is the path's curvature ``kappa`` here within
         the steering limit (the crab's share of the feed-forward is no change of the path).
-        The crab angle's rate (smoothed over :data:`_CRAB_RATE_S`) is the heading reference's
+        The crab angle's rate (``preview.crab_rate_smoothing_s``) is the heading reference's
         change the slip estimate is still making (docs/controller.md, "Preview", slip onsets).
         """
         du = self._du_preview
@@ -347,7 +347,7 @@ class RobustAdpController(AdpController):
             return
         rate = 0.0
         if dt_s > 0.0 and math.isfinite(self._crab_rad):
-            alpha = dt_s / _CRAB_RATE_S
+            alpha = dt_s / self._crab_rate_tau_s
             if 1.0 < alpha:
                 alpha = 1.0
             rate = self._crab_rate_rad_s + alpha * ((crab_rad - self._crab_rad) / dt_s
