@@ -212,6 +212,29 @@ def test_a_crab_visited_again_reuses_its_design(monkeypatch: pytest.MonkeyPatch)
     assert point.follow_crab(0.3, 0.4, False, 0.02)[0] != 1e6
 
 
+def test_the_way_back_to_no_crab_costs_no_solution(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The first warm start is kept: the slip's end brings the design back for free.
+
+    Before, the first return to no crab solved scipy's Riccati inside a step (1.3 ms on a
+    slow phase of this machine, the largest step of a vineyard.yaml run).
+    """
+    point = _point(design_crab_rate_rad_s=100.0)
+    w0 = riccati_weights(0.5, WHEELBASE_M, ROBUST_Q_DIAG, ROBUST_R_DIAG, GAMMA)
+    point.keep(w0)
+    calls = []
+    real = warm_start.warm_start_weights
+
+    def counted(*args: object, **kwargs: object) -> np.ndarray:
+        calls.append(args)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(warm_start, 'warm_start_weights', counted)
+    assert point.follow_crab(0.3, 0.4, False, 0.02) is not None
+    back = point.follow_crab(0.0, 0.4, False, 0.02)
+    assert len(calls) == 1 and point.crab_rad == 0.0
+    np.testing.assert_array_equal(back, w0)
+
+
 def test_the_design_model_follows_the_crab_under_any_warm_start() -> None:
     """A warm start from another robot stays; the model the law learns with is crabbed."""
     config = ControllerConfig(robust=RobustSettings(design_for_crab=True,

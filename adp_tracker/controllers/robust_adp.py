@@ -100,6 +100,7 @@ class RobustAdpController(AdpController):
         self.guard = LearningGuard(guard_settings(config), critic)
         #: where the warm start is linearized (path speed, crab)
         self.design = OperatingPoint(config, ROBUST_Q_DIAG, ROBUST_R_DIAG)
+        self.design.keep(w0)
         model, robust = config.model, config.robust
         self._limits = model.limits
         self._wheelbase_m = model.wheelbase_m

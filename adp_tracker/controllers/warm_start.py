@@ -195,6 +195,11 @@ class OperatingPoint:
                 self.config, self._q, self._r, speed_m_s, crab_rad, fast=crab_rad != 0.0)
         return w.copy()
 
+    def keep(self, w0: FloatArray) -> None:
+        """``w0`` (k,) is the warm start at this point: a return to it costs no solution."""
+        if self.for_crab:
+            self._solved[(self.speed_m_s, round(self.crab_rad / _CRAB_STEP_RAD))] = w0.copy()
+
     def for_path(self, path: ReferencePath) -> FloatArray | None:
         """The warm start at ``path``'s design speed, if that is another one."""
         speed = path_design_speed_m_s(path) if self._speed_from_path else None
