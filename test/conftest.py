@@ -21,6 +21,8 @@ import pytest
 from adp_tracker.controllers import STATUS_FINISHED, ControllerConfig, make_controller
 from adp_tracker.core.vehicle import ActuatorLimits
 from adp_tracker.path import VineyardConfig, path_from_arrays, vineyard_path
+from adp_tracker.runs.batch import control_loop, reference_path
+from sim_node.model import Simulator
 
 # DDS stays on this machine whatever the caller's environment.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -102,6 +104,21 @@ def rhs(q: np.ndarray, v: float, rate: float, slip_m_s: float) -> np.ndarray:
     return np.array([v * math.cos(th) + slip_m_s * math.sin(th),
                      v * math.sin(th) - slip_m_s * math.cos(th),
                      v * math.tan(d) / WHEELBASE, rate])
+
+
+def run_scenario_loop(scenario):
+    """``scenario``'s control loop run to its end against the simulator (as the batch runner).
+
+    Returns the loop's controller, in its state at the end.
+    """
+    sim = Simulator(scenario.sim_config())
+    loop = control_loop(scenario)
+    assert not loop.set_path(reference_path(scenario))
+    for _ in range(scenario.n_steps):
+        step = loop.step_measured(sim.t_s, sim.measure())
+        assert step is not None
+        sim.advance(step.speed_m_s, step.steer_rate_rad_s, scenario.period_s)
+    return loop.controller
 
 
 def simulate(ctl, path, q0, t_end_s, slip_m_s=0.0, slip_from_s=0.0, dt_s=0.02, substeps=4):

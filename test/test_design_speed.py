@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from conftest import run_scenario_loop
 import numpy as np
 import pytest
 
@@ -19,9 +20,8 @@ from adp_tracker.controllers.warm_start import (
     speed_room_short,
 )
 from adp_tracker.path import VineyardConfig, path_from_arrays, vineyard_path
-from adp_tracker.runs.batch import control_loop, evaluate, reference_path
+from adp_tracker.runs.batch import evaluate
 from adp_tracker.runs.scenario import Scenario, load_scenario
-from sim_node.model import Simulator
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -176,6 +176,19 @@ def _point(**robust: object) -> OperatingPoint:
     return OperatingPoint(config, ROBUST_Q_DIAG, ROBUST_R_DIAG)
 
 
+def _count_solutions(monkeypatch: pytest.MonkeyPatch) -> list[tuple[object, ...]]:
+    """The calls of the warm start's design from now on (appended as they happen)."""
+    calls: list[tuple[object, ...]] = []
+    real = warm_start.warm_start_weights
+
+    def counted(*args: object, **kwargs: object) -> np.ndarray:
+        calls.append(args)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(warm_start, 'warm_start_weights', counted)
+    return calls
+
+
 def test_the_design_follows_the_crab_at_its_rate_on_a_grid() -> None:
     point = _point(design_crab_rate_rad_s=0.5)
     crabs, solved = [], []
@@ -196,14 +209,7 @@ def test_the_design_follows_the_crab_at_its_rate_on_a_grid() -> None:
 def test_a_crab_visited_again_reuses_its_design(monkeypatch: pytest.MonkeyPatch) -> None:
     """Each grid node is solved once: a crab swinging back and forth costs no Riccati."""
     point = _point(design_crab_rate_rad_s=100.0)
-    calls = []
-    real = warm_start.warm_start_weights
-
-    def counted(*args: object, **kwargs: object) -> np.ndarray:
-        calls.append(args)
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(warm_start, 'warm_start_weights', counted)
+    calls = _count_solutions(monkeypatch)
     first = [point.follow_crab(crab, 0.4, False, 0.02) for crab in (0.3, 0.4, 0.3, 0.4, 0.3)]
     assert len(calls) == 2
     np.testing.assert_array_equal(first[0], first[2])
@@ -221,14 +227,7 @@ def test_the_way_back_to_no_crab_costs_no_solution(monkeypatch: pytest.MonkeyPat
     point = _point(design_crab_rate_rad_s=100.0)
     w0 = riccati_weights(0.5, WHEELBASE_M, ROBUST_Q_DIAG, ROBUST_R_DIAG, GAMMA)
     point.keep(w0)
-    calls = []
-    real = warm_start.warm_start_weights
-
-    def counted(*args: object, **kwargs: object) -> np.ndarray:
-        calls.append(args)
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(warm_start, 'warm_start_weights', counted)
+    calls = _count_solutions(monkeypatch)
     assert point.follow_crab(0.3, 0.4, False, 0.02) is not None
     back = point.follow_crab(0.0, 0.4, False, 0.02)
     assert len(calls) == 1 and point.crab_rad == 0.0
@@ -259,15 +258,9 @@ def test_a_pinned_speed_takes_the_crab_out_of_the_design(vx_m_s: float, floored:
 
 def _closed_loop(scenario: Scenario) -> RobustAdpController:
     """The scenario's loop run to its end (as the batch runner); its controller."""
-    sim = Simulator(scenario.sim_config())
-    loop = control_loop(scenario)
-    assert not loop.set_path(reference_path(scenario))
-    for _ in range(scenario.n_steps):
-        step = loop.step_measured(sim.t_s, sim.measure())
-        assert step is not None
-        sim.advance(step.speed_m_s, step.steer_rate_rad_s, scenario.period_s)
-    assert isinstance(loop.controller, RobustAdpController)
-    return loop.controller
+    ctrl = run_scenario_loop(scenario)
+    assert isinstance(ctrl, RobustAdpController)
+    return ctrl
 
 
 def test_the_crab_design_is_on_by_default_and_off_when_asked() -> None:

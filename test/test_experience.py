@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from conftest import run_scenario_loop
 import numpy as np
 import pytest
 import scipy.linalg
@@ -21,9 +22,7 @@ from adp_tracker.controllers.preview import linearized_error_model
 from adp_tracker.controllers.robust_adp import ROBUST_Q_DIAG, ROBUST_R_DIAG, RobustAdpController
 from adp_tracker.controllers.warm_start import riccati_weights
 from adp_tracker.path import path_from_arrays
-from adp_tracker.runs.batch import control_loop, reference_path
 from adp_tracker.runs.scenario import load_scenario
-from sim_node.model import Simulator
 
 ROOT = Path(__file__).resolve().parents[1]
 GAMMA = 0.5
@@ -131,17 +130,10 @@ POOR_STARTS = [
 
 
 def _run_40_s(overrides: dict) -> RobustAdpController:
-    scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml'],
-                             {**overrides, 'duration_s': 40.0})
-    sim = Simulator(scenario.sim_config())
-    loop = control_loop(scenario)
-    assert not loop.set_path(reference_path(scenario))
-    for _ in range(scenario.n_steps):
-        step = loop.step_measured(sim.t_s, sim.measure())
-        assert step is not None
-        sim.advance(step.speed_m_s, step.steer_rate_rad_s, scenario.period_s)
-    assert isinstance(loop.controller, RobustAdpController)
-    return loop.controller
+    ctrl = run_scenario_loop(load_scenario([ROOT / 'config' / 'vineyard.yaml'],
+                                           {**overrides, 'duration_s': 40.0}))
+    assert isinstance(ctrl, RobustAdpController)
+    return ctrl
 
 
 @pytest.mark.parametrize('start', POOR_STARTS)
