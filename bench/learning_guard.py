@@ -20,12 +20,11 @@ import statistics
 import time
 
 from learning_suite import cases
-import yaml
 
 from adp_tracker.controllers import riccati_warm_start
 from adp_tracker.runs import sweep as sweeps
 from adp_tracker.runs.batch import evaluate
-from adp_tracker.runs.scenario import load_scenario
+from adp_tracker.runs.scenario import load_scenario, parse_set
 
 ROOT = Path(__file__).resolve().parents[1]
 #: the model-error cases of issue 24 (scenario overrides on config/vineyard.yaml)
@@ -72,8 +71,7 @@ def main() -> None:
                         help='an override of every run (a YAML value), e.g. '
                         'controller.robust.design_for_crab=false')
     args = parser.parse_args()
-    common = {**{key: yaml.safe_load(value)
-                 for key, value in (item.split('=', 1) for item in args.set)},
+    common = {**parse_set(args.set),
               'controller.learning.mode': args.mode,
               'controller.learning_guard.enabled': args.guard == 'on',
               'controller.learning_guard.criterion': args.criterion,

@@ -21,11 +21,10 @@ from pathlib import Path
 import time
 
 import numpy as np
-import yaml
 
 from adp_tracker.runs import sweep as sweeps
 from adp_tracker.runs.batch import evaluate
-from adp_tracker.runs.scenario import load_scenario
+from adp_tracker.runs.scenario import load_scenario, parse_set
 
 ROOT = Path(__file__).resolve().parents[1]
 CONTROLLERS = ('robust_adp', 'frozen_adp')
@@ -53,8 +52,7 @@ def main() -> None:
                         help='an override of every run (a YAML value), e.g. '
                         'controller.robust.design_for_crab=false')
     args = parser.parse_args()
-    common = {key: yaml.safe_load(value)
-              for key, value in (item.split('=', 1) for item in args.set)}
+    common = parse_set(args.set)
     controllers = CONTROLLERS + (('mpc',) if args.mpc else ())
     rates = [float(r) for r in args.rates.split(',')]
     durations = [float(d) for d in args.durations.split(',')]

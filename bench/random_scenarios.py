@@ -25,11 +25,10 @@ import time
 from typing import Any
 
 import numpy as np
-import yaml
 
 from adp_tracker.runs import sweep as sweeps
 from adp_tracker.runs.batch import evaluate
-from adp_tracker.runs.scenario import Scenario, ScenarioError, load_scenario
+from adp_tracker.runs.scenario import Scenario, ScenarioError, load_scenario, parse_set
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -132,8 +131,7 @@ def main() -> None:
                         help='an override of every run (a YAML value), after the draw, e.g. '
                         'controller.robust.design_for_crab=false')
     args = parser.parse_args()
-    extra = {key: yaml.safe_load(value)
-             for key, value in (item.split('=', 1) for item in args.set)}
+    extra = parse_set(args.set)
     controllers = args.controllers.split(',')
     specs, drawn, refused = [], {}, {}
     for seed in sweeps.parse_seeds(args.seeds):

@@ -103,6 +103,18 @@ def saturation_depth(gain_margin: float) -> float:
     return lo
 
 
+def _stable_subspace(a_mat: FloatArray, g_mat: FloatArray, q_mat: FloatArray
+                     ) -> FloatArray | None:
+    """The stable eigenvectors (2n, n) of the Hamiltonian [[A, −G], [−Q, −Aᵀ]], G = BR⁻¹Bᵀ.
+
+    None unless exactly n eigenvalues are stable.
+    """
+    n = a_mat.shape[0]
+    w, vecs = np.linalg.eig(np.block([[a_mat, -g_mat], [-q_mat, -a_mat.T]]))
+    stable = vecs[:, w.real < 0.0]
+    return stable if stable.shape[1] == n else None
+
+
 def _care_eig(a_mat: FloatArray, b_mat: FloatArray, q_mat: FloatArray,
               r: float) -> FloatArray | None:
     """P from the stable eigenvectors of the Hamiltonian, or None when they are unusable.
@@ -110,10 +122,8 @@ def _care_eig(a_mat: FloatArray, b_mat: FloatArray, q_mat: FloatArray,
     About 20× faster than scipy's QZ on these small systems (scipy then solves).
     """
     n = a_mat.shape[0]
-    ham = np.block([[a_mat, -(b_mat @ b_mat.T) / r], [-q_mat, -a_mat.T]])
-    w, vecs = np.linalg.eig(ham)
-    stable = vecs[:, w.real < 0.0]
-    if stable.shape[1] != n:
+    stable = _stable_subspace(a_mat, (b_mat @ b_mat.T) / r, q_mat)
+    if stable is None:
         return None
     try:
         p = np.real(stable[n:] @ np.linalg.inv(stable[:n]))
@@ -136,11 +146,9 @@ def riccati_fast(a_mat: FloatArray, b_mat: FloatArray, q_mat: FloatArray,
     n = a_mat.shape[0]
     r = np.asarray(r_diag, dtype=float)
     g = (b_mat / r) @ b_mat.T
-    ham = np.block([[a_mat, -g], [-q_mat, -a_mat.T]])
-    w, vecs = np.linalg.eig(ham)
-    stable = vecs[:, w.real < 0.0]
+    stable = _stable_subspace(a_mat, g, q_mat)
     p = None
-    if stable.shape[1] == n:
+    if stable is not None:
         try:
             p = np.real(np.linalg.solve(stable[:n].T, stable[n:].T).T)
         except np.linalg.LinAlgError:

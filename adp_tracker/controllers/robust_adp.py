@@ -130,8 +130,8 @@ class RobustAdpController(AdpController):
         self._r_inv = 1.0 / np.asarray(critic.config.r_diag, dtype=float)
         self._du_preview = np.zeros(2)
         self._crab_rad = math.nan          # the crab angle of the last step [rad]
-        self._crab_rate_rad_s = 0.0        # its rate, smoothed [rad/s]; the smoothing [s]
-        self._crab_rate_tau_s = preview_settings(config).crab_rate_smoothing_s
+        self._crab_rate_rad_s = 0.0        # its rate, smoothed [rad/s] ...
+        self._crab_rate_tau_s = preview_settings(config).crab_rate_smoothing_s   # ... over [s]
         self._moving: tuple[float, float, float, float] | None = None   # v, δ, ψ, floor ff
         self._steer_tan_max = (math.tan(min(model.limits.steer_max_rad, 1.5)))
         self._steer_rate_max_rad_s = model.limits.steer_rate_max_rad_s

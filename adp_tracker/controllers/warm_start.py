@@ -165,8 +165,6 @@ class OperatingPoint:
         #: the speed the design model (:meth:`model`) is linearized at: the path's typical
         #: speed also where the warm start is no Riccati design (wrong_model, w0, ...) [m/s]
         self.model_speed_m_s = robust.design_speed_m_s
-        self._model_key: tuple[float, float] = (math.nan, math.nan)
-        self._model: tuple[FloatArray, FloatArray] | None = None
         #: the crab is followed (``robust.design_for_crab``): by the design model always, by
         #: the warm start where it is a Riccati design (:attr:`for_crab`)
         self.follows_crab = robust.design_for_crab
@@ -217,17 +215,14 @@ class OperatingPoint:
         learning's :class:`~adp_tracker.controllers.experience.ModelExperience` too.
         """
         key = (self.model_speed_m_s, self.crab_rad)
-        if self._model is None or key != self._model_key:
-            self._model_key = key
-            model = self._models.get(key)
-            if model is None:
-                if len(self._models) >= _SOLVED_MAX:
-                    self._models.clear()
-                model = self._models[key] = linearized_error_model(
-                    key[0], self.config.model.wheelbase_m, key[1],
-                    self.config.robust.design_crab_lever)
-            self._model = model
-        return self._model
+        model = self._models.get(key)
+        if model is None:
+            if len(self._models) >= _SOLVED_MAX:
+                self._models.clear()
+            model = self._models[key] = linearized_error_model(
+                key[0], self.config.model.wheelbase_m, key[1],
+                self.config.robust.design_crab_lever)
+        return model
 
     def restart(self) -> FloatArray | None:
         """Back to no crab (a reset); the warm start there if it moved (None otherwise)."""
