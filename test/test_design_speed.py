@@ -234,6 +234,32 @@ def test_the_way_back_to_no_crab_costs_no_solution(monkeypatch: pytest.MonkeyPat
     np.testing.assert_array_equal(back, w0)
 
 
+def test_the_paths_arrival_solves_every_crab_node(monkeypatch: pytest.MonkeyPatch) -> None:
+    """After a path arrives, no crab the feed-forward can ask for costs a solution in a step.
+
+    Before, each grid node's first visit solved its Riccati equation inside the step that
+    reached it (22 of the right square's 4251 steps, ~100–150 µs each: its step p99).
+    """
+    point = _point(design_crab_rate_rad_s=100.0)
+    lazy = _point(design_crab_rate_rad_s=100.0)
+    point.for_path(_line(0.5))
+    calls = _count_solutions(monkeypatch)
+    moves = []
+    for crab in np.linspace(-warm_start.CRAB_MAX_RAD, warm_start.CRAB_MAX_RAD, 301):
+        w0 = point.follow_crab(float(crab), 0.4, False, 0.02)
+        if w0 is not None:
+            moves.append((point.crab_rad, w0))
+    assert calls == [] and point.crab_rad == pytest.approx(warm_start.CRAB_MAX_RAD)
+    assert len(moves) == 2 * round(warm_start.CRAB_MAX_RAD / 0.02) + 1   # 0 → −max, then up
+    for crab_rad, w0 in moves:               # the same designs as solved in the step
+        np.testing.assert_array_equal(w0, lazy._move_to(0.5, crab_rad))
+    calls.clear()
+    point.for_path(_line(0.5))               # the same path again (a planner's re-plan)
+    assert calls == []
+    point.for_path(_line(0.8))               # another design speed: its nodes, once
+    assert len(calls) == 2 * round(warm_start.CRAB_MAX_RAD / 0.02) + 1
+
+
 def test_the_design_model_follows_the_crab_under_any_warm_start() -> None:
     """A warm start from another robot stays; the model the law learns with is crabbed."""
     config = ControllerConfig(robust=RobustSettings(design_for_crab=True,

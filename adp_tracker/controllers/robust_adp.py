@@ -45,6 +45,7 @@ from adp_tracker.controllers.turn_margin import (
     turn_tan_max_1_m,
 )
 from adp_tracker.controllers.warm_start import (
+    CRAB_MAX_RAD,
     ROBUST_Q_DIAG,
     ROBUST_R_DIAG,
     OperatingPoint,
@@ -61,7 +62,6 @@ if TYPE_CHECKING:
 __all__ = ['ROBUST_Q_DIAG', 'ROBUST_R_DIAG', 'RobustAdpController', 'linearized_error_model',
            'riccati_warm_start']
 
-_PSI_MAX_RAD = 1.3      # largest crab angle the feed-forward asks for (~75 deg)
 _DENOM_MIN = 0.1        # floor of 1 − κ·e_c (the along-track rate's denominator)
 _CATCH_UP_GAIN_1_S = 1.0   # how fast the robot closes an along-track lag, for the crab [1/s]
 _CATCH_UP_DEADBAND_M = 0.25   # ... once it is this far behind the schedule [m]
@@ -222,7 +222,7 @@ class RobustAdpController(AdpController):
         self.slip_limit = slip_beyond_steering(
             ref.speed_m_s, kappa, d_left, observer.slip_curvature_1_m,
             observer.slip_steer_rate_rad_s, self._steer_tan_max, self._steer_rate_max_rad_s,
-            self._wheelbase_m, _PSI_MAX_RAD)
+            self._wheelbase_m, CRAB_MAX_RAD)
         if self.design.follows_crab:   # no crab design where the speed has no room (last e_s)
             short = speed_room_short(self.critic.weights.item(0) * self._r_inv.item(0)
                                      * self._e.item(0), v_ff, v_floor, self._speed_max_m_s)
@@ -292,7 +292,7 @@ class RobustAdpController(AdpController):
                 if vx_up > vx:
                     vx = vx_up
             v_path = math.sqrt(vx * vx + d_left * d_left)
-            psi_ff = clamp(-math.atan2(d_left, vx), -_PSI_MAX_RAD, _PSI_MAX_RAD)
+            psi_ff = clamp(-math.atan2(d_left, vx), -CRAB_MAX_RAD, CRAB_MAX_RAD)
             delta_ff = math.atan(self._wheelbase_m * (kappa * v_path / vx
                                                       - self.observer.slip_curvature_1_m))
             self._moving = (vx_ff - d_fwd, delta_ff, psi_ff, vx_floor - d_fwd)

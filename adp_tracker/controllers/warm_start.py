@@ -29,7 +29,8 @@ if TYPE_CHECKING:
     from adp_tracker.controllers.config import ControllerConfig
     from adp_tracker.path.reference import ReferencePath
 
-__all__ = ['DESIGN_PERCENTILE', 'DESIGN_SPEED_QUANTUM_M_S', 'ROBUST_Q_DIAG', 'ROBUST_R_DIAG',
+__all__ = ['CRAB_MAX_RAD', 'DESIGN_PERCENTILE', 'DESIGN_SPEED_QUANTUM_M_S', 'ROBUST_Q_DIAG',
+           'ROBUST_R_DIAG',
            'OperatingPoint', 'path_design_speed_m_s', 'riccati_warm_start', 'riccati_weights',
            'speed_designed', 'speed_room_short', 'warm_start_weights']
 
@@ -45,8 +46,10 @@ DESIGN_SPEED_QUANTUM_M_S = 0.01
 DESIGN_PERCENTILE = 95.0
 _SPEED_SAMPLES = 2000      # schedule samples a path's design speed is taken from
 _MOVING_M_S = 1e-3         # slower than this is a wait, not a speed [m/s]
+#: the largest crab angle the slip feed-forward asks for (~75 deg) [rad]
+CRAB_MAX_RAD = 1.3
 _CRAB_STEP_RAD = 0.02      # the crab design's grid: a design per this much crab [rad]
-_SOLVED_MAX = 512          # crabbed designs kept (grid nodes x design speeds)
+_SOLVED_MAX = 1024         # crabbed designs kept (grid nodes x design speeds)
 _SPEED_HEADROOM_M_S = 0.05   # the speed acts across the path this far below the top speed
 
 
@@ -199,14 +202,33 @@ class OperatingPoint:
             self._solved[(self.speed_m_s, round(self.crab_rad / _CRAB_STEP_RAD))] = w0.copy()
 
     def for_path(self, path: ReferencePath) -> FloatArray | None:
-        """The warm start at ``path``'s design speed, if that is another one."""
+        """The warm start at ``path``'s design speed, if that is another one.
+
+        Where the warm start follows the crab, every node of the crab grid at the design speed
+        is solved here, at the path's arrival (131 nodes, ~12 ms once per design speed), not
+        in the steps that first reach one.
+        """
         speed = path_design_speed_m_s(path) if self._speed_from_path else None
-        if speed is None:
-            return None
-        self.model_speed_m_s = speed
-        if not self.from_path or speed == self.speed_m_s:
-            return None
-        return self._move_to(speed, self.crab_rad)
+        w0 = None
+        if speed is not None:
+            self.model_speed_m_s = speed
+            if self.from_path and speed != self.speed_m_s:
+                w0 = self._move_to(speed, self.crab_rad)
+        if self.for_crab:
+            self._solve_grid()
+        return w0
+
+    def _solve_grid(self) -> None:
+        """Solve each crab node at the design speed not solved yet (up to :data:`CRAB_MAX_RAD`)."""
+        last = round(CRAB_MAX_RAD / _CRAB_STEP_RAD)
+        keys = [(self.speed_m_s, node) for node in range(-last, last + 1)]
+        if len(self._solved) + len(keys) > _SOLVED_MAX:
+            self._solved.clear()
+        for key in keys:
+            if key not in self._solved:
+                self._solved[key] = warm_start_weights(
+                    self.config, self._q, self._r, key[0], key[1] * _CRAB_STEP_RAD,
+                    fast=key[1] != 0)
 
     def model(self) -> tuple[FloatArray, FloatArray]:
         """(A, B) of the linearized error model at this point (cached; do not modify).
