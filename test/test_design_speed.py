@@ -358,3 +358,70 @@ def test_the_crab_design_keeps_the_robot_at_045_m_s_slip() -> None:
     result = evaluate(scenario, stop_when_lost=True)
     assert not result.lost
     assert result.metrics['windows']['during_slip']['errors']['cross_track']['rmse'] < 0.1
+
+
+def _follow(point: OperatingPoint, seconds: float, slip_left_m_s: float,
+            curvature_1_m: float, noise: float = 0.0, vx_m_s: float = 0.5) -> list[float]:
+    """Follow a 0.3 rad crab under the given lateral and yaw slip (+ white noise); the levers."""
+    rng = np.random.default_rng(0)
+    levers = []
+    for _ in range(int(round(seconds / 0.02))):
+        d, c = noise * rng.standard_normal(2)      # [m/s], [1/m]
+        point.follow_crab(0.3, vx_m_s, False, 0.02, slip_left_m_s + d, curvature_1_m + c)
+        levers.append(point.lever)
+    return levers
+
+
+def test_a_slip_angle_takes_the_speeds_lever_out_of_the_design() -> None:
+    """A rear-axle slip angle turns the robot: the lever goes to the slip velocity's share.
+
+    Before, the lever was design_crab_lever whatever the slip (sideslip case 1.03 cm against
+    0.91 with the lever 0, where the slip grows with the speed).
+    """
+    point = _point(design_crab_rate_rad_s=100.0)
+    d = 0.1                                  # 0.5 m/s · tan β, β ≈ 0.2 rad
+    levers = _follow(point, 5.0, d, -d / (WHEELBASE_M * 0.5))
+    assert levers[0] == LEVER and levers[-1] == 0.0
+    assert point.angle_share == pytest.approx(1.0)
+    np.testing.assert_allclose(point._move_to(0.5, point.crab_rad), riccati_weights(
+        0.5, WHEELBASE_M, ROBUST_Q_DIAG, ROBUST_R_DIAG, GAMMA, point.crab_rad, 0.0),
+        rtol=1e-12)
+    np.testing.assert_array_equal(point.model()[0], linearized_error_model(
+        0.5, WHEELBASE_M, point.crab_rad, 0.0)[0])
+    half = _point(design_crab_rate_rad_s=100.0)   # half of the slip is an angle
+    assert _follow(half, 8.0, 2 * d, -d / (WHEELBASE_M * 0.5))[-1] == pytest.approx(LEVER / 2)
+    point.restart()
+    assert point.lever == LEVER and point.angle_share == 0.0
+
+
+@pytest.mark.parametrize('noise', [0.0, 0.005])
+def test_a_slip_velocity_keeps_the_lever(noise: float) -> None:
+    """No yaw slip (noise of the estimates only): the lever stays; asked not to follow, too."""
+    assert set(_follow(_point(design_crab_rate_rad_s=100.0), 100.0, -0.2, 0.0, noise)) == {LEVER}
+    fixed = _point(design_crab_rate_rad_s=100.0, design_lever_from_slip=False)
+    assert set(_follow(fixed, 5.0, 0.1, -0.1 / (WHEELBASE_M * 0.5))) == {LEVER}
+
+
+def test_the_lever_follows_the_slip_model_in_closed_loop() -> None:
+    """vineyard.yaml with its lateral slip keeps the lever; a rear-axle slip angle drops it."""
+    for overrides, lever in (({}, LEVER), ({'sim.slip_model': 'sideslip',
+                                            'sim.slip_amplitude': 0.2, 'sim.slip_ratio': 0.1},
+                                           0.0)):
+        scenario = load_scenario([ROOT / 'config' / 'vineyard.yaml'],
+                                 {'duration_s': 30.0, **overrides})
+        assert _closed_loop(scenario).design.lever == lever
+
+
+def test_a_yaw_slip_swinging_against_the_lateral_slip_tells_no_slip_angle() -> None:
+    """A yaw slip swinging ±0.5 1/m against a steady lateral slip (a speed lag's transient).
+
+    Its first half-swing looks like a slip angle (the moments are as young as it is) and
+    moves the lever; once the moments span the swings they average out: the lever is back.
+    """
+    point = _point(design_crab_rate_rad_s=100.0)
+    levers = []
+    for k in range(1500):                    # 30 s, the yaw slip's sign flips every 1.5 s
+        c = 0.5 if (k * 0.02) % 3.0 < 1.5 else -0.5
+        point.follow_crab(0.3, 0.5, False, 0.02, -0.2, c)
+        levers.append(point.lever)
+    assert set(levers[-750:]) == {LEVER} and point.angle_share < 0.2

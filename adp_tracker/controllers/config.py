@@ -164,6 +164,10 @@ class RobustSettings(CheckedSection):
         'design_for_crab assumes (1: a slip velocity that does not change with the speed, '
         '0: a slip angle, whose slip grows with the speed)', '-', min_value=0.0,
         max_value=1.0)
+    design_lever_from_slip: bool = setting(
+        True, 'robust: design_crab_lever times the share of the lateral slip that is no slip '
+        "angle, told by the observer's yaw slip (a rear-axle slip angle d turns the robot by "
+        'd/L per metre; false: design_crab_lever as given)')
     slip_compensation: str = setting(
         'observer', 'online slip estimate feeding the crab angle and speed',
         choices=SLIP_COMPENSATIONS)

@@ -227,7 +227,7 @@ class RobustAdpController(AdpController):
             short = speed_room_short(self.critic.weights.item(0) * self._r_inv.item(0)
                                      * self._e.item(0), v_ff, v_floor, self._speed_max_m_s)
             self._rebase(self.design.follow_crab(psi_ff, v_ff + d_fwd, v_floor >= v_ff or short,
-                                                 dt_s))
+                                                 dt_s, d_left, observer.slip_curvature_1_m))
         psi, denom = self._path_frame_errors(x, y, theta, delta, proj, ref.s_m, psi_ff,
                                              delta_ff)
         cos_psi, sin_psi, tan_delta = math.cos(psi), math.sin(psi), math.tan(delta)

@@ -50,6 +50,9 @@ _MOVING_M_S = 1e-3         # slower than this is a wait, not a speed [m/s]
 CRAB_MAX_RAD = 1.3
 _CRAB_STEP_RAD = 0.02      # the crab design's grid: a design per this much crab [rad]
 _SOLVED_MAX = 1024         # crabbed designs kept (grid nodes x design speeds)
+_LEVER_NODES = 4           # the lever's grid: design_crab_lever x 0, 1/4, ..., 1
+_SHARE_FLOOR_M_S = 0.05    # a lateral slip this small tells no share [m/s]
+_SHARE_TAU_S = 5.0         # the slip's moments are followed over this [s]
 _SPEED_HEADROOM_M_S = 0.05   # the speed acts across the path this far below the top speed
 
 
@@ -106,11 +109,13 @@ def speed_designed(config: ControllerConfig) -> bool:
 
 def warm_start_weights(config: ControllerConfig, q_diag: tuple[float, ...],
                        r_diag: tuple[float, ...], design_speed_m_s: float | None = None,
-                       crab_rad: float = 0.0, fast: bool = False) -> FloatArray:
+                       crab_rad: float = 0.0, fast: bool = False,
+                       lever: float | None = None) -> FloatArray:
     """Ŵ(0) of ``robust_adp`` by ``critic.warm_start`` (``critic.w0`` if given).
 
-    ``design_speed_m_s`` and ``crab_rad``: the operating point of 'riccati' and 'scaled'
-    (default ``robust.design_speed_m_s``, no crab); ``fast``: as :func:`riccati_weights`.
+    ``design_speed_m_s``, ``crab_rad`` and ``lever``: the operating point of 'riccati' and
+    'scaled' (default ``robust.design_speed_m_s``, no crab, ``robust.design_crab_lever``);
+    ``fast``: as :func:`riccati_weights`.
     """
     critic = config.critic
     if critic.w0:
@@ -128,7 +133,7 @@ def warm_start_weights(config: ControllerConfig, q_diag: tuple[float, ...],
                                critic.warm_start_wheelbase_m, q, r, critic.gamma)
     speed = config.robust.design_speed_m_s if design_speed_m_s is None else design_speed_m_s
     w = riccati_weights(speed, config.model.wheelbase_m, q, r, critic.gamma, crab_rad,
-                        config.robust.design_crab_lever, fast)
+                        config.robust.design_crab_lever if lever is None else lever, fast)
     return critic.warm_start_scale * w if kind == 'scaled' else w
 
 
@@ -175,8 +180,24 @@ class OperatingPoint:
         self._crab_rate_rad_s = robust.design_crab_rate_rad_s
         self._speed_max_m_s = config.model.limits.speed_max_m_s
         self._follow_rad = 0.0    # the rate-limited crab; the design is at its grid node
-        self._solved: dict[tuple[float, int], FloatArray] = {}
-        self._models: dict[tuple[float, float], tuple[FloatArray, FloatArray]] = {}
+        self._lever = robust.design_crab_lever
+        self._lever_from_slip = robust.design_lever_from_slip
+        self._wheelbase_m = config.model.wheelbase_m
+        #: the share of the lateral slip that is a slip angle (0: a slip velocity), followed
+        self.angle_share = 0.0
+        self._moments = [0.0, 0.0, 0.0]   # followed d_a·d, d², d_a² [m²/s²]
+        self._lever_node = _LEVER_NODES   # the design's lever: design_crab_lever x node / 4
+        self._solved: dict[tuple[float, int, int], FloatArray] = {}
+        self._models: dict[tuple[float, float, int], tuple[FloatArray, FloatArray]] = {}
+
+    @property
+    def lever(self) -> float:
+        """The speed's lever across the path the crabbed design assumes (× sin ψ₀)."""
+        return self._lever * (self._lever_node / _LEVER_NODES)
+
+    def _key(self, speed_m_s: float, node: int) -> tuple[float, int, int]:
+        """The design's key: no crab is one design at any lever (the lever acts on sin ψ₀)."""
+        return speed_m_s, node, self._lever_node if node else _LEVER_NODES
 
     def _move_to(self, speed_m_s: float, crab_rad: float) -> FloatArray:
         """The point moved to (speed [m/s], crab [rad]); the warm start there.
@@ -187,19 +208,24 @@ class OperatingPoint:
         self.speed_m_s, self.crab_rad = speed_m_s, crab_rad
         if not self.for_crab:
             return warm_start_weights(self.config, self._q, self._r, speed_m_s, crab_rad)
-        key = (speed_m_s, round(crab_rad / _CRAB_STEP_RAD))
+        key = self._key(speed_m_s, round(crab_rad / _CRAB_STEP_RAD))
         w = self._solved.get(key)
         if w is None:
             if len(self._solved) >= _SOLVED_MAX:
                 self._solved.clear()
-            w = self._solved[key] = warm_start_weights(   # no crab: as the first design
-                self.config, self._q, self._r, speed_m_s, crab_rad, fast=crab_rad != 0.0)
+            w = self._solved[key] = self._solve(key)
         return w.copy()
+
+    def _solve(self, key: tuple[float, int, int]) -> FloatArray:
+        """The warm start of design ``key`` (no crab: by scipy, as the first design)."""
+        return warm_start_weights(self.config, self._q, self._r, key[0], key[1] * _CRAB_STEP_RAD,
+                                  fast=key[1] != 0, lever=self._lever * key[2] / _LEVER_NODES)
 
     def keep(self, w0: FloatArray) -> None:
         """``w0`` (k,) is the warm start at this point: a return to it costs no solution."""
         if self.for_crab:
-            self._solved[(self.speed_m_s, round(self.crab_rad / _CRAB_STEP_RAD))] = w0.copy()
+            self._solved[self._key(self.speed_m_s, round(self.crab_rad / _CRAB_STEP_RAD))] = \
+                w0.copy()
 
     def for_path(self, path: ReferencePath) -> FloatArray | None:
         """The warm start at ``path``'s design speed, if that is another one.
@@ -221,14 +247,12 @@ class OperatingPoint:
     def _solve_grid(self) -> None:
         """Solve each crab node at the design speed not solved yet (up to :data:`CRAB_MAX_RAD`)."""
         last = round(CRAB_MAX_RAD / _CRAB_STEP_RAD)
-        keys = [(self.speed_m_s, node) for node in range(-last, last + 1)]
+        keys = [self._key(self.speed_m_s, node) for node in range(-last, last + 1)]
         if len(self._solved) + len(keys) > _SOLVED_MAX:
             self._solved.clear()
         for key in keys:
             if key not in self._solved:
-                self._solved[key] = warm_start_weights(
-                    self.config, self._q, self._r, key[0], key[1] * _CRAB_STEP_RAD,
-                    fast=key[1] != 0)
+                self._solved[key] = self._solve(key)
 
     def model(self) -> tuple[FloatArray, FloatArray]:
         """(A, B) of the linearized error model at this point (cached; do not modify).
@@ -236,19 +260,20 @@ class OperatingPoint:
         The same objects for the same point: a crab visited again is the same model to the
         learning's :class:`~adp_tracker.controllers.experience.ModelExperience` too.
         """
-        key = (self.model_speed_m_s, self.crab_rad)
+        key = (self.model_speed_m_s, self.crab_rad, self._lever_node)
         model = self._models.get(key)
         if model is None:
             if len(self._models) >= _SOLVED_MAX:
                 self._models.clear()
             model = self._models[key] = linearized_error_model(
-                key[0], self.config.model.wheelbase_m, key[1],
-                self.config.robust.design_crab_lever)
+                key[0], self.config.model.wheelbase_m, key[1], self.lever)
         return model
 
     def restart(self) -> FloatArray | None:
         """Back to no crab (a reset); the warm start there if it moved (None otherwise)."""
-        self._follow_rad = 0.0
+        self._follow_rad = self.angle_share = 0.0
+        self._moments = [0.0, 0.0, 0.0]
+        self._lever_node = _LEVER_NODES
         if self.crab_rad == 0.0:
             return None
         if not self.for_crab:
@@ -256,7 +281,8 @@ class OperatingPoint:
             return None
         return self._move_to(self.speed_m_s, 0.0)
 
-    def follow_crab(self, crab_rad: float, vx_m_s: float, floored: bool, dt_s: float
+    def follow_crab(self, crab_rad: float, vx_m_s: float, floored: bool, dt_s: float,
+                    slip_left_m_s: float = 0.0, slip_curvature_1_m: float = 0.0
                     ) -> FloatArray | None:
         """One period ``dt_s`` [s] toward the feed-forward's crab ``crab_rad`` [rad].
 
@@ -265,8 +291,11 @@ class OperatingPoint:
         turn's speed floor, or the body speed ``vx_m_s`` within :data:`_SPEED_HEADROOM_M_S` of
         the top speed): the crabbed design steers across the path with the speed too. The
         design takes the followed crab's node on a :data:`_CRAB_STEP_RAD` grid once it is a
-        step away (0.75 of one: a crab on a node's edge does not flip the design). Returns
-        the new warm start where it is a Riccati design (None otherwise, or unmoved).
+        step away (0.75 of one: a crab on a node's edge does not flip the design). With
+        ``robust.design_lever_from_slip`` the design's lever follows the share of the lateral
+        slip ``slip_left_m_s`` [m/s] that the yaw slip ``slip_curvature_1_m`` [1/m] tells is
+        a slip angle (:meth:`_follow_share`). Returns the new warm start where it is a
+        Riccati design (None otherwise, or unmoved).
         """
         if floored or vx_m_s >= self._speed_max_m_s - _SPEED_HEADROOM_M_S:
             crab_rad = 0.0
@@ -274,13 +303,48 @@ class OperatingPoint:
             return None
         step = self._crab_rate_rad_s * dt_s
         self._follow_rad += clamp(crab_rad - self._follow_rad, -step, step)
-        if abs(self._follow_rad - self.crab_rad) < 0.75 * _CRAB_STEP_RAD:
+        lever_moved = self._lever_from_slip and self._follow_share(
+            vx_m_s, slip_left_m_s, slip_curvature_1_m, dt_s) and self.crab_rad != 0.0
+        node_rad = self.crab_rad
+        if abs(self._follow_rad - self.crab_rad) >= 0.75 * _CRAB_STEP_RAD:
+            node_rad = round(self._follow_rad / _CRAB_STEP_RAD) * _CRAB_STEP_RAD
+        elif not lever_moved:
             return None
-        node_rad = round(self._follow_rad / _CRAB_STEP_RAD) * _CRAB_STEP_RAD
         if not self.for_crab:           # the design model follows; the warm start stays
             self.crab_rad = node_rad
             return None
         return self._move_to(self.speed_m_s, node_rad)
+
+    def _follow_share(self, vx_m_s: float, slip_left_m_s: float, slip_curvature_1_m: float,
+                      dt_s: float) -> bool:
+        """One period toward the slip angle's share of the lateral slip; True: lever moved.
+
+        A rear-axle slip angle moves the robot sideways by d and turns it by −d/L per metre
+        (the front wheels roll), so the yaw slip c makes a lateral slip d_a = −c·L·v_x of that
+        kind. Its share of the estimated d is ⟨d_a·d⟩ / max(⟨d²⟩, ⟨d_a²⟩, floor²) within
+        [0, 1], the moments ⟨·⟩ followed over :data:`_SHARE_TAU_S`: a yaw slip that swings
+        against the lateral one (a speed lag's onset transient) averages out, one larger than
+        the lateral slip's is another error (a steering gain), not a slip angle, and a slip
+        below :data:`_SHARE_FLOOR_M_S` tells nothing. The speed's lever is that of the rest,
+        the slip velocity: ``design_crab_lever`` × (1 − share), on a grid of quarters (a
+        quarter's 0.75 away: noise does not flip it).
+        """
+        d = slip_left_m_s
+        d_angle = -slip_curvature_1_m * self._wheelbase_m * vx_m_s
+        if not (math.isfinite(d) and math.isfinite(d_angle)):
+            return False
+        alpha = min(1.0, dt_s / _SHARE_TAU_S)
+        m = self._moments
+        m[0] += alpha * (d_angle * d - m[0])
+        m[1] += alpha * (d * d - m[1])
+        m[2] += alpha * (d_angle * d_angle - m[2])
+        self.angle_share = clamp(m[0] / max(m[1], m[2], _SHARE_FLOOR_M_S ** 2), 0.0, 1.0)
+        target = (1.0 - self.angle_share) * _LEVER_NODES
+        if abs(target - self._lever_node) < 0.75:
+            return False
+        self._lever_node = round(target)
+        return True
+
 
 def riccati_warm_start(config: ControllerConfig) -> FloatArray:
     """Critic weights from the discounted LQR of the linearized path-frame error model.
