@@ -241,7 +241,6 @@ def test_the_paths_arrival_solves_every_crab_node(monkeypatch: pytest.MonkeyPatc
     reached it (22 of the right square's 4251 steps, ~100–150 µs each: its step p99).
     """
     point = _point(design_crab_rate_rad_s=100.0)
-    lazy = _point(design_crab_rate_rad_s=100.0)
     point.for_path(_line(0.5))
     calls = _count_solutions(monkeypatch)
     moves = []
@@ -251,13 +250,35 @@ def test_the_paths_arrival_solves_every_crab_node(monkeypatch: pytest.MonkeyPatc
             moves.append((point.crab_rad, w0))
     assert calls == [] and point.crab_rad == pytest.approx(warm_start.CRAB_MAX_RAD)
     assert len(moves) == 2 * round(warm_start.CRAB_MAX_RAD / 0.02) + 1   # 0 → −max, then up
-    for crab_rad, w0 in moves:               # the same designs as solved in the step
-        np.testing.assert_array_equal(w0, lazy._move_to(0.5, crab_rad))
+    for crab_rad, w0 in moves:               # the same designs as the step solved before
+        np.testing.assert_array_equal(w0, warm_start.warm_start_weights(
+            point.config, ROBUST_Q_DIAG, ROBUST_R_DIAG, 0.5, crab_rad, fast=crab_rad != 0.0))
     calls.clear()
     point.for_path(_line(0.5))               # the same path again (a planner's re-plan)
     assert calls == []
     point.for_path(_line(0.8))               # another design speed: its nodes, once
     assert len(calls) == 2 * round(warm_start.CRAB_MAX_RAD / 0.02) + 1
+
+
+def test_a_full_cache_keeps_the_current_speeds_designs(monkeypatch: pytest.MonkeyPatch
+                                                       ) -> None:
+    """Paths at many speeds fill the cache: the other speeds' designs go, not the current's.
+
+    Before, a full cache was cleared at once, inside a step too, and the next return to no
+    crab solved scipy's Riccati there.
+    """
+    point = _point(design_crab_rate_rad_s=100.0)
+    for speed in (0.3, 0.4, 0.6, 0.7, 0.8, 0.9, 0.5):   # 7 × 131 designs of the 1024 kept
+        point.for_path(_line(speed))
+    _follow(point, 5.0, 0.1, -0.1 / (WHEELBASE_M * 0.5))   # a slip angle: the lever's nodes
+    assert point.lever == 0.0
+    sweep = np.linspace(warm_start.CRAB_MAX_RAD, -warm_start.CRAB_MAX_RAD, 300)
+    for crab in sweep:                       # 130 nodes solved in the steps: > 1024 in all
+        point.follow_crab(float(crab), 0.5, False, 0.02, 0.1, -0.1 / (WHEELBASE_M * 0.5))
+    calls = _count_solutions(monkeypatch)
+    for crab in (0.0, 0.4, 0.0):             # back to no crab, and a crab of this lever
+        point.follow_crab(crab, 0.5, False, 0.02, 0.1, -0.1 / (WHEELBASE_M * 0.5))
+    assert point.crab_rad == 0.0 and calls == []
 
 
 def test_the_design_model_follows_the_crab_under_any_warm_start() -> None:
@@ -361,13 +382,20 @@ def test_the_crab_design_keeps_the_robot_at_045_m_s_slip() -> None:
 
 
 def _follow(point: OperatingPoint, seconds: float, slip_left_m_s: float,
-            curvature_1_m: float, noise: float = 0.0, vx_m_s: float = 0.5) -> list[float]:
-    """Follow a 0.3 rad crab under the given lateral and yaw slip (+ white noise); the levers."""
+            curvature_1_m: float, noise: float = 0.0, vx_m_s: float = 0.5,
+            returned: list[tuple[float, np.ndarray]] | None = None) -> list[float]:
+    """Follow a 0.3 rad crab under the given lateral and yaw slip (+ white noise); the levers.
+
+    The warm starts the steps return are appended to ``returned`` (lever, w0).
+    """
     rng = np.random.default_rng(0)
     levers = []
+    returned = [] if returned is None else returned
     for _ in range(int(round(seconds / 0.02))):
         d, c = noise * rng.standard_normal(2)      # [m/s], [1/m]
-        point.follow_crab(0.3, vx_m_s, False, 0.02, slip_left_m_s + d, curvature_1_m + c)
+        w0 = point.follow_crab(0.3, vx_m_s, False, 0.02, slip_left_m_s + d, curvature_1_m + c)
+        if w0 is not None:
+            returned.append((point.lever, w0))
         levers.append(point.lever)
     return levers
 
@@ -379,19 +407,41 @@ def test_a_slip_angle_takes_the_speeds_lever_out_of_the_design() -> None:
     0.91 with the lever 0, where the slip grows with the speed).
     """
     point = _point(design_crab_rate_rad_s=100.0)
+    _follow(point, 0.1, 0.0, 0.0)            # at 0.3 rad with no slip: the default lever
+    crabbed_default = point.model()
     d = 0.1                                  # 0.5 m/s · tan β, β ≈ 0.2 rad
-    levers = _follow(point, 5.0, d, -d / (WHEELBASE_M * 0.5))
+    returned: list[tuple[float, np.ndarray]] = []
+    levers = _follow(point, 5.0, d, -d / (WHEELBASE_M * 0.5), returned=returned)
     assert levers[0] == LEVER and levers[-1] == 0.0
     assert point.angle_share == pytest.approx(1.0)
-    np.testing.assert_allclose(point._move_to(0.5, point.crab_rad), riccati_weights(
+    lever, w0 = returned[-1]                 # the step's warm start at the lever's move
+    assert lever == 0.0
+    np.testing.assert_allclose(w0, riccati_weights(
         0.5, WHEELBASE_M, ROBUST_Q_DIAG, ROBUST_R_DIAG, GAMMA, point.crab_rad, 0.0),
         rtol=1e-12)
-    np.testing.assert_array_equal(point.model()[0], linearized_error_model(
-        0.5, WHEELBASE_M, point.crab_rad, 0.0)[0])
+    for got, want in zip(point.model(), linearized_error_model(0.5, WHEELBASE_M,
+                                                               point.crab_rad, 0.0),
+                         strict=True):
+        np.testing.assert_array_equal(got, want)
+    assert not np.array_equal(point.model()[1], crabbed_default[1])
     half = _point(design_crab_rate_rad_s=100.0)   # half of the slip is an angle
     assert _follow(half, 8.0, 2 * d, -d / (WHEELBASE_M * 0.5))[-1] == pytest.approx(LEVER / 2)
     point.restart()
     assert point.lever == LEVER and point.angle_share == 0.0
+    assert _follow(point, 0.02, 0.0, 0.0) == [LEVER]   # what was followed is forgotten
+
+
+def test_no_crab_is_one_design_and_one_model_at_every_lever(monkeypatch: pytest.MonkeyPatch
+                                                            ) -> None:
+    """The lever acts on sin ψ₀: with no crab a lever's move costs no solution, no new model."""
+    point = _point(design_crab_rate_rad_s=100.0)
+    point.keep(riccati_weights(0.5, WHEELBASE_M, ROBUST_Q_DIAG, ROBUST_R_DIAG, GAMMA))
+    model = point.model()
+    calls = _count_solutions(monkeypatch)
+    for _ in range(250):                     # 5 s of a slip angle, the crab asked for: none
+        assert point.follow_crab(0.0, 0.5, False, 0.02, 0.1, -0.1 / (WHEELBASE_M * 0.5)) is None
+    assert point.lever == 0.0 and calls == []
+    assert point.model() is model
 
 
 @pytest.mark.parametrize('noise', [0.0, 0.005])

@@ -51,7 +51,7 @@ CRAB_MAX_RAD = 1.3
 _CRAB_STEP_RAD = 0.02      # the crab design's grid: a design per this much crab [rad]
 _SOLVED_MAX = 1024         # crabbed designs kept (grid nodes x design speeds)
 _LEVER_NODES = 4           # the lever's grid: design_crab_lever x 0, 1/4, ..., 1
-_SHARE_FLOOR_M_S = 0.05    # a lateral slip this small tells no share [m/s]
+_SHARE_FLOOR_M_S = 0.05    # a lateral slip below this counts less, by (|d| / it)² [m/s]
 _SHARE_TAU_S = 5.0         # the slip's moments are followed over this [s]
 _SPEED_HEADROOM_M_S = 0.05   # the speed acts across the path this far below the top speed
 
@@ -211,10 +211,21 @@ class OperatingPoint:
         key = self._key(speed_m_s, round(crab_rad / _CRAB_STEP_RAD))
         w = self._solved.get(key)
         if w is None:
-            if len(self._solved) >= _SOLVED_MAX:
-                self._solved.clear()
+            self._make_room(1)
             w = self._solved[key] = self._solve(key)
         return w.copy()
+
+    def _make_room(self, n: int) -> None:
+        """Room for ``n`` more designs: those of other design speeds go first.
+
+        One speed holds at most 1 + 130 × 5 designs (no crab is one at every lever), so the
+        current speed's grid and its first design are never dropped for a new node.
+        """
+        if len(self._solved) + n > _SOLVED_MAX:
+            speed = self.speed_m_s
+            self._solved = {k: w for k, w in self._solved.items() if k[0] == speed}
+            if len(self._solved) + n > _SOLVED_MAX:
+                self._solved.clear()
 
     def _solve(self, key: tuple[float, int, int]) -> FloatArray:
         """The warm start of design ``key`` (no crab: by scipy, as the first design)."""
@@ -231,8 +242,9 @@ class OperatingPoint:
         """The warm start at ``path``'s design speed, if that is another one.
 
         Where the warm start follows the crab, every node of the crab grid at the design speed
-        is solved here, at the path's arrival (131 nodes, ~12 ms once per design speed), not
-        in the steps that first reach one.
+        and the current lever is solved here, at the path's arrival (131 nodes, ~12 ms once
+        per design speed), not in the steps that first reach one; another lever's nodes
+        (:meth:`_follow_share`) are solved in the steps that reach them.
         """
         speed = path_design_speed_m_s(path) if self._speed_from_path else None
         w0 = None
@@ -248,11 +260,10 @@ class OperatingPoint:
         """Solve each crab node at the design speed not solved yet (up to :data:`CRAB_MAX_RAD`)."""
         last = round(CRAB_MAX_RAD / _CRAB_STEP_RAD)
         keys = [self._key(self.speed_m_s, node) for node in range(-last, last + 1)]
-        if len(self._solved) + len(keys) > _SOLVED_MAX:
-            self._solved.clear()
-        for key in keys:
-            if key not in self._solved:
-                self._solved[key] = self._solve(key)
+        missing = [key for key in keys if key not in self._solved]
+        self._make_room(len(missing))
+        for key in missing:
+            self._solved[key] = self._solve(key)
 
     def model(self) -> tuple[FloatArray, FloatArray]:
         """(A, B) of the linearized error model at this point (cached; do not modify).
@@ -260,13 +271,15 @@ class OperatingPoint:
         The same objects for the same point: a crab visited again is the same model to the
         learning's :class:`~adp_tracker.controllers.experience.ModelExperience` too.
         """
-        key = (self.model_speed_m_s, self.crab_rad, self._lever_node)
+        # no crab is one model at every lever (the lever acts on sin ψ₀), as in :meth:`_key`
+        key = (self.model_speed_m_s, self.crab_rad,
+               self._lever_node if self.crab_rad else _LEVER_NODES)
         model = self._models.get(key)
         if model is None:
             if len(self._models) >= _SOLVED_MAX:
                 self._models.clear()
             model = self._models[key] = linearized_error_model(
-                key[0], self.config.model.wheelbase_m, key[1], self.lever)
+                key[0], self.config.model.wheelbase_m, key[1], self._lever * key[2] / _LEVER_NODES)
         return model
 
     def restart(self) -> FloatArray | None:
@@ -325,9 +338,9 @@ class OperatingPoint:
         [0, 1], the moments ⟨·⟩ followed over :data:`_SHARE_TAU_S`: a yaw slip that swings
         against the lateral one (a speed lag's onset transient) averages out, one larger than
         the lateral slip's is another error (a steering gain), not a slip angle, and a slip
-        below :data:`_SHARE_FLOOR_M_S` tells nothing. The speed's lever is that of the rest,
-        the slip velocity: ``design_crab_lever`` × (1 − share), on a grid of quarters (a
-        quarter's 0.75 away: noise does not flip it).
+        below :data:`_SHARE_FLOOR_M_S` counts by (|d| / floor)² only. The speed's lever is that
+        of the rest, the slip velocity: ``design_crab_lever`` × (1 − share), on a grid of
+        quarters (a quarter's 0.75 away: noise does not flip it).
         """
         d = slip_left_m_s
         d_angle = -slip_curvature_1_m * self._wheelbase_m * vx_m_s
