@@ -166,8 +166,8 @@ class RobustSettings(CheckedSection):
         max_value=1.0)
     design_lever_from_slip: bool = setting(
         True, 'robust: design_crab_lever times the share of the lateral slip that is no slip '
-        "angle, told by the observer's yaw slip (a rear-axle slip angle d turns the robot by "
-        'd/L per metre; false: design_crab_lever as given)')
+        "angle, told by the observer's yaw slip (a rear-axle slip angle β turns the robot by "
+        'tan β / L per metre, a slip velocity not at all; false: design_crab_lever as given)')
     slip_compensation: str = setting(
         'observer', 'online slip estimate feeding the crab angle and speed',
         choices=SLIP_COMPENSATIONS)
