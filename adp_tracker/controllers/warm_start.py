@@ -332,15 +332,16 @@ class OperatingPoint:
                       dt_s: float) -> bool:
         """One period toward the slip angle's share of the lateral slip; True: lever moved.
 
-        A rear-axle slip angle moves the robot sideways by d and turns it by −d/L per metre
-        (the front wheels roll), so the yaw slip c makes a lateral slip d_a = −c·L·v_x of that
-        kind. Its share of the estimated d is ⟨d_a·d⟩ / max(⟨d²⟩, ⟨d_a²⟩, floor²) within
-        [0, 1], the moments ⟨·⟩ followed over :data:`_SHARE_TAU_S`: a yaw slip that swings
-        against the lateral one (a speed lag's onset transient) averages out, one larger than
-        the lateral slip's is another error (a steering gain), not a slip angle, and a slip
-        below :data:`_SHARE_FLOOR_M_S` counts by (|d| / floor)² only. The speed's lever is that
-        of the rest, the slip velocity: ``design_crab_lever`` × (1 − share), on a grid of
-        quarters (a quarter's 0.75 away: noise does not flip it).
+        A rear-axle slip angle β moves the robot sideways at d = v·tan β and turns it by
+        −tan β / L per metre (the front wheels roll), so the yaw slip c makes a lateral slip
+        d_a = −c·L·v_x of that kind. Its share of the estimated d is
+        ⟨d_a·d⟩ / max(⟨d²⟩, ⟨d_a²⟩, floor²) within [0, 1], the moments ⟨·⟩ followed over
+        :data:`_SHARE_TAU_S`: a yaw slip that swings against the lateral one (a speed lag's
+        onset transient) averages out, one larger than the lateral slip's is another error (a
+        steering gain), not a slip angle, and a slip below :data:`_SHARE_FLOOR_M_S` counts by
+        (|d| / floor)² only. The speed's lever is that of the rest, the slip velocity:
+        ``design_crab_lever`` × (1 − share), on a grid of quarters (a quarter's 0.75 away:
+        noise does not flip it).
         """
         d = slip_left_m_s
         d_angle = -slip_curvature_1_m * self._wheelbase_m * vx_m_s
