@@ -193,11 +193,19 @@ class OperatingPoint:
     @property
     def lever(self) -> float:
         """The speed's lever across the path the crabbed design assumes (× sin ψ₀)."""
-        return self._lever * (self._lever_node / _LEVER_NODES)
+        return self._lever_of(self._lever_node)
+
+    def _lever_of(self, lever_node: int) -> float:
+        """``design_crab_lever`` × ``lever_node`` / 4 (the lever's grid)."""
+        return self._lever * lever_node / _LEVER_NODES
+
+    def _lever_key(self, crabbed: bool) -> int:
+        """The lever node of a design: no crab is one design at any lever (× sin ψ₀)."""
+        return self._lever_node if crabbed else _LEVER_NODES
 
     def _key(self, speed_m_s: float, node: int) -> tuple[float, int, int]:
-        """The design's key: no crab is one design at any lever (the lever acts on sin ψ₀)."""
-        return speed_m_s, node, self._lever_node if node else _LEVER_NODES
+        """The design's key: speed, crab node, lever node (:meth:`_lever_key`)."""
+        return speed_m_s, node, self._lever_key(node != 0)
 
     def _move_to(self, speed_m_s: float, crab_rad: float) -> FloatArray:
         """The point moved to (speed [m/s], crab [rad]); the warm start there.
@@ -230,7 +238,7 @@ class OperatingPoint:
     def _solve(self, key: tuple[float, int, int]) -> FloatArray:
         """The warm start of design ``key`` (no crab: by scipy, as the first design)."""
         return warm_start_weights(self.config, self._q, self._r, key[0], key[1] * _CRAB_STEP_RAD,
-                                  fast=key[1] != 0, lever=self._lever * key[2] / _LEVER_NODES)
+                                  fast=key[1] != 0, lever=self._lever_of(key[2]))
 
     def keep(self, w0: FloatArray) -> None:
         """``w0`` (k,) is the warm start at this point: a return to it costs no solution."""
@@ -271,15 +279,13 @@ class OperatingPoint:
         The same objects for the same point: a crab visited again is the same model to the
         learning's :class:`~adp_tracker.controllers.experience.ModelExperience` too.
         """
-        # no crab is one model at every lever (the lever acts on sin ψ₀), as in :meth:`_key`
-        key = (self.model_speed_m_s, self.crab_rad,
-               self._lever_node if self.crab_rad else _LEVER_NODES)
+        key = (self.model_speed_m_s, self.crab_rad, self._lever_key(self.crab_rad != 0.0))
         model = self._models.get(key)
         if model is None:
             if len(self._models) >= _SOLVED_MAX:
                 self._models.clear()
             model = self._models[key] = linearized_error_model(
-                key[0], self.config.model.wheelbase_m, key[1], self._lever * key[2] / _LEVER_NODES)
+                key[0], self.config.model.wheelbase_m, key[1], self._lever_of(key[2]))
         return model
 
     def restart(self) -> FloatArray | None:
