@@ -28,7 +28,7 @@ import sys
 
 import numpy as np
 
-from adp_tracker.controllers.turn_margin import turn_speed_floor_m_s
+from adp_tracker.controllers.turn_margin import headroom_share, turn_speed_floor_m_s
 from adp_tracker.runs.batch import control_loop, reference_path
 from adp_tracker.runs.scenario import load_scenario, parse_set
 from sim_node.model import Simulator
@@ -57,7 +57,9 @@ def main() -> None:
         raise SystemExit(problem)
     observer = getattr(loop.controller, 'observer', None)
     model = scenario.controller_config().model
-    headroom = scenario.controller_config().robust.turn_headroom_share
+    robust = scenario.controller_config().robust
+    shares = (robust.turn_headroom_share, robust.turn_headroom_share_off_path,
+              robust.turn_headroom_off_path_m)
     rows = []
     hint = None
     for _ in range(scenario.n_steps):
@@ -73,7 +75,8 @@ def main() -> None:
             c = observer.slip_curvature_1_m if observer is not None else math.nan
             floor = turn_speed_floor_m_s(proj.curvature_1_m, d_left, c,
                                          model.limits.steer_max_rad, model.wheelbase_m,
-                                         headroom) if observer is not None else -math.inf
+                                         headroom_share(proj.cross_track_m, *shares)
+                                         ) if observer is not None else -math.inf
             ahead = proj.s_m - path.sample(t).s_m    # along the path, of the schedule [m]
             approach = getattr(loop.controller, 'approach', None)
             rows.append((t, step.speed_m_s, abs(proj.cross_track_m), d_left, c, floor,

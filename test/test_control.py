@@ -489,11 +489,11 @@ def test_turn_margin_follows_the_curvature_and_the_limit():
     # the feed-forward keeps half the headroom the path's own steering leaves to δmax
     for kappa in (0.1, 0.4, 0.667):
         own = math.atan(0.8 * kappa)
-        assert turn_steer_rad(kappa, 0.6, 0.8) == pytest.approx(own + 0.5 * (0.6 - own))
+        assert turn_steer_rad(kappa, 0.6, 0.8, 0.5) == pytest.approx(own + 0.5 * (0.6 - own))
     assert turn_steer_rad(2.0, 0.6, 0.8) == 0.6                    # beyond the limit
     # the 3 m turn under 0.2 m/s: the fixed 0.85 asked for 0.62 m/s (faster than the
     # 0.5 m/s schedule, 6.8 cm RMSE); the derived margin is met at 0.37 m/s
-    floor = turn_speed_floor_m_s(1 / 1.5, 0.2, 0.0, 0.6, 0.8)
+    floor = turn_speed_floor_m_s(1 / 1.5, 0.2, 0.0, 0.6, 0.8, 0.5)
     assert 0.3 < floor < 0.46
     assert turn_speed_floor_m_s(0.0, 0.2, 0.0, 0.6, 0.8) == -math.inf
     assert turn_speed_floor_m_s(2.0, 0.2, 0.0, 0.6, 0.8) == -math.inf   # no speed helps

@@ -195,7 +195,7 @@ def test_the_defaults_fixed_in_issue_21_are_stated_and_checked():
                  'finish.timeout_s', 'critic.eta', 'robust.slip_frame',
                  'stanley.cross_track_gain_1_s', 'pure_pursuit.lookahead_m'):
         assert name in said, name
-    assert said['robust.turn_headroom_share'] == 0.5 and said['robust.slip_frame'] == 'body'
+    assert said['robust.turn_headroom_share'] == 0.75 and said['robust.slip_frame'] == 'body'
 
 
 @pytest.mark.parametrize('text, wanted', [

@@ -77,13 +77,13 @@ def test_a_standing_schedule_keeps_the_last_moving_feed_forward_until_arrived():
     standing = path.sample(path.t_end_s + 1.0)
     assert moving.speed_m_s > 0.0 and standing.speed_m_s == 0.0
     # nothing moved yet on this path: no crab at a standing schedule
-    assert ctrl._feed_forward(standing, 0.0, 0.0, 0.2, -0.5)[3] == 0.0
-    v_ff, _, delta_ff, psi_ff, _ = ctrl._feed_forward(moving, 0.0, 0.0, 0.2, 0.0)
+    assert ctrl._feed_forward(standing, 0.0, 0.0, 0.2, -0.5, 0.0)[3] == 0.0
+    v_ff, _, delta_ff, psi_ff, _ = ctrl._feed_forward(moving, 0.0, 0.0, 0.2, 0.0, 0.0)
     assert psi_ff < -0.3
-    held = ctrl._feed_forward(standing, 0.0, 0.0, 0.2, -0.5)
+    held = ctrl._feed_forward(standing, 0.0, 0.0, 0.2, -0.5, 0.0)
     assert (held[0], held[2], held[3]) == (v_ff, delta_ff, psi_ff)
     # within the finish tolerance it has arrived: no speed, no crab
-    arrived = ctrl._feed_forward(standing, 0.0, 0.0, 0.2, -0.05)
+    arrived = ctrl._feed_forward(standing, 0.0, 0.0, 0.2, -0.05, 0.0)
     assert arrived[0] == 0.0 and arrived[3] == 0.0
     ctrl.set_path(path)          # another path: what moved on the last one is forgotten
-    assert ctrl._feed_forward(standing, 0.0, 0.0, 0.2, -0.5)[3] == 0.0
+    assert ctrl._feed_forward(standing, 0.0, 0.0, 0.2, -0.5, 0.0)[3] == 0.0

@@ -208,12 +208,14 @@ def test_square_corners_under_slip_in_a_batch_run(tmp_path: Path) -> None:
     Without the preview and the corners rounded for the slip (the code before issue 25) the
     largest distance from the polyline was 40 cm, with the preview alone 30 cm, with both
     22.5 cm (issue 25: ≤ 25 cm); without the preview 27 cm. The steering limit's geometric
-    floor is 18 cm.
+    floor is 18 cm. Since a turn's headroom share follows the distance to the path (the
+    rounded corners' arcs under slip keep the schedule's speed) 22.9 cm with the preview and
+    25.4 cm without.
     """
     with_preview = _square_run(1.0, tmp_path)
     assert with_preview < 0.25
     without = _square_run(0.0, tmp_path)
-    assert without > with_preview + 0.03
+    assert without > with_preview + 0.02
 
 
 def _vineyard_run(controller: str, mode: str, duration_s: float = 40.0):

@@ -192,8 +192,16 @@ class RobustSettings(CheckedSection):
         'pursuit, Stanley, rpp, lqr_i, mpc) may take in a turn; robust_adp derives its own '
         '(turn_headroom_share)', '-', min_value=0.0, max_value=1.0, min_exclusive=True)
     turn_headroom_share: float = setting(
-        0.5, "share of a turn's steering headroom (steering limit minus the path's own "
-        'steering) the slip feed-forward may take', '-', min_value=0.0, max_value=1.0)
+        0.75, "share of a turn's steering headroom (steering limit minus the path's own "
+        'steering) the slip feed-forward may take on the path', '-', min_value=0.0,
+        max_value=1.0)
+    turn_headroom_share_off_path: float = setting(
+        0.5, 'the same share at turn_headroom_off_path_m off the path and beyond (linear in '
+        'between; at most turn_headroom_share): the feedback gets steering back to close the '
+        'error', '-', min_value=0.0, max_value=1.0)
+    turn_headroom_off_path_m: float = setting(
+        0.2, 'distance to the path at which the feed-forward takes turn_headroom_share_off_path',
+        'm', min_value=0.0, min_exclusive=True, finite=True)
     slip_frame: str = setting('body', 'frame the velocity slip is held constant in: body or '
                               'world', choices=OBSERVER_FRAMES)
     onset_from_estimator: bool = setting(

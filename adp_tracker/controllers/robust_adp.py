@@ -39,7 +39,7 @@ from adp_tracker.controllers.preview import (
 )
 from adp_tracker.controllers.slip_observer import SlipObserver
 from adp_tracker.controllers.turn_margin import (
-    HEADROOM_SHARE,
+    headroom_share,
     slip_beyond_steering,
     speed_floor_m_s,
     turn_tan_max_1_m,
@@ -110,9 +110,10 @@ class RobustAdpController(AdpController):
         self._crab_policy = robust.policy_input_matrix == 'crab'
         self._adapt_when_saturated = settings.adapt_when_saturated
         self._adapt_error_sq_max = settings.adapt_error_norm_max ** 2
-        # in a turn under slip the feed-forward takes this share of the steering headroom
-        self._headroom_share = getattr(robust, 'turn_headroom_share', HEADROOM_SHARE)
-        self._turn_kappa, self._turn_tan_1_m = math.nan, 0.0   # tan(δ_turn)/L, and its κ
+        # in a turn under slip the feed-forward takes a share of the steering headroom, less
+        # the farther the robot is off the path (turn_margin.headroom_share)
+        self._headroom = (robust.turn_headroom_share, robust.turn_headroom_share_off_path,
+                          robust.turn_headroom_off_path_m)
         self.observer = SlipObserver(robust, model.limits.steer_rate_max_rad_s,
                                      wheelbase_m=model.wheelbase_m,
                                      steer_max_rad=model.limits.steer_max_rad,
@@ -217,8 +218,8 @@ class RobustAdpController(AdpController):
         kappa = proj.curvature_1_m
         observer = self.observer
         d_fwd, d_left = observer.slip_forward_m_s, observer.slip_left_m_s
-        v_ff, rate_ff, delta_ff, psi_ff, v_floor = self._feed_forward(ref, kappa, d_fwd, d_left,
-                                                                      errors.item(5))
+        v_ff, rate_ff, delta_ff, psi_ff, v_floor = self._feed_forward(
+            ref, kappa, d_fwd, d_left, errors.item(5), errors.item(4))
         self.slip_limit = slip_beyond_steering(
             ref.speed_m_s, kappa, d_left, observer.slip_curvature_1_m,
             observer.slip_steer_rate_rad_s, self._steer_tan_max, self._steer_rate_max_rad_s,
@@ -247,12 +248,13 @@ class RobustAdpController(AdpController):
         return v, rate, saturated
 
     def _feed_forward(self, ref: ReferenceSample, kappa: float, d_fwd: float, d_left: float,
-                      along_m: float) -> tuple[float, float, float, float, float]:
+                      along_m: float, cross_m: float) -> tuple[float, float, float, float, float]:
         """Stage 1, the reference feed-forward under the estimated slip (d_fwd, d_left).
 
         Crab: a body velocity (vx, d_left) of magnitude v_d along the path; in a turn under
         slip vx at least the floor of :func:`speed_floor_m_s` (the steering the turn may
-        take derived from κ and δmax), faster than the schedule if need be; the steering
+        take derived from κ, δmax and the distance to the path ``cross_m`` [m]), faster than
+        the schedule if need be; the steering
         tan δ = L·(κ·V/vx − c) with the yaw slip c. Behind the schedule the crab is set for
         the faster catching-up speed. Where the schedule stands (the path's end, a hold) and
         the robot is not there yet (``finish.tolerance_m``) it is the last moving step's.
@@ -265,12 +267,9 @@ class RobustAdpController(AdpController):
         vx_ff = math.sqrt(floor_sq if floor_sq > vx_sq else vx_sq)
         vx_floor = -math.inf
         if v_d > 0.0 and kappa != 0.0 and d_left != 0.0:
-            if kappa != self._turn_kappa:   # the curvature is piecewise constant: cache
-                self._turn_kappa = kappa
-                self._turn_tan_1_m = turn_tan_max_1_m(kappa, self._limits.steer_max_rad,
-                                                      self._wheelbase_m, self._headroom_share)
-            vx_floor = speed_floor_m_s(kappa, d_left, self.observer.slip_curvature_1_m,
-                                       self._turn_tan_1_m)
+            tan_1_m = turn_tan_max_1_m(kappa, self._limits.steer_max_rad, self._wheelbase_m,
+                                       headroom_share(cross_m, *self._headroom))
+            vx_floor = speed_floor_m_s(kappa, d_left, self.observer.slip_curvature_1_m, tan_1_m)
             if vx_floor > vx_ff:
                 vx_ff = vx_floor
         rate_ff = ref.q_dot.item(3) - self.observer.slip_steer_rate_rad_s

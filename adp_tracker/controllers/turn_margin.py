@@ -6,8 +6,12 @@ V = sqrt(v_x² + d²) along the path, and on a curvature κ [1/m] with a yaw sli
 tan δ = L·(κ·V / v_x − c): the slower the robot, the more steering the turn needs. The
 steering the feed-forward may take, :func:`turn_steer_rad`, is derived from the path and the
 limit instead of a fixed share of the limit: the path's own steering atan(L·|κ|) plus a share
-(default half) of the headroom left to δmax, so the feedback always keeps the rest whatever
-the curvature. :func:`turn_speed_floor_m_s` is the lowest forward speed that stays within it,
+of the headroom left to δmax, so the feedback always keeps the rest whatever the curvature.
+How much that share is depends on how far the robot is off the path
+(:func:`headroom_share`): on the path the feed-forward takes most of the headroom (the robot
+keeps the schedule's speed in the turn), off it by ``off_path_m`` or more the feedback gets
+more of it back to close the error (the turn's speed floor rises).
+:func:`turn_speed_floor_m_s` is the lowest forward speed that stays within it,
 v_x ≥ |κ·d| / sqrt(T'² − κ²) with T' = tan(δ_turn)/L + sign(κ)·c (none when T' ≤ |κ|: then
 the turn is beyond the steering at any speed and the controller turns at what it has).
 
@@ -23,11 +27,17 @@ import math
 from types import MappingProxyType
 from typing import Final
 
-__all__ = ['HEADROOM_SHARE', 'SLIP_LIMITS', 'slip_beyond_steering', 'speed_floor_m_s',
-           'turn_speed_floor_m_s', 'turn_steer_rad', 'turn_tan_max_1_m']
+__all__ = ['HEADROOM_OFF_PATH_M', 'HEADROOM_SHARE', 'HEADROOM_SHARE_OFF_PATH', 'SLIP_LIMITS',
+           'headroom_share', 'slip_beyond_steering', 'speed_floor_m_s', 'turn_speed_floor_m_s',
+           'turn_steer_rad', 'turn_tan_max_1_m']
 
-#: share of the headroom (δmax − the path's own steering) the slip feed-forward may take
-HEADROOM_SHARE = 0.5
+#: share of the headroom (δmax − the path's own steering) the slip feed-forward may take on
+#: the path (``robust.turn_headroom_share``)
+HEADROOM_SHARE = 0.75
+#: ... and at :data:`HEADROOM_OFF_PATH_M` [m] off it or further
+#: (``robust.turn_headroom_share_off_path``, ``robust.turn_headroom_off_path_m``)
+HEADROOM_SHARE_OFF_PATH = 0.5
+HEADROOM_OFF_PATH_M = 0.2
 _STEER_MAX_RAD = 1.5   # never assume more steering than this (unlimited steering)
 #: why :func:`slip_beyond_steering` says so: the key it returns → what it means
 SLIP_LIMITS: Final[Mapping[str, str]] = MappingProxyType({
@@ -37,6 +47,22 @@ SLIP_LIMITS: Final[Mapping[str, str]] = MappingProxyType({
                 'speed',
     'steer_rate': "the slip's steering-rate part is at least the steering-rate limit",
 })
+
+
+def headroom_share(cross_track_m: float, on_path: float = HEADROOM_SHARE,
+                   off_path: float = HEADROOM_SHARE_OFF_PATH,
+                   off_path_m: float = HEADROOM_OFF_PATH_M) -> float:
+    """The headroom share [-] the feed-forward may take ``cross_track_m`` [m] off the path.
+
+    ``on_path`` on the path, falling linearly to ``off_path`` (never above ``on_path``) at
+    ``off_path_m`` [m] and beyond: the farther off, the more steering the feedback has to
+    close the error. A robot on the path under a known slip needs little of it, and every
+    share the feed-forward gives up makes the turn's speed floor rise (a lead on the
+    schedule the rows then have to close).
+    """
+    low = off_path if off_path < on_path else on_path
+    off = abs(cross_track_m) / off_path_m
+    return low if off >= 1.0 else on_path - (on_path - low) * off
 
 
 def turn_steer_rad(curvature_1_m: float, steer_max_rad: float, wheelbase_m: float,
