@@ -486,7 +486,8 @@ def test_observer_takes_an_odometry_jump_for_a_jump_not_for_slip():
 def test_turn_margin_follows_the_curvature_and_the_limit():
     from adp_tracker.controllers.turn_margin import turn_speed_floor_m_s, turn_steer_rad
 
-    # the feed-forward keeps half the headroom the path's own steering leaves to δmax
+    # with a share of 0.5 the feed-forward keeps half the headroom the path's own steering
+    # leaves to δmax
     for kappa in (0.1, 0.4, 0.667):
         own = math.atan(0.8 * kappa)
         assert turn_steer_rad(kappa, 0.6, 0.8, 0.5) == pytest.approx(own + 0.5 * (0.6 - own))

@@ -191,11 +191,14 @@ def test_docs_name_settings_by_their_dotted_names(doc):
 def test_the_defaults_fixed_in_issue_21_are_stated_and_checked():
     said = {name: value for doc in CHECKED for _, name, value in stated_defaults(
         (DOCS / doc).read_text(encoding='utf-8'), known_names(doc))}
-    for name in ('robust.turn_headroom_share', 'robust.turn_steer_margin', 'finish.tolerance_m',
-                 'finish.timeout_s', 'critic.eta', 'robust.slip_frame',
+    for name in ('robust.turn_headroom_share', 'robust.turn_headroom_share_off_path',
+                 'robust.turn_headroom_off_path_m', 'robust.turn_steer_margin',
+                 'finish.tolerance_m', 'finish.timeout_s', 'critic.eta', 'robust.slip_frame',
                  'stanley.cross_track_gain_1_s', 'pure_pursuit.lookahead_m'):
         assert name in said, name
     assert said['robust.turn_headroom_share'] == 0.75 and said['robust.slip_frame'] == 'body'
+    assert said['robust.turn_headroom_share_off_path'] == 0.5
+    assert said['robust.turn_headroom_off_path_m'] == 0.2
 
 
 @pytest.mark.parametrize('text, wanted', [

@@ -197,8 +197,8 @@ class RobustSettings(CheckedSection):
         max_value=1.0)
     turn_headroom_share_off_path: float = setting(
         0.5, 'the same share at turn_headroom_off_path_m off the path and beyond (linear in '
-        'between; at most turn_headroom_share): the feedback gets steering back to close the '
-        'error', '-', min_value=0.0, max_value=1.0)
+        'between; a value above turn_headroom_share acts as turn_headroom_share): the '
+        'feedback gets steering back to close the error', '-', min_value=0.0, max_value=1.0)
     turn_headroom_off_path_m: float = setting(
         0.2, 'distance to the path at which the feed-forward takes turn_headroom_share_off_path',
         'm', min_value=0.0, min_exclusive=True, finite=True)

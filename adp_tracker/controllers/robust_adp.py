@@ -219,7 +219,7 @@ class RobustAdpController(AdpController):
         observer = self.observer
         d_fwd, d_left = observer.slip_forward_m_s, observer.slip_left_m_s
         v_ff, rate_ff, delta_ff, psi_ff, v_floor = self._feed_forward(
-            ref, kappa, d_fwd, d_left, errors.item(5), errors.item(4))
+            ref, kappa, d_fwd, d_left, errors.item(5), proj.cross_track_m)
         self.slip_limit = slip_beyond_steering(
             ref.speed_m_s, kappa, d_left, observer.slip_curvature_1_m,
             observer.slip_steer_rate_rad_s, self._steer_tan_max, self._steer_rate_max_rad_s,
@@ -253,11 +253,11 @@ class RobustAdpController(AdpController):
 
         Crab: a body velocity (vx, d_left) of magnitude v_d along the path; in a turn under
         slip vx at least the floor of :func:`speed_floor_m_s` (the steering the turn may
-        take derived from κ, δmax and the distance to the path ``cross_m`` [m]), faster than
-        the schedule if need be; the steering
-        tan δ = L·(κ·V/vx − c) with the yaw slip c. Behind the schedule the crab is set for
-        the faster catching-up speed. Where the schedule stands (the path's end, a hold) and
-        the robot is not there yet (``finish.tolerance_m``) it is the last moving step's.
+        take derived from κ, δmax and the distance to the path ``cross_m`` [m]), faster
+        than the schedule if need be; the steering tan δ = L·(κ·V/vx − c) with the yaw
+        slip c. Behind the schedule the crab is set for the faster catching-up speed. Where
+        the schedule stands (the path's end, a hold) and the robot is not there yet
+        (``finish.tolerance_m``) it is the last moving step's.
         Returns the speed [m/s], steering rate [rad/s], steering angle [rad], crab angle
         [rad] and the lowest speed that still makes the turn [m/s] (-inf: no floor).
         """

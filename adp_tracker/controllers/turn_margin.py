@@ -61,8 +61,9 @@ def headroom_share(cross_track_m: float, on_path: float = HEADROOM_SHARE,
     schedule the rows then have to close).
     """
     low = off_path if off_path < on_path else on_path
-    off = abs(cross_track_m) / off_path_m
-    return low if off >= 1.0 else on_path - (on_path - low) * off
+    off = abs(cross_track_m) / off_path_m if off_path_m > 0.0 else math.inf
+    share = on_path - (on_path - low) * off if off < 1.0 else low    # NaN: the low share
+    return 0.0 if share < 0.0 else 1.0 if share > 1.0 else share
 
 
 def turn_steer_rad(curvature_1_m: float, steer_max_rad: float, wheelbase_m: float,
