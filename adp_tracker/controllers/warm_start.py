@@ -30,9 +30,8 @@ if TYPE_CHECKING:
     from adp_tracker.path.reference import ReferencePath
 
 __all__ = ['CRAB_MAX_RAD', 'DESIGN_PERCENTILE', 'DESIGN_SPEED_QUANTUM_M_S', 'ROBUST_Q_DIAG',
-           'ROBUST_R_DIAG',
-           'OperatingPoint', 'path_design_speed_m_s', 'riccati_warm_start', 'riccati_weights',
-           'speed_designed', 'speed_room_short', 'warm_start_weights']
+           'ROBUST_R_DIAG', 'OperatingPoint', 'path_design_speed_m_s', 'riccati_warm_start',
+           'riccati_weights', 'speed_designed', 'speed_room_short', 'warm_start_weights']
 
 #: robust formulation defaults: errors [along m, cross m, heading rad, steering rad],
 #: inputs [speed deviation m/s, steering-rate deviation rad/s]
