@@ -10,7 +10,8 @@ Each case also has a table of the commands' smoothness during slip (docs/analysi
 "Command smoothness"): |Δv| per step, speed-command rate, steering-rate sign changes and
 total variation per second, the commanded and the robot's jerk.
 
-    .venv/bin/python bench/compare_controllers.py [--seeds 0,1,2] [--quick] [--write-docs]
+    .venv/bin/python bench/compare_controllers.py [--seeds 0,1,2] [--case-seeds 0] [--quick]
+        [--write-docs]
         [--only robust_adp,frozen_adp] [--set controller.robust.design_for_crab=false]
     (`make bench` runs it and puts the output into docs/benchmarks.md; --write-docs also
     into docs/comparison.md; ``--only`` / ``--set``: some controllers, an option for every
@@ -260,7 +261,9 @@ def targets(results: dict[str, list[dict[str, Any]]]) -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seeds', default='0,1,2',
-                        help='odometry-noise seeds of the vineyard table (other cases: seed 0)')
+                        help='odometry-noise seeds of the vineyard and realistic tables')
+    parser.add_argument('--case-seeds', default='0',
+                        help='odometry-noise seeds of every other case (realistic: --seeds)')
     parser.add_argument('--quick', action='store_true', help='vineyard only, no bisection')
     parser.add_argument('--no-boundary', action='store_true', help='skip the bisections')
     parser.add_argument('--write-docs', action='store_true',
@@ -273,13 +276,15 @@ def main() -> int:
                         'controller.robust.design_for_crab=false; not with --write-docs')
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(',')]
+    other_seeds = [int(s) for s in args.case_seeds.split(',')]
     extra = {key: yaml.safe_load(value) for key, _, value in
              (item.partition('=') for item in args.set)}
     variants = tuple(v for v in VARIANTS if not args.only or v[0] in args.only.split(','))
     if not variants:
         parser.error(f'--only {args.only!r}: none of {[label for label, _ in VARIANTS]}')
-    if args.write_docs and (extra or args.only):
-        parser.error('--write-docs writes the default tables: no --set or --only with it')
+    if args.write_docs and (extra or args.only or other_seeds != [0]):
+        parser.error('--write-docs writes the default tables: no --set, --only or '
+                     '--case-seeds with it')
     base = load_scenario([CONFIG / 'vineyard.yaml'])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -287,7 +292,7 @@ def main() -> int:
     results: dict[str, list[dict[str, Any]]] = {}
     text = []
     for case in all_cases(args.quick):
-        case_seeds = seeds if case.name in ('vineyard', 'realistic') else [0]
+        case_seeds = seeds if case.name in ('vineyard', 'realistic') else other_seeds
         case_base = load_scenario([CONFIG / case.scenario_file]) if case.scenario_file else base
         results[case.name] = run_case(case_base, case, case_seeds, variants, extra)
         text += [f'### {case.name}: {case.title}; noise seeds {case_seeds}\n',
